@@ -1,0 +1,1 @@
+"""Example missions shipped with wayfinder (QGroundControl .plan files)."""
