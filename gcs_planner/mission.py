@@ -1,11 +1,128 @@
 """Missions as MAVLink sees them: items with exactly the fields of MISSION_ITEM_INT, plus home.
 
-Positions are kept as the integers MAVLink sends (degrees * 1e7) so that a read/write/read round trip is
-lossless. Altitude ``z`` is in metres in the item's frame.
+Positions are kept as the integers MAVLink sends so that a read/write/read round trip is lossless:
+global frames carry latitude/longitude in degE7, local frames metres * 1e4, and ``MAV_FRAME_MISSION`` items
+carry PARAM5/PARAM6 unscaled (integers). Altitude ``z`` is in metres in the item's frame.
+
+Sequence numbers and DO_JUMP targets refer to this mission's own numbering: ``items`` are seq 0..N-1, the home
+position is *not* an item. A vehicle that stores home at seq 0 (ArduPilot) needs every seq and DO_JUMP
+target shifted by one on the wire; that is the link's job, and files with a home row are shifted when read.
+
+Command, frame and mission-type names and validity come from pymavlink's generated MAVLink 2 ``ardupilotmega``
+dialect (which includes ``common``), never from a hand-typed table.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import astuple, dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+MAV_CMD = mavlink2.enums["MAV_CMD"]
+MAV_FRAME = mavlink2.enums["MAV_FRAME"]
+MAV_MISSION_TYPE = mavlink2.enums["MAV_MISSION_TYPE"]
+
+INT32_MIN = -(2**31)
+INT32_MAX = 2**31 - 1
+UINT16_MAX = 2**16 - 1
+
+
+class InvalidItemError(ValueError):
+    """A mission item field holds a value MAVLink cannot carry or does not define; ``field`` names it."""
+
+    def __init__(self, field_name: str, reason: str) -> None:
+        super().__init__(f"field '{field_name}': {reason}")
+        self.field = field_name
+        self.reason = reason
+
+
+def _enum_name(enum: dict, value: int) -> str | None:
+    """Name of ``value`` in a pymavlink enum, or None if the dialect does not define it."""
+    entry = enum.get(value)
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return None
+    return entry.name
+
+
+def command_name(command: int) -> str:
+    """MAV_CMD name of a command id (e.g. 16 -> 'MAV_CMD_NAV_WAYPOINT'); ValueError if MAVLink does not define it."""
+    name = _enum_name(MAV_CMD, command)
+    if name is None:
+        raise ValueError(f"unknown MAV_CMD {command}")
+    return name
+
+
+def frame_name(frame: int) -> str:
+    """MAV_FRAME name of a frame id (e.g. 3 -> 'MAV_FRAME_GLOBAL_RELATIVE_ALT'); ValueError if not a usable frame."""
+    name = _enum_name(MAV_FRAME, frame)
+    if name is None or "_RESERVED_" in name:
+        raise ValueError(f"unknown MAV_FRAME {frame}")
+    return name
+
+
+def is_known_command(command: int) -> bool:
+    """True if the MAVLink dialect defines this MAV_CMD id."""
+    return _enum_name(MAV_CMD, command) is not None
+
+
+def is_known_frame(frame: int) -> bool:
+    """True if the MAVLink dialect defines this MAV_FRAME id as a usable (not reserved) frame."""
+    name = _enum_name(MAV_FRAME, frame)
+    return name is not None and "_RESERVED_" not in name
+
+
+def is_global_frame(frame: int) -> bool:
+    """True for the frames whose x/y are latitude/longitude (MAV_FRAME_GLOBAL*)."""
+    name = _enum_name(MAV_FRAME, frame)
+    return name is not None and name.startswith("MAV_FRAME_GLOBAL")
+
+
+def position_decimals(frame: int) -> int:
+    """Decimal digits by which MISSION_ITEM_INT scales x/y in ``frame``: 7 (global, degE7), 4 (local, m*1e4) or 0."""
+    if is_global_frame(frame):
+        return 7
+    if frame == mavlink2.MAV_FRAME_MISSION:
+        return 0
+    return 4
+
+
+def encode_position(value: float, frame: int) -> int:
+    """File value of x/y (degrees, metres or a raw PARAM5/6) -> the MISSION_ITEM_INT integer for ``frame``.
+
+    Raises ValueError when the value is not finite, does not fit int32, or (MAV_FRAME_MISSION) is not an integer.
+    """
+    if not math.isfinite(value):
+        raise ValueError(f"{value!r} cannot be carried by MISSION_ITEM_INT (integer x/y)")
+    decimals = position_decimals(frame)
+    scaled = value * 10**decimals
+    encoded = int(round(scaled))
+    if decimals == 0 and encoded != scaled:
+        raise ValueError(f"{value!r} is not an integer; MAV_FRAME_MISSION items carry PARAM5/6 unscaled")
+    if not INT32_MIN <= encoded <= INT32_MAX:
+        raise ValueError(f"{value!r} does not fit MISSION_ITEM_INT's int32 after scaling by 1e{decimals}")
+    return encoded
+
+
+def decode_position(value: int, frame: int) -> float:
+    """MISSION_ITEM_INT x/y integer -> degrees (global), metres (local) or the raw PARAM5/6 (mission frame)."""
+    return value / 10 ** position_decimals(frame)
+
+
+def format_position(value: int, frame: int) -> str:
+    """Exact decimal text of a MISSION_ITEM_INT x/y integer in file units (e.g. 473978101 -> '47.3978101')."""
+    decimals = position_decimals(frame)
+    if decimals == 0:
+        return str(value)
+    whole, fraction = divmod(abs(value), 10**decimals)
+    sign = "-" if value < 0 else ""
+    return f"{sign}{whole}.{fraction:0{decimals}d}"
+
+
+def _nan_safe(value: object) -> object:
+    """Map NaN to a sentinel so that items holding NaN ("unset") parameters compare equal and hash alike."""
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    return value
 
 
 @dataclass(frozen=True)
@@ -14,6 +131,8 @@ class MissionItem:
 
     ``x``/``y`` are latitude/longitude in degE7 for global frames (local frames: metres * 1e4, as MAVLink
     defines), ``z`` altitude in metres. ``mission_type`` is a MAV_MISSION_TYPE value.
+
+    Equality treats NaN parameters (MAVLink's "unset/default") as equal to each other.
     """
 
     seq: int
@@ -30,12 +149,144 @@ class MissionItem:
     z: float = 0.0
     mission_type: int = 0
 
+    def _key(self) -> tuple:
+        return tuple(_nan_safe(v) for v in astuple(self))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MissionItem):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    @property
+    def command_name(self) -> str:
+        """MAV_CMD name of this item's command."""
+        return command_name(self.command)
+
+    @property
+    def frame_name(self) -> str:
+        """MAV_FRAME name of this item's frame."""
+        return frame_name(self.frame)
+
+    @property
+    def is_global(self) -> bool:
+        """True if x/y are latitude/longitude (degE7)."""
+        return is_global_frame(self.frame)
+
+    @property
+    def lat_deg(self) -> float:
+        """Latitude in degrees (global frames only)."""
+        self._require_global()
+        return self.x / 1e7
+
+    @property
+    def lon_deg(self) -> float:
+        """Longitude in degrees (global frames only)."""
+        self._require_global()
+        return self.y / 1e7
+
+    def _require_global(self) -> None:
+        if not self.is_global:
+            raise ValueError(f"item {self.seq} is in {self.frame_name}, not a global frame")
+
+
+def validate_item(item: MissionItem) -> None:
+    """Check every field of ``item`` against MAVLink; raise InvalidItemError naming the first bad field."""
+    if not 0 <= item.seq <= UINT16_MAX:
+        raise InvalidItemError("seq", f"{item.seq} is outside 0..{UINT16_MAX}")
+    if not is_known_frame(item.frame):
+        raise InvalidItemError("frame", f"unknown MAV_FRAME {item.frame}")
+    if not is_known_command(item.command):
+        raise InvalidItemError("command", f"unknown MAV_CMD {item.command}")
+    for name in ("current", "autocontinue"):
+        if getattr(item, name) not in (0, 1):
+            raise InvalidItemError(name, f"{getattr(item, name)} is not 0 or 1")
+    if _enum_name(MAV_MISSION_TYPE, item.mission_type) is None or item.mission_type == mavlink2.MAV_MISSION_TYPE_ALL:
+        raise InvalidItemError("mission_type", f"unknown MAV_MISSION_TYPE {item.mission_type}")
+    for name in ("param1", "param2", "param3", "param4", "z"):
+        if math.isinf(getattr(item, name)):
+            raise InvalidItemError(name, f"{getattr(item, name)} is not finite")
+    for name in ("x", "y"):
+        if not INT32_MIN <= getattr(item, name) <= INT32_MAX:
+            raise InvalidItemError(name, f"{getattr(item, name)} does not fit int32")
+    if item.is_global:
+        if abs(item.x) > 90 * 10**7:
+            raise InvalidItemError("x", f"latitude {format_position(item.x, item.frame)} is outside [-90, 90] degrees")
+        if abs(item.y) > 180 * 10**7:
+            raise InvalidItemError("y", f"longitude {format_position(item.y, item.frame)} is outside [-180, 180] degrees")
+
+
+def jump_target(item: MissionItem) -> int:
+    """The seq a MAV_CMD_DO_JUMP item jumps to (its param1); ValueError if that is not a whole number >= 0."""
+    target = item.param1
+    if not math.isfinite(target) or target != int(target) or target < 0:
+        raise ValueError(f"DO_JUMP target {target!r} is not a sequence number")
+    return int(target)
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """What a QGroundControl .plan says about itself beyond the items; kept so that a .plan is written back alike.
+
+    ``None`` means the key was absent from the file (and is not written back).
+    """
+
+    ground_station: str | None = None
+    firmware_type: int | None = None
+    vehicle_type: int | None = None
+    global_plan_altitude_mode: int | None = None
+
 
 @dataclass
 class Mission:
-    """A mission: the ordered items (seq 0..N-1, no home row), the home position, fence and rally items."""
+    """A mission: the ordered items (seq 0..N-1, no home row), the home position, fence and rally items.
+
+    ``cruise_speed``/``hover_speed`` (m/s) are the planning defaults a .plan carries (None if absent);
+    ``plan_info`` the .plan's own metadata; ``source`` the file the mission was read from (not compared).
+    """
 
     items: list[MissionItem] = field(default_factory=list)
     home: MissionItem | None = None
     fence: list[MissionItem] = field(default_factory=list)
     rally: list[MissionItem] = field(default_factory=list)
+    cruise_speed: float | None = None
+    hover_speed: float | None = None
+    plan_info: PlanInfo | None = None
+    source: str | None = field(default=None, compare=False)
+
+    def validate(self) -> None:
+        """Check the whole mission; raise ValueError (InvalidItemError for a bad field) naming list, index and field.
+
+        Checks: every item valid; each list numbered 0..N-1 with the right mission_type; DO_JUMP targets exist.
+        """
+        lists = (
+            ("items", self.items, mavlink2.MAV_MISSION_TYPE_MISSION),
+            ("fence", self.fence, mavlink2.MAV_MISSION_TYPE_FENCE),
+            ("rally", self.rally, mavlink2.MAV_MISSION_TYPE_RALLY),
+        )
+        for list_name, items, mission_type in lists:
+            for index, item in enumerate(items):
+                where = f"{list_name}[{index}]"
+                try:
+                    validate_item(item)
+                except InvalidItemError as exc:
+                    raise InvalidItemError(exc.field, f"{where}: {exc.reason}") from None
+                if item.seq != index:
+                    raise InvalidItemError("seq", f"{where}: seq {item.seq}, expected {index}")
+                if item.mission_type != mission_type:
+                    raise InvalidItemError("mission_type", f"{where}: {item.mission_type}, expected {mission_type}")
+        for index, item in enumerate(self.items):
+            if item.command == mavlink2.MAV_CMD_DO_JUMP:
+                try:
+                    target = jump_target(item)
+                except ValueError as exc:
+                    raise InvalidItemError("param1", f"items[{index}]: {exc}") from None
+                if target >= len(self.items):
+                    raise InvalidItemError("param1", f"items[{index}]: DO_JUMP target {target} beyond the last item")
+        if self.home is not None:
+            try:
+                validate_item(self.home)
+            except InvalidItemError as exc:
+                raise InvalidItemError(exc.field, f"home: {exc.reason}") from None
