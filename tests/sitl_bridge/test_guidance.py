@@ -1,0 +1,170 @@
+"""Guidance: L1 leg following, waypoint acceptance, mission flow, loiters, takeoff/land, speed changes."""
+import math
+
+import pytest
+from pymavlink.dialects.v20 import common as m2
+
+from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
+from sitl_bridge.guidance import (CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower,
+                                  l1_distance, l1_track_accel, leg_complete)
+from sitl_bridge.local_frame import Home, enu_to_geodetic
+from sitl_bridge.mission_item import VehicleMissionItem
+
+HOME = Home(47.397742, 8.545594, 488.0)
+SQUARE = [(600.0, 0.0), (600.0, 600.0), (0.0, 600.0), (0.0, 0.0)]
+DT = 0.02
+
+
+def wp(seq, e, n, alt=100.0, command=m2.MAV_CMD_NAV_WAYPOINT, **params):
+    lat, lon, _ = enu_to_geodetic(e, n, alt, HOME)
+    return VehicleMissionItem(seq, m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, x=round(lat * 1e7),
+                              y=round(lon * 1e7), z=alt, **params)
+
+
+def do(seq, command, **params):
+    return VehicleMissionItem(seq, m2.MAV_FRAME_MISSION, command, **params)
+
+
+def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams()):
+    follower = MissionFollower(tuple(items), HOME, guidance, flight)
+    state = state or FlightState(z=100.0)
+    follower.start(state)
+    track, events = [state], []
+    for _ in range(int(seconds / DT)):
+        command, ev = follower.update(state)
+        events += ev
+        state = step(state, command, DT, flight)
+        track.append(state)
+    return follower, track, events
+
+
+def miss(track, point):
+    return min(math.hypot(s.x - point[0], s.y - point[1]) for s in track)
+
+
+def test_l1_distance_matches_documented_tuning():
+    assert l1_distance(30.0, GuidanceParams()) == pytest.approx(0.75 * 7.0 * 30.0 / math.pi)
+
+
+def test_l1_signs():
+    p = GuidanceParams()
+    # flying east along the x axis, the leg is y = 10 (to the left): turn left (CCW, positive)
+    assert l1_track_accel((0.0, 0.0), (30.0, 0.0), (0.0, 10.0), (500.0, 10.0), p) > 0
+    assert l1_track_accel((0.0, 0.0), (30.0, 0.0), (0.0, -10.0), (500.0, -10.0), p) < 0
+    assert l1_track_accel((0.0, 0.0), (30.0, 0.0), (0.0, 0.0), (500.0, 0.0), p) == pytest.approx(0.0)
+
+
+def test_leg_complete_by_radius_or_finish_line():
+    assert leg_complete((95.0, 3.0), (0.0, 0.0), (100.0, 0.0), 10.0)
+    assert not leg_complete((80.0, 30.0), (0.0, 0.0), (100.0, 0.0), 10.0)
+    assert leg_complete((100.5, 40.0), (0.0, 0.0), (100.0, 0.0), 10.0)  # crossed the perpendicular
+
+
+def test_square_without_wind_passes_every_waypoint_closely():
+    items = [wp(i, e, n) for i, (e, n) in enumerate(SQUARE)]
+    follower, track, events = fly(items, 100.0)
+    assert follower.complete
+    assert [e.seq for e in events if isinstance(e, ItemReached)] == [0, 1, 2, 3]
+    for point in SQUARE:
+        assert miss(track, point) < 3.0
+    assert max(abs(s.lateral_accel) for s in track) <= 30.0 + 1e-9
+
+
+@pytest.mark.parametrize("wind", [(5.0, 0.0), (0.0, -5.0), (-3.5, 3.5)])
+def test_square_with_5ms_wind_within_10m(wind):
+    flight = FlightParams(wind_east=wind[0], wind_north=wind[1])
+    items = [wp(i, e, n) for i, (e, n) in enumerate(SQUARE)]
+    follower, track, _ = fly(items, 110.0, flight=flight)
+    assert follower.complete
+    for point in SQUARE:
+        assert miss(track, point) < 10.0
+
+
+def test_cross_track_converges_on_a_long_leg():
+    flight, guidance = FlightParams(), GuidanceParams()
+    state = FlightState(x=0.0, y=-100.0, z=100.0, psi=0.0)
+    track = [state]
+    for _ in range(int(40.0 / DT)):
+        accel = l1_track_accel((state.x, state.y), (30.0 * math.cos(state.psi), 30.0 * math.sin(state.psi)),
+                               (0.0, 0.0), (2000.0, 0.0), guidance)
+        state = step(state, FlightCommand(accel, 100.0, 30.0), DT, flight)
+        track.append(state)
+    late = [s for s in track if s.x > 800.0]
+    assert max(abs(s.y) for s in late) < 0.5
+    assert max(s.y for s in track) < 10.0  # the capture overshoots little (well damped)
+
+
+def test_acceptance_radius_from_param2():
+    items = [wp(0, 500.0, 0.0, param2=60.0), wp(1, 500.0, 500.0)]
+    _, track, events = fly(items, 20.0)
+    reached_at = next(i for i, e in enumerate(events) if isinstance(e, ItemReached))
+    assert reached_at >= 0
+    # reached 60 m early: the turn starts early, so the vehicle does not come within 20 m of the corner
+    assert miss(track, (500.0, 0.0)) > 20.0
+
+
+def test_do_change_speed_and_skipped_do_items():
+    items = [do(0, m2.MAV_CMD_DO_CHANGE_SPEED, param1=0.0, param2=22.0), do(1, m2.MAV_CMD_DO_SET_SERVO),
+             wp(2, 600.0, 0.0)]
+    follower, track, events = fly(items, 10.0)
+    assert [e.seq for e in events if isinstance(e, ItemReached)][:2] == [0, 1]
+    assert follower.airspeed == 22.0
+    assert track[-1].airspeed == pytest.approx(22.0)
+
+
+def test_end_of_mission_loiter_around_last_waypoint():
+    items = [wp(0, 300.0, 0.0)]
+    follower, track, events = fly(items, 120.0)
+    assert any(isinstance(e, MissionComplete) for e in events)
+    late = track[-2000:]
+    d = [math.hypot(s.x - 300.0, s.y) for s in late]
+    r = GuidanceParams().default_loiter_radius
+    assert max(d) < r + 8.0 and min(d) > r - 8.0
+
+
+def test_loiter_turns_then_continue():
+    items = [wp(0, 0.0, 400.0, command=m2.MAV_CMD_NAV_LOITER_TURNS, param1=2.0, param3=-80.0),
+             wp(1, 800.0, 400.0)]
+    follower, track, events = fly(items, 90.0)
+    reached = [e.seq for e in events if isinstance(e, ItemReached)]
+    assert reached[:1] == [0]
+    assert follower.complete
+    d = [math.hypot(s.x, s.y - 400.0) for s in track[1000:2200]]
+    assert all(70.0 < x < 90.0 for x in d)
+
+
+def test_takeoff_climbs_then_flies_on():
+    items = [wp(0, 0.0, 0.0, alt=60.0, command=m2.MAV_CMD_NAV_TAKEOFF), wp(1, 900.0, 0.0, alt=60.0)]
+    follower, track, events = fly(items, 40.0, state=FlightState(z=0.0))
+    reached = [(e.seq, i) for i, e in enumerate(events) if isinstance(e, ItemReached)]
+    assert reached[0][0] == 0
+    assert max(s.z for s in track) == pytest.approx(60.0, abs=0.5)
+    assert follower.complete
+
+
+def test_land_touches_down_at_the_point():
+    items = [wp(0, 600.0, 0.0, alt=30.0), wp(1, 1200.0, 0.0, alt=0.0, command=m2.MAV_CMD_NAV_LAND)]
+    follower, track, events = fly(items, 120.0, state=FlightState(z=30.0))
+    assert follower.landed and follower.complete
+    assert any(isinstance(e, MissionComplete) and e.landed for e in events)
+
+
+def test_do_jump_repeats():
+    items = [wp(0, 400.0, 0.0), wp(1, 400.0, 400.0), do(2, m2.MAV_CMD_DO_JUMP, param1=0.0, param2=1.0)]
+    follower, _, events = fly(items, 200.0)
+    reached = [e.seq for e in events if isinstance(e, ItemReached)]
+    assert reached == [0, 1, 2, 0, 1, 2]
+    assert follower.complete
+
+
+def test_current_changed_events_follow_progress():
+    items = [wp(i, e, n) for i, (e, n) in enumerate(SQUARE[:2])]
+    _, _, events = fly(items, 60.0)
+    assert [e.seq for e in events if isinstance(e, CurrentChanged)] == [0, 1]
+
+
+def test_home_row_skipped_for_ardupilot_style():
+    items = [wp(0, 0.0, 0.0), wp(1, 500.0, 0.0)]
+    follower = MissionFollower(tuple(items), HOME, first_item=1)
+    follower.start(FlightState(z=100.0))
+    assert follower.current == 1
