@@ -290,3 +290,5 @@ class Mission:
                 validate_item(self.home)
             except InvalidItemError as exc:
                 raise InvalidItemError(exc.field, f"home: {exc.reason}") from None
+            if self.home.seq != 0 or self.home.mission_type != mavlink2.MAV_MISSION_TYPE_MISSION:
+                raise InvalidItemError("seq", "home: must have seq 0 and mission_type MAV_MISSION_TYPE_MISSION")

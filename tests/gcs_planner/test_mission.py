@@ -74,6 +74,8 @@ def test_mission_validate_checks_numbering_and_jumps() -> None:
         Mission(items=[wp, MissionItem(seq=1, frame=2, command=177, param1=5.0)]).validate()
     with pytest.raises(InvalidItemError, match=r"items\[0\]: seq 3, expected 0"):
         Mission(items=[MissionItem(seq=3, frame=3, command=16)]).validate()
+    with pytest.raises(InvalidItemError, match="home: must have seq 0"):
+        Mission(items=[wp], home=MissionItem(seq=4, frame=0, command=16)).validate()
     with pytest.raises(InvalidItemError, match=r"rally\[0\]: 0, expected 2"):
         Mission(rally=[MissionItem(seq=0, frame=3, command=5100)]).validate()
 
