@@ -1,0 +1,590 @@
+"""The simulated vehicle: flight model + guidance + mission server behind one or more MAVLink endpoints.
+
+Embedding (what ``gcs-planner fly`` does)::
+
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+    from sitl_bridge.local_frame import Home
+
+    config = VehicleConfig(home=Home(47.3977, 8.5456, 488.0), endpoints=("udpout:127.0.0.1:14550",),
+                           speedup=100.0)
+    with SimulatedVehicle(config) as vehicle:   # start() ... stop(): a background thread
+        ...  # talk MAVLink to it on 127.0.0.1:14550
+
+or, without sockets or threads (tests): ``SimulatedVehicle(config).run_for(seconds)`` advances the simulated
+clock as fast as possible, after ``handle_message``/``command`` calls.
+
+The vehicle sits in its launch tube at home until it is armed and in AUTO (MAV_CMD_MISSION_START, or
+MAV_CMD_DO_SET_MODE to AUTO) with a mission; it then leaves the tube at home at cruise airspeed, heading
+``launch_heading`` (rad, CCW from east) and altitude ``launch_altitude`` (m above home), and flies the
+mission. The simulated clock advances in steps of ``dt``; with ``speedup`` N it is paced to N x wall time,
+with ``speedup`` 0 or inf it runs as fast as it can. Telemetry rates are in simulated time (a 10 Hz stream
+at 100x speedup is 1000 messages per wall second), mission-protocol timeouts in wall time. Gusts are drawn
+from a generator seeded with ``seed``, so a run is repeatable for the same commands at the same simulated
+times.
+
+``flown_track`` is the vehicle's own record, for tests; a ground station measures from telemetry.
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl_bridge import telemetry
+from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
+from sitl_bridge.guidance import CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower
+from sitl_bridge.local_frame import Home
+from sitl_bridge.mission_item import VehicleMissionItem
+from sitl_bridge.mission_server import MissionServer, Outgoing, Peer
+from sitl_bridge.modes import Mode, base_mode, custom_mode, mode_from_set_mode
+from sitl_bridge.signing import require_signing
+
+log = logging.getLogger(__name__)
+
+FORCE_DISARM_MAGIC = 21196
+_MISSION_MESSAGES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+                               "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
+                               "MISSION_SET_CURRENT"})
+# streams: MAVLink message id -> default interval (s, simulated time)
+_DEFAULT_INTERVALS = {
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+}
+_ON_REQUEST = frozenset(_DEFAULT_INTERVALS) | {mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Everything that defines a simulated vehicle. Units SI; ``launch_heading`` rad CCW from east.
+
+    ``endpoints``: pymavlink connection strings (udpout:, udpin:, tcp:, tcpin:), all served at once.
+    ``signing_key``: 32-byte MAVLink 2 secret key; when set only messages signed with it are accepted.
+    """
+
+    home: Home
+    endpoints: tuple[str, ...] = ()
+    speedup: float = 1.0
+    seed: int = 0
+    flight: FlightParams = field(default_factory=FlightParams)
+    guidance: GuidanceParams = field(default_factory=GuidanceParams)
+    dt: float = 0.02
+    system_id: int = 1
+    component_id: int = 1
+    autopilot: int = mavlink2.MAV_AUTOPILOT_GENERIC
+    signing_key: bytes | None = None
+    launch_heading: float = 0.0
+    launch_altitude: float = 0.0
+    mission_capacity: int = 500
+    mission_timeout_s: float = 1.5
+    mission_retries: int = 5
+    max_messages_per_poll: int = 200
+    track_limit: int = 2_000_000
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    """One simulated step of the flown track: time (s), ENU position (m), heading (rad), airspeed (m/s),
+    lateral acceleration (m/s^2)."""
+
+    time: float
+    x: float
+    y: float
+    z: float
+    psi: float
+    airspeed: float
+    lateral_accel: float
+
+
+@dataclass
+class _Link:
+    """One MAVLink endpoint."""
+
+    index: int
+    url: str
+    conn: object
+
+
+def open_link(url: str, system_id: int, component_id: int, signing_key: bytes | None):
+    """A pymavlink connection for ``url`` speaking MAVLink 2 as (system_id, component_id), signed if a key is given.
+
+    The connection gets its own MAVLink 2 codec, whatever dialect pymavlink was globally set to.
+    """
+    conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=component_id)
+    conn.mav = mavlink2.MAVLink(conn, srcSystem=system_id, srcComponent=component_id)
+    conn.mav.robust_parsing = True
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.first_byte = False
+    if signing_key is not None:
+        require_signing(conn, signing_key)
+    return conn
+
+
+class SimulatedVehicle:
+    """A fixed-wing vehicle that speaks MAVLink 2 on its endpoints; start()/stop() or use as a context manager."""
+
+    def __init__(self, config: VehicleConfig):
+        self.config = config
+        self.server = MissionServer(capacity=config.mission_capacity, timeout_s=config.mission_timeout_s,
+                                    max_retries=config.mission_retries, system_id=config.system_id,
+                                    component_id=config.component_id)
+        self._rng = np.random.default_rng(config.seed)
+        self._state = FlightState(psi=config.launch_heading, airspeed=config.flight.cruise_airspeed)
+        self._flying = False
+        self._armed = False
+        self._mode = Mode.MANUAL
+        self._steps = 0
+        self._follower = self._new_follower(())
+        self._override: MissionFollower | None = None  # LOITER / RTL modes
+        self._seen_revision = self.server.revision
+        self._seen_current_revision = self.server.current_revision
+        self._intervals = dict(_DEFAULT_INTERVALS)
+        self._next_due = {msg_id: 0.0 for msg_id in self._intervals}
+        self._track: collections.deque[TrackPoint] = collections.deque(maxlen=config.track_limit)
+        self._reached: list[int] = []
+        self._links: list[_Link] = []
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.RLock()
+        self.bad_frames = 0
+        self.errors = 0
+
+    # ------------------------------------------------------------------------------------------ accessors
+    @property
+    def state(self) -> FlightState:
+        """The current flight state (ENU, SI)."""
+        return self._state
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated seconds since boot."""
+        return self._steps * self.config.dt
+
+    @property
+    def _sim_time(self) -> float:
+        return self._steps * self.config.dt
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def flying(self) -> bool:
+        return self._flying
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @property
+    def mission_complete(self) -> bool:
+        """True once the mission in flight has ended (loitering or landed)."""
+        return self._follower.complete
+
+    @property
+    def reached(self) -> list[int]:
+        """Sequence numbers of MISSION_ITEM_REACHED sent, in order."""
+        return list(self._reached)
+
+    @property
+    def flown_track(self) -> list[TrackPoint]:
+        """Every simulated step flown so far (for tests; ground stations record telemetry instead)."""
+        with self._lock:
+            return list(self._track)
+
+    @property
+    def mission_items(self) -> tuple[VehicleMissionItem, ...]:
+        return self.server.items()
+
+    # ------------------------------------------------------------------------------------------ lifecycle
+    def open(self) -> None:
+        """Open every endpoint (done by start(); for a synchronous ``run_for`` loop call it yourself)."""
+        if self._links:
+            return
+        for i, url in enumerate(self.config.endpoints):
+            conn = open_link(url, self.config.system_id, self.config.component_id, self.config.signing_key)
+            self._links.append(_Link(i, url, conn))
+        self._send_all(telemetry.autopilot_version(self._uid()))
+
+    def close(self) -> None:
+        """Close every endpoint."""
+        for link in self._links:
+            try:
+                link.conn.close()
+            except Exception:  # noqa: BLE001 - closing must not fail
+                pass
+        self._links = []
+
+    def start(self) -> "SimulatedVehicle":
+        """Open the endpoints and run the simulation in a background (daemon) thread."""
+        if self._thread is not None:
+            return self
+        self.open()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="sitl-bridge", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop the thread (waits at most ``timeout`` s) and close the endpoints."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+        self.close()
+
+    def request_stop(self) -> None:
+        """Ask the running loop to end (safe from signal handlers and other threads)."""
+        self._stop.set()
+
+    def __enter__(self) -> "SimulatedVehicle":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def run_until_stopped(self, duration: float | None = None) -> None:
+        """Run in the calling thread until stop() (another thread), or ``duration`` wall seconds."""
+        self.open()
+        self._run(duration)
+
+    def run_for(self, sim_seconds: float, poll_network: bool = True) -> None:
+        """Advance the simulated clock by ``sim_seconds`` as fast as possible, in the calling thread."""
+        n = int(round(sim_seconds / self.config.dt))
+        for k in range(n):
+            if poll_network and k % 10 == 0:
+                self._poll_links()
+            self._step()
+
+    def _run(self, duration: float | None = None) -> None:
+        """The paced loop: poll endpoints, run the steps that are due, sleep a little."""
+        cfg = self.config
+        fast = cfg.speedup <= 0 or math.isinf(cfg.speedup)
+        wall0 = time.monotonic()
+        sim0 = self._sim_time
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if duration is not None and now - wall0 >= duration:
+                break
+            try:
+                self._poll_links()
+            except Exception:  # noqa: BLE001 - the loop must survive anything a peer sends
+                self.errors += 1
+                log.exception("sitl-bridge: error while polling links")
+            if fast:
+                steps = 25
+            else:
+                due = int((now - wall0) * cfg.speedup / cfg.dt) - int(round((self._sim_time - sim0) / cfg.dt))
+                steps = max(0, min(due, 500))
+            for _ in range(steps):
+                self._step()
+            if fast:
+                time.sleep(0)
+            else:
+                next_wall = wall0 + (self._sim_time - sim0 + cfg.dt) / cfg.speedup
+                time.sleep(min(max(next_wall - time.monotonic(), 0.0), 0.005))
+
+    # ------------------------------------------------------------------------------------------ simulation
+    def _step(self) -> None:
+        """One simulated step: guidance, flight model, events, telemetry."""
+        cfg = self.config
+        with self._lock:
+            self._sync_server()
+            if self._flying:
+                command, events = self._guide()
+                noise = tuple(self._rng.standard_normal(2)) if cfg.flight.gust_sigma > 0 else (0.0, 0.0)
+                self._state = step(self._state, command, cfg.dt, cfg.flight, noise)
+                self._track.append(TrackPoint(self._sim_time + cfg.dt, self._state.x, self._state.y,
+                                              self._state.z, self._state.psi, self._state.airspeed,
+                                              self._state.lateral_accel))
+                self._handle_events(events)
+                if self._follower.landed and self._mode == Mode.AUTO:
+                    self._touchdown()
+            self._steps += 1
+            self._state = _with_time(self._state, self._sim_time)
+            self._emit_streams()
+
+    def _guide(self) -> tuple[FlightCommand, list]:
+        if self._mode == Mode.AUTO:
+            return self._follower.update(self._state)
+        if self._mode in (Mode.LOITER, Mode.RTL) and self._override is not None:
+            command, _ = self._override.update(self._state)
+            return command, []
+        return FlightCommand(0.0, self._state.z, self._follower.airspeed), []
+
+    def _handle_events(self, events: list) -> None:
+        for ev in events:
+            if isinstance(ev, ItemReached):
+                self._reached.append(ev.seq)
+                self._send_all(mavlink2.MAVLink_mission_item_reached_message(ev.seq))
+            elif isinstance(ev, CurrentChanged):
+                if ev.seq < len(self.server.items()):
+                    self.server.current_seq = ev.seq
+                self._send_all(self._mission_current())
+            elif isinstance(ev, MissionComplete):
+                self._send_all(self._mission_current())
+
+    def _touchdown(self) -> None:
+        """Landed: stop on the ground where we are and disarm, as ArduPlane does after landing."""
+        self._flying = False
+        self._armed = False
+        self._state = FlightState(x=self._state.x, y=self._state.y, z=self._state.z, psi=self._state.psi,
+                                  airspeed=self._state.airspeed, time=self._state.time)
+
+    def _new_follower(self, items: tuple[VehicleMissionItem, ...]) -> MissionFollower:
+        """A follower for ``items``; an ArduPilot-type vehicle keeps home at seq 0 and flies from seq 1."""
+        first = 1 if self.config.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA else 0
+        return MissionFollower(items, self.config.home, self.config.guidance, self.config.flight, first_item=first)
+
+    def _sync_server(self) -> None:
+        """Pick up a newly stored mission or an externally set current item."""
+        srv = self.server
+        if srv.revision != self._seen_revision:
+            self._seen_revision = srv.revision
+            self._seen_current_revision = srv.current_revision
+            self._follower = self._new_follower(srv.items())
+            if self._flying and self._mode == Mode.AUTO and srv.items():
+                self._follower.start(self._state, srv.current_seq)
+            self._send_all(self._mission_current())
+        if srv.current_revision != self._seen_current_revision:
+            self._seen_current_revision = srv.current_revision
+            if self._flying and self._mode == Mode.AUTO:
+                self._follower.start(self._state, srv.current_seq)
+            self._send_all(self._mission_current())
+
+    def _maybe_launch(self) -> None:
+        """Leave the tube when armed, in AUTO, with a mission."""
+        if self._flying or not self._armed or self._mode != Mode.AUTO or not self.server.items():
+            return
+        cfg = self.config
+        self._state = FlightState(x=0.0, y=0.0, z=cfg.launch_altitude, psi=cfg.launch_heading,
+                                  airspeed=cfg.flight.cruise_airspeed, time=self._sim_time)
+        self._flying = True
+        self._follower = self._new_follower(self.server.items())
+        self._seen_revision = self.server.revision
+        self._follower.start(self._state, self.server.current_seq)
+
+    def _set_mode(self, mode: Mode) -> None:
+        previous = self._mode
+        self._mode = mode
+        if mode in (Mode.LOITER, Mode.RTL):
+            command = (mavlink2.MAV_CMD_NAV_LOITER_UNLIM if mode == Mode.LOITER
+                       else mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            item = VehicleMissionItem(0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command)
+            self._override = MissionFollower((item,), self.config.home, self.config.guidance, self.config.flight)
+            self._override.start(self._state)
+        elif mode == Mode.AUTO and previous != Mode.AUTO and self._flying:
+            self._follower.start(self._state, self.server.current_seq)
+        self._maybe_launch()
+
+    # ------------------------------------------------------------------------------------------ telemetry
+    def _uid(self) -> int:
+        return (0x5B1D << 48) | (self.config.seed & 0xFFFFFFFFFFFF)
+
+    def _snapshot(self) -> telemetry.Snapshot:
+        return telemetry.Snapshot(self._state, self.config.flight, self.config.home, self._flying)
+
+    def _mission_current(self) -> mavlink2.MAVLink_mission_current_message:
+        items = self.server.items()
+        total = len(items)
+        if total == 0:
+            state = mavlink2.MISSION_STATE_NO_MISSION
+        elif self._follower.complete:
+            state = mavlink2.MISSION_STATE_COMPLETE
+        elif self._flying and self._mode == Mode.AUTO:
+            state = mavlink2.MISSION_STATE_ACTIVE
+        elif self._flying:
+            state = mavlink2.MISSION_STATE_PAUSED
+        else:
+            state = mavlink2.MISSION_STATE_NOT_STARTED
+        seq = min(self.server.current_seq, max(total - 1, 0))
+        mission_mode = 1 if self._mode == Mode.AUTO else 2
+        return mavlink2.MAVLink_mission_current_message(seq, total, state, mission_mode)
+
+    def _build(self, msg_id: int):
+        """The message with id ``msg_id`` as of now, or None if this vehicle does not produce it."""
+        cfg = self.config
+        if msg_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return telemetry.heartbeat(mavlink2.MAV_TYPE_FIXED_WING, cfg.autopilot, base_mode(self._mode, self._armed),
+                                       custom_mode(self._mode, cfg.autopilot), self._armed)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
+            return telemetry.sys_status()
+        if msg_id == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return telemetry.global_position_int(self._snapshot(), self._sim_time)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+            return telemetry.attitude(self._snapshot(), self._sim_time)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_VFR_HUD:
+            return telemetry.vfr_hud(self._snapshot())
+        if msg_id == mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return self._mission_current()
+        if msg_id == mavlink2.MAVLINK_MSG_ID_HOME_POSITION:
+            return telemetry.home_position(cfg.home, self._sim_time)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return telemetry.autopilot_version(self._uid())
+        return None
+
+    def _emit_streams(self) -> None:
+        if not self._links:
+            return
+        t = self._sim_time + 1e-9
+        for msg_id, interval in self._intervals.items():
+            if interval <= 0 or t < self._next_due[msg_id]:
+                continue
+            self._next_due[msg_id] = max(self._next_due[msg_id] + interval, t - interval)
+            msg = self._build(msg_id)
+            if msg is not None:
+                self._send_all(msg)
+
+    # ------------------------------------------------------------------------------------------ network
+    def _send(self, link: _Link, msg) -> None:
+        try:
+            link.conn.mav.send(msg)
+        except Exception:  # noqa: BLE001 - a dead peer must not stop the vehicle
+            self.errors += 1
+
+    def _send_all(self, msg) -> None:
+        for link in self._links:
+            self._send(link, msg)
+
+    def _send_outgoing(self, outs: list[Outgoing]) -> None:
+        for out in outs:
+            if 0 <= out.peer.link < len(self._links):
+                self._send(self._links[out.peer.link], out.message)
+
+    def _poll_links(self) -> None:
+        """Read what every endpoint has (at most ``max_messages_per_poll`` each), then protocol timeouts."""
+        for link in self._links:
+            for _ in range(self.config.max_messages_per_poll):
+                try:
+                    msg = link.conn.recv_msg()
+                except Exception:  # noqa: BLE001 - socket errors, broken frames
+                    self.errors += 1
+                    break
+                if msg is None:
+                    break
+                self._receive(msg, link.index)
+        with self._lock:
+            self._send_outgoing(self.server.poll(time.monotonic()))
+
+    def _receive(self, msg, link_index: int) -> None:
+        """Validate one received message and dispatch it."""
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.bad_frames += 1
+            return
+        if self.config.signing_key is not None and not msg.get_signed():
+            self.bad_frames += 1
+            return
+        if msg.get_srcSystem() == self.config.system_id and msg.get_srcComponent() == self.config.component_id:
+            return  # our own echo
+        try:
+            with self._lock:
+                self.handle_message(msg, Peer(msg.get_srcSystem(), msg.get_srcComponent(), link_index))
+        except Exception:  # noqa: BLE001 - a malformed message must not stop the vehicle
+            self.errors += 1
+            log.exception("sitl-bridge: error handling %s", kind)
+
+    def handle_message(self, msg, peer: Peer) -> list[Outgoing]:
+        """Handle one (already validated) message from ``peer``; replies are sent and returned."""
+        kind = msg.get_type()
+        outs: list[Outgoing] = []
+        if kind in _MISSION_MESSAGES:
+            outs = self.server.handle(msg, time.monotonic(), peer)
+            self._sync_server()
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if msg.target_system in (0, self.config.system_id) and msg.target_component in (0, self.config.component_id):
+                outs = self._command(msg, peer)
+        self._send_outgoing(outs)
+        return outs
+
+    # ------------------------------------------------------------------------------------------ commands
+    def _command(self, msg, peer: Peer) -> list[Outgoing]:
+        cmd = int(msg.command)
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        extra: list[Outgoing] = []
+        result = self.command(cmd, p, peer, extra)
+        ack = mavlink2.MAVLink_command_ack_message(cmd, result, 0, 0, peer.system, peer.component)
+        return [Outgoing(peer, ack)] + extra
+
+    def command(self, cmd: int, p: list[float], peer: Peer | None = None, extra: list | None = None) -> int:
+        """Execute MAV_CMD ``cmd`` with params ``p`` (param1..4); returns a MAV_RESULT.
+
+        Messages the command asks for (REQUEST_MESSAGE) are appended to ``extra`` for ``peer``.
+        """
+        extra = extra if extra is not None else []
+        R = mavlink2
+        if cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] >= 0.5:
+                self._armed = True
+                self._maybe_launch()
+                return R.MAV_RESULT_ACCEPTED
+            if self._flying and int(p[1]) != FORCE_DISARM_MAGIC:
+                return R.MAV_RESULT_DENIED
+            self._armed = False
+            if self._flying:
+                self._touchdown()
+            return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_MISSION_START:
+            items = self.server.items()
+            if not items or not self._armed:
+                return R.MAV_RESULT_DENIED
+            first = int(p[0])
+            if 0 < first < len(items):
+                self.server.set_current(first)
+                self._seen_current_revision = self.server.current_revision
+            self._mode = Mode.AUTO
+            if self._flying:
+                self._follower.start(self._state, self.server.current_seq)
+            self._maybe_launch()
+            return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_DO_SET_MODE:
+            mode = mode_from_set_mode(p[0], p[1], p[2], self.config.autopilot)
+            if mode is None:
+                return R.MAV_RESULT_DENIED
+            self._set_mode(mode)
+            return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._set_mode(Mode.RTL)
+            return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if not self.server.set_current(int(p[0])):
+                return R.MAV_RESULT_DENIED
+            self._sync_server()
+            return R.MAV_RESULT_ACCEPTED
+        if cmd in (R.MAV_CMD_REQUEST_MESSAGE, R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            msg_id = int(p[0]) if cmd == R.MAV_CMD_REQUEST_MESSAGE else R.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+            msg = self._build(msg_id) if msg_id in _ON_REQUEST else None
+            if msg is None:
+                return R.MAV_RESULT_DENIED
+            if peer is not None:
+                extra.append(Outgoing(peer, msg))
+            return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id, interval_us = int(p[0]), p[1]
+            if msg_id not in _DEFAULT_INTERVALS:
+                return R.MAV_RESULT_DENIED
+            if interval_us == 0:
+                self._intervals[msg_id] = _DEFAULT_INTERVALS[msg_id]
+            elif interval_us < 0:
+                self._intervals[msg_id] = 0.0
+            else:
+                self._intervals[msg_id] = max(interval_us * 1e-6, self.config.dt)
+            self._next_due[msg_id] = self._sim_time
+            return R.MAV_RESULT_ACCEPTED
+        return R.MAV_RESULT_UNSUPPORTED
+
+
+def _with_time(state: FlightState, t: float) -> FlightState:
+    """``state`` stamped with simulated time ``t`` (s)."""
+    return state if state.time == t else replace(state, time=t)

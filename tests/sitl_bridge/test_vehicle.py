@@ -1,0 +1,195 @@
+"""The vehicle over real loopback sockets, and its synchronous (socket-free) use."""
+import math
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as m2
+
+from conftest import HOME, command, download, free_port, mission_items, recv, upload
+from sitl_bridge.flight_model import FlightParams
+from sitl_bridge.mission_server import Peer
+from sitl_bridge.modes import Mode
+from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig, open_link
+
+SQUARE = [(400.0, 0.0), (400.0, 400.0), (0.0, 400.0)]
+
+
+def config(*endpoints, **kw):
+    kw.setdefault("speedup", 50.0)
+    return VehicleConfig(home=HOME, endpoints=tuple(endpoints), **kw)
+
+
+def test_upload_download_arm_start_and_every_item_reached(gcs_udp):
+    port, gcs = gcs_udp
+    items = mission_items(SQUARE)
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}")) as vehicle:
+        hb = recv(gcs, ["HEARTBEAT"])
+        assert hb is not None and hb.type == m2.MAV_TYPE_FIXED_WING
+        assert not hb.base_mode & m2.MAV_MODE_FLAG_SAFETY_ARMED
+        ack = upload(gcs, items)
+        assert ack is not None and ack.type == m2.MAV_MISSION_ACCEPTED
+        back = download(gcs)
+        assert [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in back] == \
+               [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in items]
+        assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == m2.MAV_RESULT_ACCEPTED
+        hb = recv(gcs, ["HEARTBEAT"], condition=lambda m: m.base_mode & m2.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert hb is not None
+        assert command(gcs, m2.MAV_CMD_MISSION_START, 0.0, 0.0) == m2.MAV_RESULT_ACCEPTED
+        reached = []
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and (not reached or reached[-1] != len(items) - 1):
+            msg = recv(gcs, ["MISSION_ITEM_REACHED"], timeout=2.0)
+            if msg is not None:
+                reached.append(msg.seq)
+        assert reached == [0, 1, 2]
+        current = recv(gcs, ["MISSION_CURRENT"], condition=lambda m: m.mission_state == m2.MISSION_STATE_COMPLETE)
+        assert current is not None and current.total == 3
+        # the flown track passed every waypoint closely (vehicle-side record, tests only); the last one is
+        # reached 5 m (acceptance radius) before the closest approach, so let the vehicle fly on a little
+        t_reached = vehicle.sim_time
+        deadline = time.monotonic() + 5.0
+        while vehicle.sim_time < t_reached + 3.0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        track = vehicle.flown_track
+        for e, n in SQUARE:
+            assert min(math.hypot(p.x - e, p.y - n) for p in track) < 3.0
+        assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0) == m2.MAV_RESULT_DENIED  # in flight
+
+
+def test_telemetry_streams_and_rates(gcs_udp):
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", speedup=20.0)):
+        seen = {}
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            msg = gcs.recv_match(blocking=True, timeout=0.2)
+            if msg is not None:
+                seen.setdefault(msg.get_type(), []).append(msg)
+        for kind in ("HEARTBEAT", "SYS_STATUS", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "HOME_POSITION",
+                     "MISSION_CURRENT", "AUTOPILOT_VERSION"):
+            assert kind in seen, kind
+        gpi = seen["GLOBAL_POSITION_INT"]
+        span = (gpi[-1].time_boot_ms - gpi[0].time_boot_ms) / 1000.0
+        assert span > 5.0
+        assert (len(gpi) - 1) / span == pytest.approx(10.0, rel=0.15)  # per simulated second
+        hb = seen["HEARTBEAT"]
+        assert (len(hb) - 1) / span == pytest.approx(1.0, rel=0.35)
+        assert seen["AUTOPILOT_VERSION"][0].capabilities & m2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        assert seen["AUTOPILOT_VERSION"][0].capabilities & m2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        home = seen["HOME_POSITION"][0]
+        assert (home.latitude, home.longitude) == (round(HOME.lat * 1e7), round(HOME.lon * 1e7))
+        assert gpi[0].lat == round(HOME.lat * 1e7) and gpi[0].relative_alt == 0
+        assert all(m.get_header().srcSystem == 1 for m in gpi)
+
+
+def test_commands_acked(gcs_udp):
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}")):
+        assert recv(gcs, ["HEARTBEAT"]) is not None
+        assert command(gcs, 31999) == m2.MAV_RESULT_UNSUPPORTED
+        assert command(gcs, m2.MAV_CMD_MISSION_START) == m2.MAV_RESULT_DENIED  # no mission, not armed
+        assert command(gcs, m2.MAV_CMD_REQUEST_MESSAGE, float(m2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)) == 0
+        assert recv(gcs, ["AUTOPILOT_VERSION"]) is not None
+        assert command(gcs, m2.MAV_CMD_REQUEST_MESSAGE, 9999.0) == m2.MAV_RESULT_DENIED
+        assert command(gcs, m2.MAV_CMD_SET_MESSAGE_INTERVAL, float(m2.MAVLINK_MSG_ID_ATTITUDE), -1.0) == 0
+        assert upload(gcs, mission_items(SQUARE)).type == m2.MAV_MISSION_ACCEPTED
+        assert command(gcs, m2.MAV_CMD_DO_SET_MISSION_CURRENT, 2.0) == m2.MAV_RESULT_ACCEPTED
+        assert recv(gcs, ["MISSION_CURRENT"], condition=lambda m: m.seq == 2) is not None
+        assert command(gcs, m2.MAV_CMD_DO_SET_MISSION_CURRENT, 7.0) == m2.MAV_RESULT_DENIED
+        gcs.mav.send(m2.MAVLink_mission_set_current_message(1, 1, 1))
+        assert recv(gcs, ["MISSION_CURRENT"], condition=lambda m: m.seq == 1) is not None
+        assert command(gcs, m2.MAV_CMD_DO_SET_MODE, 1.0, 77.0) == m2.MAV_RESULT_DENIED
+        assert command(gcs, m2.MAV_CMD_DO_SET_MODE, float(m2.MAV_MODE_FLAG_AUTO_ENABLED)) == 0
+        assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == 0  # armed in AUTO: launches
+        assert recv(gcs, ["MISSION_ITEM_REACHED"], timeout=10.0, condition=lambda m: m.seq == 2) is not None
+
+
+def test_two_udp_endpoints_and_tcp_server():
+    p1, p2, ptcp = free_port(), free_port(), free_port(socket.SOCK_STREAM)
+    g1 = open_link(f"udpin:127.0.0.1:{p1}", 255, 190, None)
+    g2 = open_link(f"udpin:127.0.0.1:{p2}", 255, 191, None)
+    try:
+        cfg = config(f"udpout:127.0.0.1:{p1}", f"udpout:127.0.0.1:{p2}", f"tcpin:127.0.0.1:{ptcp}")
+        with SimulatedVehicle(cfg):
+            assert recv(g1, ["HEARTBEAT"]) is not None
+            assert recv(g2, ["HEARTBEAT"]) is not None
+            g3 = open_link(f"tcp:127.0.0.1:{ptcp}", 255, 192, None)
+            try:
+                assert command(g3, m2.MAV_CMD_REQUEST_MESSAGE, float(m2.MAVLINK_MSG_ID_HOME_POSITION)) == 0
+                assert recv(g3, ["HOME_POSITION"]) is not None
+                assert upload(g2, mission_items(SQUARE[:1])).type == m2.MAV_MISSION_ACCEPTED
+            finally:
+                g3.close()
+    finally:
+        g1.close()
+        g2.close()
+
+
+def test_garbage_mavlink1_and_floods_do_not_stop_it(gcs_udp):
+    port, gcs = gcs_udp
+    vport = free_port()
+    with SimulatedVehicle(config(f"udpin:127.0.0.1:{vport}")) as vehicle:
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            for blob in (b"\xfd\x09garbage", b"\xfe\x05\x00\x00\x00\x00", bytes(range(256)) * 3, b"", b"\xfd" * 300):
+                raw.sendto(blob, ("127.0.0.1", vport))
+            hb = m2.MAVLink_heartbeat_message(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+            packer = m2.MAVLink(None, 255, 190)
+            frame = hb.pack(packer)
+            for _ in range(5000):
+                raw.sendto(frame, ("127.0.0.1", vport))
+            unknown = bytearray(m2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(packer))
+            unknown[7:10] = (4242).to_bytes(3, "little")  # a message id nobody defines (CRC now wrong too)
+            raw.sendto(bytes(unknown), ("127.0.0.1", vport))
+            client = open_link(f"udpout:127.0.0.1:{vport}", 255, 190, None)
+            try:
+                deadline = time.monotonic() + 10.0
+                result = None
+                while result is None and time.monotonic() < deadline:
+                    result = command(client, m2.MAV_CMD_REQUEST_MESSAGE, float(m2.MAVLINK_MSG_ID_HOME_POSITION),
+                                     timeout=1.0)
+                assert result == m2.MAV_RESULT_ACCEPTED
+            finally:
+                client.close()
+        finally:
+            raw.close()
+        assert vehicle.bad_frames > 0
+
+
+def test_synchronous_use_is_deterministic_for_a_seed():
+    def run(seed):
+        v = SimulatedVehicle(VehicleConfig(home=HOME, seed=seed,
+                                           flight=FlightParams(wind_east=3.0, gust_sigma=1.5)))
+        peer = Peer(255, 190, 0)
+        v.handle_message(m2.MAVLink_mission_count_message(1, 1, 2, 0), peer)
+        for item in mission_items(SQUARE[:2]):
+            v.handle_message(item, peer)
+        assert len(v.mission_items) == 2
+        assert v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0]) == 0
+        assert v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0]) == 0
+        assert v.flying and v.mode == Mode.AUTO
+        v.run_for(40.0)
+        return v
+    a, b, c = run(3), run(3), run(4)
+    assert a.reached == [0, 1] and a.mission_complete
+    ta, tb, tc = a.flown_track, b.flown_track, c.flown_track
+    assert [(p.x, p.y) for p in ta] == [(p.x, p.y) for p in tb]
+    assert (ta[-1].x, ta[-1].y) != (tc[-1].x, tc[-1].y)
+    assert a.sim_time == pytest.approx(40.0)
+
+
+def test_rtl_and_loiter_modes():
+    v = SimulatedVehicle(VehicleConfig(home=HOME))
+    peer = Peer(255, 190, 0)
+    v.handle_message(m2.MAVLink_mission_count_message(1, 1, 1, 0), peer)
+    v.handle_message(mission_items([(3000.0, 0.0)])[0], peer)
+    v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
+    v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
+    v.run_for(20.0)
+    assert v.state.x == pytest.approx(600.0, abs=5.0)
+    assert v.command(m2.MAV_CMD_NAV_RETURN_TO_LAUNCH, [0, 0, 0, 0]) == 0
+    v.run_for(60.0)
+    assert math.hypot(v.state.x, v.state.y) < 80.0
+    assert v.command(m2.MAV_CMD_DO_SET_MODE, [float(m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), 4.0, 3.0, 0]) == 0
+    assert v.mode == Mode.LOITER
