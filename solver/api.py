@@ -1,0 +1,235 @@
+"""``solve(problem, method=...)``: one entry point for every method, one Solution type out."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from solver import cpddp
+from solver.model import rollout, trajectory_cost, waypoint_errors
+from solver.problem import WaypointProblem
+from solver.solution import IterationRecord, Solution
+from solver.warm_start import geometric_warm_start
+
+ProgressCallback = Callable[[IterationRecord], None]
+
+METHODS = ("cpddp", "cpddp-paper", "cddp", "ipopt")
+
+
+@dataclass(frozen=True)
+class CpddpOptions:
+    """Options of the production method (``method="cpddp"``).
+
+    Attributes:
+        max_iterations: iteration limit of one attempt.
+        tolerance: inner convergence: predicted decrease below tolerance * (1 + |merit|).
+        constraint_tolerance_m: waypoint error at which the waypoints count as met, metres.
+        initial_penalty: mu at the start of the augmented Lagrangian.
+        penalty_growth: factor on mu where the waypoint error did not shrink fourfold.
+        max_penalty: cap on mu.
+        globalize: also start from the geometric warm start and keep the better of the two solutions.
+    """
+
+    max_iterations: int = 500
+    tolerance: float = 1e-10
+    constraint_tolerance_m: float = 1e-4
+    initial_penalty: float = 10.0
+    penalty_growth: float = 10.0
+    max_penalty: float = 1e9
+    globalize: bool = True
+
+
+def _checked_controls(problem: WaypointProblem, initial_controls: Optional[np.ndarray]) -> Optional[np.ndarray]:
+    if initial_controls is None:
+        return None
+    controls = np.asarray(initial_controls, dtype=float)
+    if controls.shape != (problem.num_steps,):
+        raise ValueError(f"initial_controls must have shape ({problem.num_steps},), got {controls.shape}")
+    if not np.all(np.isfinite(controls)):
+        raise ValueError("initial_controls must be finite")
+    return np.clip(controls, -problem.accel_limit_m_s2, problem.accel_limit_m_s2)
+
+
+def build_solution(
+    problem: WaypointProblem,
+    controls: np.ndarray,
+    segment_times: np.ndarray,
+    *,
+    iterations: int,
+    converged: bool,
+    status: str,
+    history: list[IterationRecord],
+    method: str,
+    solve_time_s: float = 0.0,
+) -> Solution:
+    """A Solution whose states are the rollout of ``controls`` and ``segment_times`` (never a solver copy)."""
+    n = problem.nodes_per_segment
+    controls = np.ascontiguousarray(controls, dtype=float)
+    segment_times = np.ascontiguousarray(segment_times, dtype=float)
+    states = rollout(problem.start_array, controls, segment_times, n, float(problem.speed_m_s))
+    dt = np.repeat(segment_times / n, n)
+    times = np.concatenate([[0.0], np.cumsum(dt)])
+    cost = trajectory_cost(
+        states, controls, segment_times, n, problem.target_array,
+        float(problem.terminal_weight), float(problem.control_weight),
+    )
+    return Solution(
+        states=states,
+        controls=controls,
+        times=times,
+        segment_times=segment_times,
+        waypoint_nodes=problem.waypoint_nodes,
+        cost=float(cost),
+        iterations=int(iterations),
+        converged=bool(converged and np.isfinite(cost)),
+        status=status,
+        history=history,
+        method=method,
+        waypoint_errors_m=waypoint_errors(states, problem.waypoint_array, n),
+        solve_time_s=solve_time_s,
+    )
+
+
+def history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, start: int, stop: int) -> list[IterationRecord]:
+    return [
+        IterationRecord(
+            iteration=i,
+            cost=float(hist_cost[i]),
+            constraint_violation_m=float(hist_viol[i]),
+            segment_times_s=hist_times[i].copy(),
+            step_size=float(hist_alpha[i]),
+            penalty=float(hist_mu[i]),
+        )
+        for i in range(start, stop)
+    ]
+
+
+def _cpddp_attempt(
+    problem: WaypointProblem,
+    controls: np.ndarray,
+    segment_times: np.ndarray,
+    opts: CpddpOptions,
+    callback: Optional[ProgressCallback],
+) -> Solution:
+    """One local C-PDDP solve from (controls, segment_times)."""
+    n = problem.nodes_per_segment
+    num_wp = len(problem.waypoints)
+    num_segments = problem.num_segments
+    bounds = problem.time_bounds
+    states = np.empty((problem.num_steps + 1, 3))
+    controls = controls.astype(float).copy()
+    times = np.clip(segment_times.astype(float), bounds[:, 0], bounds[:, 1])
+    lam = np.zeros((num_wp, 2))
+    mu = np.full(num_wp, float(opts.initial_penalty))
+    prev_err = np.full(num_wp, np.inf)
+    scalars = np.zeros(cpddp.NUM_SCALARS)
+    ints = np.zeros(cpddp.NUM_INTS, dtype=np.int64)
+    ints[cpddp.I_NEEDS_ROLLOUT] = 1
+    options = np.array(
+        [opts.max_iterations, opts.tolerance, opts.constraint_tolerance_m, opts.penalty_growth,
+         opts.max_penalty, 1e-9, 1e10],
+        dtype=float,
+    )
+    rows = opts.max_iterations + 1
+    hist_cost = np.zeros(rows)
+    hist_viol = np.zeros(rows)
+    hist_times = np.zeros((rows, num_segments))
+    hist_alpha = np.zeros(rows)
+    hist_mu = np.zeros(rows)
+    wp = problem.waypoint_array
+    args = (
+        problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
+        float(problem.accel_limit_m_s2), np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
+        float(problem.terminal_weight), float(problem.control_weight),
+        states, controls, times, lam, mu, prev_err, scalars, ints, options,
+        hist_cost, hist_viol, hist_times, hist_alpha, hist_mu,
+    )
+    status = cpddp.RUNNING
+    if callback is None:
+        status = cpddp.run(*args, opts.max_iterations + 1)
+    else:
+        while status == cpddp.RUNNING:
+            done = int(ints[cpddp.I_ITER])
+            status = cpddp.run(*args, done + 1)
+            for record in history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, done, int(ints[cpddp.I_ITER])):
+                callback(record)
+    iterations = int(ints[cpddp.I_ITER])
+    return build_solution(
+        problem, controls, times,
+        iterations=iterations,
+        converged=status == cpddp.CONVERGED,
+        status=cpddp.STATUS_TEXT[status],
+        history=history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, 0, iterations),
+        method="cpddp",
+    )
+
+
+def _better(a: Solution, b: Solution) -> Solution:
+    """The preferred of two attempts: converged beats not converged, then lower cost."""
+    if a.converged != b.converged:
+        return a if a.converged else b
+    return a if a.cost <= b.cost else b
+
+
+def _solve_cpddp(
+    problem: WaypointProblem, controls: Optional[np.ndarray], callback: Optional[ProgressCallback], **options
+) -> Solution:
+    """Globalized C-PDDP.
+
+    With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
+    better. Without one: start from the geometric warm start (the default initialization) and, if that
+    attempt fails and ``globalize`` is on, from zero controls at the problem's time guess.
+    """
+    opts = CpddpOptions(**options)
+    zeros = np.zeros(problem.num_steps)
+    if controls is None and not opts.globalize:
+        return _cpddp_attempt(problem, zeros, problem.time_guess, opts, callback)
+    warm = geometric_warm_start(problem) if opts.globalize or controls is None else None
+    if controls is None:
+        best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
+        if not best.converged:
+            best = _better(best, _cpddp_attempt(problem, zeros, problem.time_guess, opts, callback))
+        return best
+    best = _cpddp_attempt(problem, controls, problem.time_guess, opts, callback)
+    if warm is not None:
+        best = _better(best, _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback))
+    return best
+
+
+def solve(
+    problem: WaypointProblem,
+    method: str = "cpddp",
+    initial_controls: Optional[np.ndarray] = None,
+    callback: Optional[ProgressCallback] = None,
+    **options,
+) -> Solution:
+    """Solve ``problem`` with ``method`` from ``initial_controls`` (K,).
+
+    Without ``initial_controls`` the default method starts from its geometric warm start; the others start
+    from zero controls (the paper's uncontrolled initial guess) at the problem's segment time guess.
+
+    Methods: ``"cpddp"`` (default, exact waypoints), ``"cpddp-paper"`` (the paper's Algorithm 1, stabilized),
+    ``"cddp"`` (fixed-time baseline), ``"ipopt"`` (CasADi + IPOPT reference; needs the ``reference`` extra).
+    ``callback`` receives an IterationRecord per iteration (DDP methods). Numerical failure never raises:
+    the Solution has ``converged=False`` and a ``status`` saying why. Bad arguments raise ValueError.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    controls = _checked_controls(problem, initial_controls)
+    started = time.perf_counter()
+    if method == "cpddp":
+        solution = _solve_cpddp(problem, controls, callback, **options)
+    elif method in ("cpddp-paper", "cddp"):
+        from solver.paper_cpddp import solve_paper
+
+        guess = np.zeros(problem.num_steps) if controls is None else controls
+        solution = solve_paper(problem, guess, free_time=method == "cpddp-paper", callback=callback, **options)
+    else:
+        from solver.ipopt_reference import solve_ipopt
+
+        guess = np.zeros(problem.num_steps) if controls is None else controls
+        solution = solve_ipopt(problem, guess, **options)
+    elapsed = time.perf_counter() - started
+    return Solution(**{**solution.__dict__, "solve_time_s": elapsed, "method": method})

@@ -1,0 +1,110 @@
+"""Independent reference: the same discrete problem solved by CasADi + IPOPT (``method="ipopt"``).
+
+Direct multiple shooting over exactly the project's discretization: decision variables are every node's
+state (K+1, 3), every control (K,) and every segment time (S,); the Euler steps, the start state and the
+waypoints (position at node (j+1)*n) are hard equality constraints; controls and times are bounded; the
+objective is J (the terminal heading error wrapped with atan2). IPOPT uses exact second derivatives.
+
+CasADi is an optional dependency: ``pip install .[reference]``.
+"""
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+import numpy as np
+
+from solver.model import rollout
+from solver.problem import WaypointProblem
+from solver.solution import Solution
+
+
+def _import_casadi():
+    try:
+        import casadi  # noqa: PLC0415
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise ImportError("method='ipopt' needs CasADi: pip install 'wayfinder[reference]'") from exc
+    return casadi
+
+
+class IpoptReference:
+    """The NLP of one problem, built once, solvable from many initial guesses.
+
+    Building the symbolic problem is excluded from :meth:`solve`'s reported time, so benchmarks compare
+    solver against solver.
+    """
+
+    def __init__(self, problem: WaypointProblem, *, tol: float = 1e-10, max_iter: int = 3000) -> None:
+        ca = _import_casadi()
+        self.problem = problem
+        p = problem
+        n, num_steps, num_segments = p.nodes_per_segment, p.num_steps, p.num_segments
+        speed = float(p.speed_m_s)
+        x = ca.SX.sym("x", 3, num_steps + 1)
+        a = ca.SX.sym("a", num_steps)
+        theta = ca.SX.sym("theta", num_segments)
+        constraints = [x[:, 0] - ca.DM(p.start_array)]
+        energy = 0
+        for k in range(num_steps):
+            h = theta[k // n] / n
+            psi = x[2, k]
+            nxt = x[:, k] + h * ca.vertcat(speed * ca.cos(psi), speed * ca.sin(psi), a[k] / speed)
+            constraints.append(x[:, k + 1] - nxt)
+            energy += 0.5 * p.control_weight * a[k] ** 2 * h
+        for j, (wx, wy) in enumerate(p.waypoint_array):
+            node = (j + 1) * n
+            constraints.append(x[:2, node] - ca.DM([wx, wy]))
+        tx, ty, tpsi = p.target_array
+        heading_error = ca.atan2(ca.sin(x[2, num_steps] - tpsi), ca.cos(x[2, num_steps] - tpsi))
+        terminal = 0.5 * p.terminal_weight * (
+            (x[0, num_steps] - tx) ** 2 + (x[1, num_steps] - ty) ** 2 + heading_error**2
+        )
+        decision = ca.vertcat(ca.reshape(x, -1, 1), a, theta)
+        g = ca.vertcat(*constraints)
+        options = {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.tol": tol,
+            "ipopt.max_iter": max_iter,
+        }
+        self._solver = ca.nlpsol("wayfinder_reference", "ipopt", {"x": decision, "f": terminal + energy, "g": g}, options)
+        bounds = p.time_bounds
+        inf = np.inf
+        self._lbx = np.concatenate([np.full(3 * (num_steps + 1), -inf), np.full(num_steps, -p.accel_limit_m_s2), bounds[:, 0]])
+        self._ubx = np.concatenate([np.full(3 * (num_steps + 1), inf), np.full(num_steps, p.accel_limit_m_s2), bounds[:, 1]])
+        self._num_constraints = int(g.shape[0])
+
+    def solve(self, initial_controls: np.ndarray, initial_times: Optional[np.ndarray] = None) -> Solution:
+        """Solve from ``initial_controls`` (K,) and ``initial_times`` (S,) (default: the problem's guess)."""
+        from solver.api import build_solution  # noqa: PLC0415 (avoid an import cycle)
+
+        p = self.problem
+        times = p.time_guess if initial_times is None else np.asarray(initial_times, dtype=float)
+        controls = np.clip(np.asarray(initial_controls, dtype=float), -p.accel_limit_m_s2, p.accel_limit_m_s2)
+        states = rollout(p.start_array, controls, times, p.nodes_per_segment, float(p.speed_m_s))
+        x0 = np.concatenate([states.reshape(-1), controls, times])
+        started = time.perf_counter()
+        result = self._solver(x0=x0, lbx=self._lbx, ubx=self._ubx, lbg=0.0, ubg=0.0)
+        elapsed = time.perf_counter() - started
+        stats = self._solver.stats()
+        w = np.asarray(result["x"]).ravel()
+        num_steps = p.num_steps
+        offset = 3 * (num_steps + 1)
+        solved_controls = np.clip(w[offset:offset + num_steps], -p.accel_limit_m_s2, p.accel_limit_m_s2)
+        solved_times = np.clip(w[offset + num_steps:], p.time_bounds[:, 0], p.time_bounds[:, 1])
+        return build_solution(
+            p, solved_controls, solved_times,
+            iterations=int(stats.get("iter_count", 0)),
+            converged=bool(stats.get("success", False)),
+            status=f"IPOPT: {stats.get('return_status', 'unknown')}",
+            history=[],
+            method="ipopt",
+            solve_time_s=elapsed,
+        )
+
+
+def solve_ipopt(problem: WaypointProblem, initial_controls: np.ndarray, **options) -> Solution:
+    """Build and solve the reference NLP (options: ``tol``, ``max_iter``, ``initial_times``)."""
+    initial_times = options.pop("initial_times", None)
+    return IpoptReference(problem, **options).solve(initial_controls, initial_times)

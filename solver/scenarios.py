@@ -1,0 +1,84 @@
+"""The paper's scenarios (Zheng et al., Aerospace 2024, 11, 420) as ready problems.
+
+Shared settings (Tables 1-3): start (0 m, 0 m, 0 deg), target (450 m, 450 m, 45 deg), V = 30 m/s,
+a_max = 30 m/s^2, W_N = 15 I3, R = 1, bounds [5, 20] s, N = 270 nodes in all.
+
+Scenario 1 (Table 2) lists five waypoints 70-100 m apart with a 13.5 s guess per segment. Read literally
+(one trajectory through all five, six segments) it has no sensible solution at 30 m/s with a 5 s minimum per
+segment (150 m of flight between waypoints 70-100 m apart forces loops). The paper's own text ("in all five
+cases ... one large deflection", Figure 2 with one curve per case) reads it as five separate cases with one
+waypoint each; both readings are shipped.
+"""
+from __future__ import annotations
+
+import math
+
+from solver.problem import WaypointProblem
+
+START = (0.0, 0.0, 0.0)
+TARGET = (450.0, 450.0, math.radians(45.0))
+TOTAL_NODES = 270
+COMMON = dict(speed_m_s=30.0, accel_limit_m_s2=30.0, terminal_weight=15.0, control_weight=1.0,
+              segment_time_bounds_s=(5.0, 20.0))
+
+SCENARIO1_WAYPOINTS = ((80.0, 250.0), (150.0, 250.0), (250.0, 250.0), (350.0, 250.0), (420.0, 250.0))
+SCENARIO2_WAYPOINTS = ((90.0, 180.0), (360.0, 270.0))
+
+
+def scenario2() -> WaypointProblem:
+    """Scenario 2 (Table 3): two waypoints, three segments of 90 nodes, guess 9 s each."""
+    return WaypointProblem(
+        start=START, target=TARGET, waypoints=list(SCENARIO2_WAYPOINTS), segment_time_guess_s=9.0,
+        nodes_per_segment=TOTAL_NODES // 3, **COMMON,
+    )
+
+
+def scenario1_cases() -> list[WaypointProblem]:
+    """Scenario 1 as the paper's text reads it: five cases, one waypoint each, two segments of 135 nodes."""
+    return [
+        WaypointProblem(
+            start=START, target=TARGET, waypoints=[wp], segment_time_guess_s=13.5,
+            nodes_per_segment=TOTAL_NODES // 2, **COMMON,
+        )
+        for wp in SCENARIO1_WAYPOINTS
+    ]
+
+
+def scenario1_literal() -> WaypointProblem:
+    """Scenario 1 read literally: all five waypoints in one trajectory, six segments of 45 nodes."""
+    return WaypointProblem(
+        start=START, target=TARGET, waypoints=list(SCENARIO1_WAYPOINTS), segment_time_guess_s=13.5,
+        nodes_per_segment=TOTAL_NODES // 6, **COMMON,
+    )
+
+
+def random_problem(
+    rng, num_waypoints: int, *, nodes_per_segment: int = 60, speed_m_s: float = 30.0, accel_limit_m_s2: float = 30.0
+) -> WaypointProblem:
+    """A seeded random problem with sensible geometry, for tests and benchmarks.
+
+    Legs are 150-350 m long and turn by up to 100 degrees from the previous leg; the target heading is within
+    60 degrees of the last leg. Each segment's time is bounded below by its straight-line time and above by
+    that plus a full turn plus 5 s; the guess is 1.2x the straight-line time. ``rng`` is a numpy Generator.
+    """
+    course = rng.uniform(-math.pi, math.pi)
+    start = (0.0, 0.0, course)
+    points = [(0.0, 0.0)]
+    heading = course
+    for _ in range(num_waypoints + 1):
+        heading += rng.uniform(-math.radians(100.0), math.radians(100.0))
+        length = rng.uniform(150.0, 350.0)
+        x, y = points[-1]
+        points.append((x + length * math.cos(heading), y + length * math.sin(heading)))
+    target = (*points[-1], heading + rng.uniform(-math.radians(60.0), math.radians(60.0)))
+    full_turn_s = 2.0 * math.pi * speed_m_s / accel_limit_m_s2
+    bounds, guesses = [], []
+    for (x0, y0), (x1, y1) in zip(points[:-1], points[1:]):
+        straight_s = math.hypot(x1 - x0, y1 - y0) / speed_m_s
+        bounds.append((straight_s, straight_s + full_turn_s + 5.0))
+        guesses.append(1.2 * straight_s)
+    return WaypointProblem(
+        start=start, target=target, waypoints=points[1:-1], segment_time_guess_s=guesses,
+        segment_time_bounds_s=bounds, nodes_per_segment=nodes_per_segment, speed_m_s=speed_m_s,
+        accel_limit_m_s2=accel_limit_m_s2, terminal_weight=15.0, control_weight=1.0,
+    )

@@ -1,0 +1,80 @@
+"""What a solve returns: the timed trajectory, how it was reached, and how good it is."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One solver iteration.
+
+    Attributes:
+        iteration: 0-based iteration index.
+        cost: J of the current iterate (no penalty terms).
+        constraint_violation_m: max waypoint distance of the current iterate, metres.
+        segment_times_s: current segment times, shape (S,).
+        step_size: accepted line-search step alpha (0 when no step was taken, e.g. a multiplier update).
+        penalty: largest waypoint penalty weight mu in use.
+    """
+
+    iteration: int
+    cost: float
+    constraint_violation_m: float
+    segment_times_s: np.ndarray
+    step_size: float
+    penalty: float
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solved (or attempted) waypoint problem.
+
+    ``states`` is exactly the Euler rollout of ``controls`` with ``segment_times`` from the problem's start.
+
+    Attributes:
+        states: (K+1, 3) nodes (x_m, y_m, psi_rad).
+        controls: (K,) lateral accelerations, m/s^2.
+        times: (K+1,) time of each node, seconds from the start.
+        segment_times: (S,) flight time of each segment, seconds.
+        waypoint_nodes: (S-1,) node index of each waypoint.
+        cost: J of the returned trajectory (terminal cost + control energy, no penalty terms).
+        iterations: iterations used (over all attempts of a globalized solve, the winning attempt's).
+        converged: whether the method's convergence test was met.
+        status: the reason the solve ended, in words.
+        history: per-iteration records of the returned attempt.
+        method: the method that produced this solution.
+        waypoint_errors_m: (S-1,) distance from each waypoint to its node, metres.
+        solve_time_s: wall time of the solve, seconds.
+    """
+
+    states: np.ndarray
+    controls: np.ndarray
+    times: np.ndarray
+    segment_times: np.ndarray
+    waypoint_nodes: np.ndarray
+    cost: float
+    iterations: int
+    converged: bool
+    status: str
+    history: list[IterationRecord] = field(default_factory=list)
+    method: str = ""
+    waypoint_errors_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    solve_time_s: float = 0.0
+
+    @property
+    def max_waypoint_error_m(self) -> float:
+        """Largest waypoint error in metres (0 without waypoints)."""
+        return float(self.waypoint_errors_m.max()) if self.waypoint_errors_m.size else 0.0
+
+    @property
+    def total_time_s(self) -> float:
+        """Total flight time, seconds."""
+        return float(self.segment_times.sum())
+
+    @property
+    def control_energy(self) -> float:
+        """sum_k 1/2 a_k^2 dt_k (m^2/s^3): the lateral-acceleration energy without the weight R."""
+        dt = np.diff(self.times)
+        return float(0.5 * np.sum(self.controls**2 * dt))
