@@ -603,25 +603,41 @@ class VehicleLink:
     def set_current(self, seq: int) -> None:
         """Make item ``seq`` (0-based, home excluded) current.
 
-        MAV_CMD_DO_SET_MISSION_CURRENT first; if the vehicle does not support it (or never answers),
-        MISSION_SET_CURRENT, confirmed by a MISSION_CURRENT carrying the new seq.
+        Sends MAV_CMD_DO_SET_MISSION_CURRENT; done on its COMMAND_ACK ACCEPTED or on a MISSION_CURRENT carrying
+        the new seq (which the protocol makes the vehicle broadcast on success). A vehicle answering
+        UNSUPPORTED gets the legacy MISSION_SET_CURRENT instead; one that does not answer at all gets both on
+        every retry. Any other refusal raises CommandRejected.
         """
         wire_seq = seq + 1 if self.info.home_at_seq0 else seq
-        try:
-            self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, float(wire_seq))
-            return
-        except CommandRejected as error:
-            if error.result != mavlink.MAV_RESULT_UNSUPPORTED:
-                raise
-        except LinkTimeout:
-            pass
-        for _ in range(self.max_retries + 1):
-            self._conn.mav.mission_set_current_send(self.info.system_id, self.info.component_id, wire_seq)
+        command = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+        use_command, use_message = True, False
+        self._status_text = None
+        for confirmation in range(self.max_retries + 1):
+            if use_command:
+                self._conn.mav.command_long_send(self.info.system_id, self.info.component_id, command,
+                                                 confirmation, float(wire_seq), 0, 0, 0, 0, 0, 0)
+            if use_message:
+                self._conn.mav.mission_set_current_send(self.info.system_id, self.info.component_id, wire_seq)
             deadline = time.monotonic() + self.ack_timeout_s
-            while (msg := self._next(("MISSION_CURRENT",), deadline)) is not None:
-                if msg.seq == wire_seq:
+            while (msg := self._next(("COMMAND_ACK", "MISSION_CURRENT"), deadline)) is not None:
+                if msg.get_type() == "MISSION_CURRENT":
+                    if msg.seq == wire_seq:
+                        return
+                    continue
+                if msg.command != command or msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                    continue
+                if msg.result == mavlink.MAV_RESULT_ACCEPTED:
                     return
-        raise LinkTimeout(f"set current item {seq}", f"MISSION_CURRENT with seq {wire_seq}",
+                if msg.result != mavlink.MAV_RESULT_UNSUPPORTED:
+                    raise CommandRejected(_enum_name("MAV_CMD", command), _enum_name("MAV_RESULT", msg.result),
+                                          result=msg.result, status_text=self._status_text)
+                if use_command:
+                    use_command, use_message = False, True
+                    self._conn.mav.mission_set_current_send(self.info.system_id, self.info.component_id,
+                                                            wire_seq)
+                    deadline = time.monotonic() + self.ack_timeout_s
+            use_message = True
+        raise LinkTimeout(f"set current item {seq}", f"COMMAND_ACK or MISSION_CURRENT with seq {wire_seq}",
                           self.max_retries + 1, self.ack_timeout_s)
 
     # ----------------------------------------------------------------- commands

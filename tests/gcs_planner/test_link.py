@@ -331,6 +331,26 @@ def test_set_current_falls_back_to_mission_set_current() -> None:
         assert "MISSION_SET_CURRENT" in vehicle.received_types
 
 
+def test_set_current_on_a_vehicle_that_ignores_the_command() -> None:
+    ignored = frozenset({mavlink.MAV_CMD_DO_SET_MISSION_CURRENT})
+    with FakeVehicle(Behaviour(ignore_commands=ignored)) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
+        gcs.upload_mission(waypoints(5))
+        started = time.monotonic()
+        gcs.set_current(2)
+        assert time.monotonic() - started < 2 * link.ACK_TIMEOUT_S
+        assert vehicle.current_seq == 2
+
+
+def test_command_with_no_answer_times_out() -> None:
+    ignored = frozenset({mavlink.MAV_CMD_MISSION_START})
+    with FakeVehicle(Behaviour(ignore_commands=ignored)) as vehicle, \
+            link.connect(vehicle.url, timeout_s=5, **FAST) as gcs:
+        with pytest.raises(LinkTimeout, match="MAV_CMD_MISSION_START failed: no COMMAND_ACK"):
+            gcs.start_mission()
+    confirmations = [c for c, _ in vehicle.commands if c == mavlink.MAV_CMD_MISSION_START]
+    assert len(confirmations) == 1 + link.MAX_RETRIES
+
+
 def test_refused_command_is_a_named_error() -> None:
     denied = {mavlink.MAV_CMD_COMPONENT_ARM_DISARM: mavlink.MAV_RESULT_DENIED}
     with FakeVehicle(Behaviour(command_results=denied)) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:

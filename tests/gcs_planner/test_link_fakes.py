@@ -62,6 +62,8 @@ class Behaviour:
     max_rerequests: int = 20
     command_results: dict[int, int] = field(default_factory=dict)
     """COMMAND_LONG command -> MAV_RESULT to answer (default ACCEPTED)."""
+    ignore_commands: frozenset[int] = frozenset()
+    """COMMAND_LONG commands never answered (a vehicle that drops what it does not know)."""
     answer_mission_set_current: bool = True
     heartbeat_period_s: float = 0.2
 
@@ -286,6 +288,8 @@ class FakeVehicle:
     def _on_command(self, msg) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         self.commands.append((msg.command, params))
+        if msg.command in self.behaviour.ignore_commands:
+            return
         result = self.behaviour.command_results.get(msg.command, mavlink.MAV_RESULT_ACCEPTED)
         if msg.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT and result == mavlink.MAV_RESULT_ACCEPTED:
             self.current_seq = int(msg.param1)

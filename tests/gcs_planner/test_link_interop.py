@@ -1,0 +1,115 @@
+"""gcs_planner.link against MAVSDK's MissionRawServer: the vehicle side of the mission protocol, written by others.
+
+mavsdk 4.x is a ctypes binding of the MAVSDK C++ library (libcmavsdk.so inside the wheel; there is no separate
+mavsdk_server process any more). A ``Mavsdk`` configured with ``ComponentType.AUTOPILOT`` heartbeats as an
+autopilot (MAV_AUTOPILOT_GENERIC) and its server component carries the MissionRawServer plugin.
+"""
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from dataclasses import replace
+
+import pytest
+
+from gcs_planner import link
+from gcs_planner.mission import MissionItem
+
+mavsdk = pytest.importorskip("mavsdk")
+from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
+
+mavlink = link.mavlink
+pytestmark = [pytest.mark.interop, pytest.mark.timeout(60)]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class MavsdkVehicle:
+    """MAVSDK as an autopilot on ``udpin://127.0.0.1:<port>``, recording what its MissionRawServer receives."""
+
+    def __init__(self) -> None:
+        self.port = _free_udp_port()
+        self.url = f"udpout:127.0.0.1:{self.port}"
+        self.incoming: list[tuple[object, list]] = []
+        self.cleared: list[int] = []
+        self._event = threading.Event()
+
+    def __enter__(self) -> MavsdkVehicle:
+        config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.AUTOPILOT)
+        self.sdk = mavsdk.Mavsdk(config)
+        result = self.sdk.add_any_connection(f"udpin://127.0.0.1:{self.port}")
+        assert result == mavsdk.ConnectionResult.SUCCESS, result
+        self.server = MissionRawServer(self.sdk.server_component())
+        self.server.subscribe_incoming_mission(self._on_mission)
+        self.server.subscribe_clear_all(lambda mission_type, _ud: self.cleared.append(mission_type))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.sdk.destroy()
+
+    def _on_mission(self, result, plan, _user_data) -> None:
+        self.incoming.append((result, list(plan.mission_items)))
+        self._event.set()
+
+    def wait_mission(self, timeout_s: float = 5.0) -> list[MissionItem]:
+        assert self._event.wait(timeout_s), "MissionRawServer reported no incoming mission"
+        result, items = self.incoming[-1]
+        assert result.name == "SUCCESS", result
+        return [MissionItem(seq=i.seq, frame=i.frame, command=i.command, current=i.current,
+                            autocontinue=i.autocontinue, param1=i.param1, param2=i.param2, param3=i.param3,
+                            param4=i.param4, x=i.x, y=i.y, z=i.z, mission_type=i.mission_type) for i in items]
+
+
+def _realistic_mission() -> list[MissionItem]:
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    items = [
+        MissionItem(0, rel, mavlink.MAV_CMD_NAV_TAKEOFF, current=1, param1=15.0, param4=float("nan"),
+                    x=473977418, y=85455939, z=40.0),
+        MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, param1=0.0, param2=22.5,
+                    param3=-1.0),
+    ]
+    for k in range(12):
+        items.append(MissionItem(len(items), rel, mavlink.MAV_CMD_NAV_WAYPOINT, param2=5.0,
+                                 x=473977418 + 1031 * k, y=85455939 + 977 * (k % 3), z=60.0 + 0.5 * k))
+    items.append(MissionItem(len(items), rel, mavlink.MAV_CMD_NAV_LOITER_TIME, param1=30.0, param3=-80.0,
+                             x=473990000, y=85460000, z=70.0))
+    items.append(MissionItem(len(items), mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_JUMP, param1=2.0,
+                             param2=1.0))
+    items.append(MissionItem(len(items), mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_NAV_LAND,
+                             param4=float("nan"), x=473977418, y=85455939, z=488.25))
+    return items
+
+
+def test_upload_and_verify_against_mavsdk_mission_raw_server() -> None:
+    items = _realistic_mission()
+    with MavsdkVehicle() as vehicle, link.connect(vehicle.url, timeout_s=10) as gcs:
+        assert gcs.info.autopilot == mavlink.MAV_AUTOPILOT_GENERIC and not gcs.info.home_at_seq0
+        result = gcs.upload_and_verify(items)
+        received = vehicle.wait_mission()
+    # what MAVSDK received, item by item, every field (current included: it stores what was sent)
+    assert len(received) == len(items)
+    assert link.first_difference(items, received) is None
+    assert [r.current for r in received] == [i.current for i in items]
+    # and what our download read back from it
+    assert link.first_difference(items, result.downloaded.items) is None
+    assert result.upload.requests == len(items) and result.upload.rerequests == 0
+
+
+def test_large_upload_clear_and_set_current_against_mavsdk() -> None:
+    base = _realistic_mission()[2:14]
+    items = [replace(base[k % len(base)], seq=k, x=base[k % len(base)].x + k) for k in range(400)]
+    with MavsdkVehicle() as vehicle, link.connect(vehicle.url, timeout_s=10) as gcs:
+        started = time.monotonic()
+        gcs.upload_and_verify(items)
+        elapsed = time.monotonic() - started
+        assert link.first_difference(items, vehicle.wait_mission()) is None
+        # MAVSDK does not answer MAV_CMD_DO_SET_MISSION_CURRENT; the MISSION_SET_CURRENT fallback works
+        gcs.set_current(5)
+        gcs.clear_mission()
+        assert vehicle.cleared == [mavlink.MAV_MISSION_TYPE_MISSION]
+    assert elapsed < 2.0
