@@ -1,0 +1,132 @@
+"""``sitl-bridge``: run the simulated fixed-wing on one or more MAVLink endpoints.
+
+    sitl-bridge --connect udpout:127.0.0.1:14550 [--connect ...] --home LAT,LON,ALT [--speedup N]
+                [--wind SPEED,FROM_DEG] [--gust SIGMA] [--seed N] [--signing-key-file PATH] [--duration S]
+
+User mistakes give one line on stderr and exit status 2; no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+
+from sitl_bridge.flight_model import FlightParams, wind_from_compass
+from sitl_bridge.local_frame import Home
+from sitl_bridge.signing import SigningKeyError, load_signing_key
+from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+_SCHEMES = ("udpout:", "udpin:", "udp:", "tcp:", "tcpin:")
+
+
+class UsageError(Exception):
+    """A user mistake, reported as one line."""
+
+
+def _floats(text: str, n: int, what: str) -> list[float]:
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{what} must be {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def parse_home(text: str) -> Home:
+    """LAT,LON,ALT (deg, deg, m AMSL) -> Home."""
+    lat, lon, alt = _floats(text, 3, "--home")
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise UsageError(f"--home latitude/longitude out of range: {text!r}")
+    return Home(lat, lon, alt)
+
+
+def parse_wind(text: str) -> tuple[float, float]:
+    """SPEED,FROM_DEG (m/s, compass degrees the wind blows from) -> (east, north) m/s."""
+    speed, from_deg = _floats(text, 2, "--wind")
+    if speed < 0:
+        raise UsageError(f"--wind speed must not be negative: {text!r}")
+    return wind_from_compass(speed, from_deg)
+
+
+def _endpoint(text: str) -> str:
+    if not text.startswith(_SCHEMES) or text.count(":") != 2:
+        raise UsageError(f"--connect must look like udpout:HOST:PORT, udpin:, tcp: or tcpin:, got {text!r}")
+    return text
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sitl-bridge", description="Simulated fixed-wing vehicle speaking MAVLink 2.")
+    p.add_argument("--connect", action="append", required=True, metavar="URL",
+                   help="endpoint (repeatable): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT")
+    p.add_argument("--home", required=True, metavar="LAT,LON,ALT", help="home: degrees, degrees, metres AMSL")
+    p.add_argument("--speedup", type=float, default=1.0, help="simulated/wall time ratio (0 = as fast as possible)")
+    p.add_argument("--wind", default="0,0", metavar="SPEED,FROM_DEG", help="steady wind, m/s and compass degrees")
+    p.add_argument("--gust", type=float, default=0.0, metavar="SIGMA", help="gust standard deviation, m/s")
+    p.add_argument("--seed", type=int, default=0, help="random seed (gusts)")
+    p.add_argument("--signing-key-file", metavar="PATH", help="accept only MAVLink 2 messages signed with this key")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S wall-clock seconds")
+    p.add_argument("--launch-heading", type=float, default=90.0, metavar="DEG",
+                   help="compass heading when leaving the launch tube (default 90 = east)")
+    p.add_argument("--launch-altitude", type=float, default=0.0, metavar="M", help="metres above home at launch")
+    return p
+
+
+def config_from_args(args: argparse.Namespace) -> VehicleConfig:
+    """A VehicleConfig from parsed arguments (raises UsageError)."""
+    home = parse_home(args.home)
+    wind_e, wind_n = parse_wind(args.wind)
+    if math.isnan(args.speedup) or args.speedup < 0:
+        raise UsageError(f"--speedup must be >= 0, got {args.speedup}")
+    if args.gust < 0:
+        raise UsageError("--gust must not be negative")
+    if args.duration is not None and args.duration <= 0:
+        raise UsageError("--duration must be positive")
+    key = None
+    if args.signing_key_file:
+        try:
+            key = load_signing_key(args.signing_key_file)
+        except SigningKeyError as exc:
+            raise UsageError(str(exc)) from None
+    flight = FlightParams(wind_east=wind_e, wind_north=wind_n, gust_sigma=args.gust)
+    return VehicleConfig(home=home, endpoints=tuple(_endpoint(c) for c in args.connect), speedup=args.speedup,
+                         seed=args.seed, flight=flight, signing_key=key,
+                         launch_heading=math.radians(90.0 - args.launch_heading),
+                         launch_altitude=args.launch_altitude)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``sitl-bridge``; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed its one-line usage error
+        return int(exc.code or 0)
+    try:
+        config = config_from_args(args)
+        vehicle = SimulatedVehicle(config)
+        try:
+            vehicle.open()
+        except OSError as exc:
+            raise UsageError(f"cannot open endpoint: {exc.strerror or exc}") from None
+    except UsageError as exc:
+        print(f"sitl-bridge: error: {exc}", file=sys.stderr)
+        return 2
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: vehicle.request_stop())
+    print(f"sitl-bridge: vehicle at {config.home.lat:.7f},{config.home.lon:.7f},{config.home.alt:.1f} on "
+          f"{', '.join(config.endpoints)} (speedup {config.speedup:g})", file=sys.stderr)
+    try:
+        vehicle.run_until_stopped(args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        vehicle.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
