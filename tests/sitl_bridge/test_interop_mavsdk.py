@@ -1,0 +1,76 @@
+"""Interoperability with MAVSDK (the native ``mavsdk`` 4.x binding, a MAVLink client nobody here wrote).
+
+MAVSDK listens on a free loopback UDP port; the vehicle sends to it (udpout), as PX4/ArduPilot SITL do.
+The vehicle reports MAV_AUTOPILOT_GENERIC, which MAVSDK treats with PX4 conventions (mission mode via
+DO_SET_MODE main/sub mode), so this also exercises that path.
+"""
+import asyncio
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as m2
+
+from conftest import HOME, free_port, mission_items
+from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem  # noqa: E402
+
+POINTS = [(300.0, 0.0), (300.0, 300.0), (0.0, 300.0)]
+
+
+def raw_items():
+    """MAVSDK MissionItems identical to our MISSION_ITEM_INT waypoints."""
+    out = []
+    for m in mission_items(POINTS):
+        out.append(MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=1 if m.seq == 0 else 0,
+                               autocontinue=m.autocontinue, param1=m.param1, param2=m.param2, param3=m.param3,
+                               param4=m.param4, x=m.x, y=m.y, z=m.z, mission_type=m.mission_type))
+    return out
+
+
+def fields(item):
+    return (item.seq, item.frame, item.command, item.autocontinue, item.param1, item.param2, item.param3,
+            item.param4, item.x, item.y, item.z, item.mission_type)
+
+
+async def fly_with_mavsdk(port: int) -> list:
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = await sdk.first_autopilot(timeout_s=10.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        mission = MissionRawAsync(system)
+        action = ActionAsync(system)
+        items = raw_items()
+        await asyncio.wait_for(mission.upload_mission(items), 15.0)
+        downloaded = await asyncio.wait_for(mission.download_mission(), 15.0)
+        assert [fields(i) for i in downloaded] == [fields(i) for i in items]
+        await asyncio.wait_for(action.arm(), 10.0)
+        await asyncio.wait_for(mission.start_mission(), 10.0)
+        progress = []
+
+        async def watch():
+            async for p in mission.subscribe_mission_progress():
+                progress.append((p.current, p.total))
+                if p.current == p.total == len(items):
+                    return
+
+        await asyncio.wait_for(watch(), 20.0)
+        return progress
+
+
+@pytest.mark.interop
+@pytest.mark.timeout(90)
+def test_mavsdk_upload_download_arm_start_progress_to_the_end():
+    port = free_port()
+    cfg = VehicleConfig(home=HOME, endpoints=(f"udpout:127.0.0.1:{port}",), speedup=20.0)
+    started = time.monotonic()
+    with SimulatedVehicle(cfg) as vehicle:
+        progress = asyncio.run(fly_with_mavsdk(port))
+        assert vehicle.reached == [0, 1, 2]
+    assert progress[-1] == (3, 3)
+    assert time.monotonic() - started < 60.0
