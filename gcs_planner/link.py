@@ -35,6 +35,7 @@ if float(mavutil.mavlink.WIRE_PROTOCOL_VERSION) < 2.0:  # someone imported mavut
 
 from gcs_planner.link_errors import (  # noqa: E402
     CommandRejected,
+    ConnectionFailed,
     InvalidMissionInput,
     LinkTimeout,
     MissionProtocolError,
@@ -719,12 +720,17 @@ def connect(url: str, *, source_system: int = 255, source_component: int = mavli
 
     With ``signing_key`` (32 bytes) everything the ground station sends is MAVLink 2 signed; unsigned replies
     are still accepted (a vehicle need not sign). ``target_system`` picks one vehicle among several.
-    Raises NoHeartbeat after ``timeout_s``.
+    Raises ConnectionFailed if the connection cannot be opened, NoHeartbeat after ``timeout_s``.
     """
     if signing_key is not None and len(signing_key) != 32:
         raise ValueError(f"a MAVLink 2 signing key has 32 bytes, got {len(signing_key)}")
-    conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
-                                      source_component=source_component)
+    try:
+        conn = mavutil.mavlink_connection(url, baud=baud, source_system=source_system,
+                                          source_component=source_component)
+    except (OSError, ValueError) as error:  # pyserial's SerialException is an OSError
+        raise ConnectionFailed(url, error) from error
+    except ImportError as error:  # a serial device without pyserial installed
+        raise ConnectionFailed(url, RuntimeError(f"serial links need the pyserial package ({error})")) from error
     try:
         if signing_key is not None:
             conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=lambda _mav, _msg_id: True)

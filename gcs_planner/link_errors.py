@@ -10,6 +10,15 @@ class LinkError(Exception):
     """Base class of every error raised by :mod:`gcs_planner.link`."""
 
 
+class ConnectionFailed(LinkError):
+    """The connection itself could not be opened (port in use, no such serial device, TCP refused ...)."""
+
+    def __init__(self, url: str, cause: BaseException) -> None:
+        self.url = url
+        self.cause = cause
+        super().__init__(f"cannot open {url}: {cause}")
+
+
 class NoHeartbeat(LinkError):
     """No vehicle HEARTBEAT (ground stations and MAV_AUTOPILOT_INVALID senders ignored) arrived in time."""
 

@@ -9,6 +9,7 @@ import pytest
 from gcs_planner import link
 from gcs_planner.link_errors import (
     CommandRejected,
+    ConnectionFailed,
     InvalidMissionInput,
     LinkError,
     LinkTimeout,
@@ -18,7 +19,7 @@ from gcs_planner.link_errors import (
     VerificationFailed,
 )
 from gcs_planner.mission import MissionItem
-from test_link_fakes import VEHICLE_HOME, Behaviour, FakeVehicle, waypoints
+from test_link_fakes import VEHICLE_HOME, Behaviour, FakeVehicle, free_udp_port, waypoints
 
 mavlink = link.mavlink
 pytestmark = pytest.mark.timeout(60)
@@ -115,6 +116,23 @@ def test_connect_learns_ids_and_autopilot_and_ignores_ground_stations() -> None:
             assert (gcs.info.system_id, gcs.info.component_id) == (42, 1)
             assert gcs.info.is_px4 and not gcs.info.home_at_seq0
             assert gcs.info.autopilot_name == "MAV_AUTOPILOT_PX4"
+
+
+@pytest.mark.parametrize("transport", ["tcp", "udpin"])
+def test_other_transports(transport: str) -> None:
+    listen = "tcpin:127.0.0.1:0" if transport == "tcp" else f"udpout:127.0.0.1:{free_udp_port()}"
+    items = waypoints(30)
+    with FakeVehicle(listen=listen) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
+        assert vehicle.url.startswith(f"{transport}:")
+        gcs.upload_and_verify(items)
+    assert _same(vehicle.missions[0], items)
+
+
+def test_unopenable_connection_is_a_link_error() -> None:
+    with pytest.raises(ConnectionFailed, match="cannot open udpin:256.0.0.1:5: "):
+        link.connect("udpin:256.0.0.1:5", timeout_s=1)
+    with pytest.raises(ConnectionFailed, match="cannot open /nonexistent/tty: "):
+        link.connect("/nonexistent/tty", timeout_s=1)  # no such device, or no pyserial: either is one line
 
 
 def test_bad_signing_key_length_is_refused() -> None:
@@ -359,7 +377,7 @@ def test_refused_command_is_a_named_error() -> None:
 
 
 def test_every_error_is_a_link_error_with_one_line() -> None:
-    errors = [NoHeartbeat("udpin:x", 1), LinkTimeout("upload", "X", 6, 1.5),
+    errors = [NoHeartbeat("udpin:x", 1), ConnectionFailed("udpin:x", OSError("busy")), LinkTimeout("upload", "X", 6, 1.5),
               MissionRejected("MAV_MISSION_DENIED", result=14, operation="mission upload"),
               MissionProtocolError("x"), CommandRejected("C", "R", result=2), VerificationFailed("d"),
               InvalidMissionInput("x")]

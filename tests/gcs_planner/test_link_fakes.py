@@ -71,12 +71,21 @@ class Behaviour:
 class FakeVehicle:
     """A scripted vehicle on ``udpin:127.0.0.1:<port>``; ``url`` is what the ground station connects to."""
 
-    def __init__(self, behaviour: Behaviour | None = None, *, system_id: int = 1, component_id: int = 1) -> None:
+    def __init__(self, behaviour: Behaviour | None = None, *, system_id: int = 1, component_id: int = 1,
+                 listen: str = "udpin:127.0.0.1:0") -> None:
         self.behaviour = behaviour or Behaviour()
-        self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=system_id,
-                                               source_component=component_id)
-        self.port = self.conn.port.getsockname()[1]
-        self.url = f"udpout:127.0.0.1:{self.port}"
+        self.conn = mavutil.mavlink_connection(listen, source_system=system_id, source_component=component_id)
+        if listen.startswith("udpin:"):
+            self.port = self.conn.port.getsockname()[1]
+            self.url = f"udpout:127.0.0.1:{self.port}"
+        elif listen.startswith("tcpin:"):
+            self.port = self.conn.listen.getsockname()[1]
+            self.url = f"tcp:127.0.0.1:{self.port}"
+        elif listen.startswith("udpout:"):  # the ground station listens
+            self.port = int(listen.rsplit(":", 1)[1])
+            self.url = f"udpin:127.0.0.1:{self.port}"
+        else:
+            raise ValueError(f"fake vehicle cannot listen on {listen}")
         if self.behaviour.signing_key is not None:
             self.conn.setup_signing(self.behaviour.signing_key, sign_outgoing=True,
                                     allow_unsigned_callback=self._reject_unsigned)
@@ -351,6 +360,13 @@ class LossyUdpProxy:
             send(data)
         except OSError:
             pass
+
+
+def free_udp_port() -> int:
+    """A UDP port that was free a moment ago on 127.0.0.1."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
 
 
 def waypoints(n: int, *, lat0: int = 473977418, lon0: int = 85455939) -> list[MissionItem]:
