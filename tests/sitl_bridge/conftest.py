@@ -1,81 +1,8 @@
-"""Shared helpers for sitl_bridge tests: free loopback ports, a ground-station link, mission items."""
-import socket
-import time
-
+"""Fixtures for sitl_bridge tests."""
 import pytest
-from pymavlink.dialects.v20 import common as m2
 
-from sitl_bridge.local_frame import Home, enu_to_geodetic
+from sitl_support import free_port
 from sitl_bridge.vehicle import open_link
-
-HOME = Home(47.397742, 8.545594, 488.0)
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    """A loopback port nobody is bound to right now."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def mission_items(points, alt=50.0, target=(1, 1)):
-    """MISSION_ITEM_INT waypoints at ENU ``points`` (m) around HOME, relative altitude ``alt``."""
-    items = []
-    for i, (e, n) in enumerate(points):
-        lat, lon, _ = enu_to_geodetic(e, n, alt, HOME)
-        items.append(m2.MAVLink_mission_item_int_message(
-            target[0], target[1], i, m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m2.MAV_CMD_NAV_WAYPOINT, 0, 1,
-            0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), alt, 0))
-    return items
-
-
-def recv(conn, types, timeout=5.0, condition=None):
-    """The next message of one of ``types`` (matching ``condition``) within ``timeout`` s, else None."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=types, blocking=True, timeout=min(0.2, max(deadline - time.monotonic(), 0.01)))
-        if msg is not None and (condition is None or condition(msg)):
-            return msg
-    return None
-
-
-def upload(conn, items, timeout=5.0):
-    """Upload ``items`` as a GCS would; returns the final MISSION_ACK (or None on silence)."""
-    conn.mav.send(m2.MAVLink_mission_count_message(1, 1, len(items), 0))
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = recv(conn, ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout=1.0)
-        if msg is None:
-            continue
-        if msg.get_type() == "MISSION_ACK":
-            return msg
-        conn.mav.send(items[msg.seq])
-    return None
-
-
-def download(conn, timeout=5.0):
-    """Download the mission; list of MISSION_ITEM_INT (or None on failure)."""
-    conn.mav.send(m2.MAVLink_mission_request_list_message(1, 1, 0))
-    cnt = recv(conn, ["MISSION_COUNT"], timeout)
-    if cnt is None:
-        return None
-    got = []
-    for seq in range(cnt.count):
-        conn.mav.send(m2.MAVLink_mission_request_int_message(1, 1, seq, 0))
-        item = recv(conn, ["MISSION_ITEM_INT"], timeout, condition=lambda m, s=seq: m.seq == s)
-        if item is None:
-            return None
-        got.append(item)
-    conn.mav.send(m2.MAVLink_mission_ack_message(1, 1, 0, 0))
-    return got
-
-
-def command(conn, cmd, *params, timeout=5.0):
-    """Send COMMAND_LONG ``cmd``; returns its COMMAND_ACK result (or None)."""
-    p = list(params) + [0.0] * (7 - len(params))
-    conn.mav.send(m2.MAVLink_command_long_message(1, 1, cmd, 0, *p))
-    ack = recv(conn, ["COMMAND_ACK"], timeout, condition=lambda m: m.command == cmd)
-    return None if ack is None else ack.result
 
 
 @pytest.fixture

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from conftest import free_port, recv
+from sitl_support import free_port, recv
 from sitl_bridge.cli import UsageError, build_parser, config_from_args, main, parse_home, parse_wind
 from sitl_bridge.vehicle import open_link
 

@@ -10,7 +10,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from conftest import HOME, free_port, mission_items
+from sitl_support import HOME, free_port, mission_items
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")

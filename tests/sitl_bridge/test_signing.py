@@ -4,7 +4,7 @@ import hashlib
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from conftest import HOME, command, free_port, mission_items, recv, upload
+from sitl_support import HOME, command, free_port, mission_items, recv, upload
 from sitl_bridge.signing import SigningKeyError, key_from_text, load_signing_key
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig, open_link
 

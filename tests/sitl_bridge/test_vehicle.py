@@ -6,7 +6,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from conftest import HOME, command, download, free_port, mission_items, recv, upload
+from sitl_support import HOME, command, download, free_port, mission_items, recv, upload
 from sitl_bridge.flight_model import FlightParams
 from sitl_bridge.mission_server import Peer
 from sitl_bridge.modes import Mode
