@@ -79,6 +79,8 @@ _MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 _DO_JUMP = mavlink.MAV_CMD_DO_JUMP
 _COMPARED_FIELDS = ("frame", "command", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z",
                     "mission_type")
+_INTEGER_FIELD_RANGES = (("frame", 0, 255), ("command", 0, 65535), ("current", 0, 255), ("autocontinue", 0, 255),
+                         ("x", -2**31, 2**31 - 1), ("y", -2**31, 2**31 - 1))
 _FLOAT_FIELDS = frozenset({"param1", "param2", "param3", "param4"})
 _GLOBAL_FRAMES = frozenset({
     mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_INT,
@@ -234,6 +236,10 @@ def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_a
         if item.mission_type != mission_type:
             raise InvalidMissionInput(
                 f"mission item {index} has mission_type {item.mission_type}, uploading mission_type {mission_type}")
+        for name, low, high in _INTEGER_FIELD_RANGES:
+            value = getattr(item, name)
+            if not low <= value <= high:
+                raise InvalidMissionInput(f"mission item {index} field {name} = {value} does not fit MISSION_ITEM_INT")
     if not (home_at_seq0 and mission_type == _MISSION_TYPE_MISSION):
         return list(items)
     head = replace(home if home is not None else _placeholder_home(mission_type), seq=0, mission_type=mission_type)
@@ -436,7 +442,11 @@ class VehicleLink:
         """
         wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0, home=home)
         started = time.monotonic()
-        stats = self._run_upload(wire, mission_type, progress)
+        try:
+            stats = self._run_upload(wire, mission_type, progress)
+        except LinkTimeout:
+            self._send_mission_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)  # let it go idle
+            raise
         return UploadReport(
             items=len(items), sent_count=len(wire), mission_type=mission_type,
             home_inserted=len(wire) != len(items), duration_s=time.monotonic() - started,
@@ -526,12 +536,16 @@ class VehicleLink:
         count = self._request_count(mission_type, operation)
         wire: list[MissionItem] = []
         retries = 0
-        for seq in range(count):
-            item, used = self._request_item(seq, mission_type, operation)
-            wire.append(item)
-            retries += used
-            if progress is not None:
-                progress(seq + 1, count)
+        try:
+            for seq in range(count):
+                item, used = self._request_item(seq, mission_type, operation)
+                wire.append(item)
+                retries += used
+                if progress is not None:
+                    progress(seq + 1, count)
+        except LinkTimeout:
+            self._send_mission_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)  # let it go idle
+            raise
         self._send_mission_ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
         items, home = from_wire_items(wire, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0)
         return DownloadedMission(items=items, home=home, mission_type=mission_type,

@@ -69,6 +69,8 @@ def test_items_out_of_order_or_of_another_type_are_refused() -> None:
         link.to_wire_items([items[0], items[2]])
     with pytest.raises(InvalidMissionInput, match="mission_type"):
         link.to_wire_items(items, mission_type=1)
+    with pytest.raises(InvalidMissionInput, match="item 1 field x = 2147483648 does not fit"):
+        link.to_wire_items([items[0], replace(items[1], x=2**31)])
 
 
 def test_comparison_tolerances() -> None:

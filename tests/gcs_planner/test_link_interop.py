@@ -113,3 +113,30 @@ def test_large_upload_clear_and_set_current_against_mavsdk() -> None:
         gcs.clear_mission()
         assert vehicle.cleared == [mavlink.MAV_MISSION_TYPE_MISSION]
     assert elapsed < 2.0
+
+
+def test_the_fake_vehicle_of_the_link_tests_serves_mavsdk_as_ground_station() -> None:
+    """Checks the test double itself: MAVSDK's own GCS side uploads to and downloads from FakeVehicle."""
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    from test_link_fakes import FakeVehicle
+
+    items = _realistic_mission()
+    raw = [RawItem(i.seq, i.frame, i.command, i.current, i.autocontinue, i.param1, i.param2, i.param3, i.param4,
+                   i.x, i.y, i.z, i.mission_type) for i in items]
+    with FakeVehicle() as vehicle:
+        sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
+        try:
+            assert sdk.add_any_connection(f"udpout://127.0.0.1:{vehicle.port}") == mavsdk.ConnectionResult.SUCCESS
+            system = sdk.first_autopilot(10.0)
+            assert system is not None, "MAVSDK did not see the fake vehicle"
+            mission_raw = MissionRaw(system)
+            mission_raw.upload_mission(raw)
+            back = mission_raw.download_mission()
+        finally:
+            sdk.destroy()
+    assert link.first_difference(items, vehicle.missions[0]) is None
+    assert link.first_difference(items, [MissionItem(b.seq, b.frame, b.command, b.current, b.autocontinue,
+                                                     b.param1, b.param2, b.param3, b.param4, b.x, b.y, b.z,
+                                                     b.mission_type) for b in back]) is None
