@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from gcs_planner import link  # noqa: E402,F401  (makes sure the dialect is MAVLink 2 whatever the import order)
+from gcs_planner import link  # noqa: E402  (also makes sure the dialect is MAVLink 2 whatever the import order)
 from gcs_planner.mission import MissionItem  # noqa: E402
 
 mavlink = mavutil.mavlink

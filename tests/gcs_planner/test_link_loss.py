@@ -4,14 +4,15 @@ from __future__ import annotations
 import pytest
 
 from gcs_planner import link
+from gcs_planner.mission import MissionItem
 from test_link_fakes import Behaviour, FakeVehicle, LossyUdpProxy, waypoints
 
 pytestmark = pytest.mark.timeout(90)
 
 
-def _jumpy_mission(n: int) -> list:
+def _jumpy_mission(n: int) -> list[MissionItem]:
     items = waypoints(n)
-    jump = link.MissionItem(seq=n // 2, frame=link.mavlink.MAV_FRAME_MISSION, command=link.mavlink.MAV_CMD_DO_JUMP,
+    jump = MissionItem(seq=n // 2, frame=link.mavlink.MAV_FRAME_MISSION, command=link.mavlink.MAV_CMD_DO_JUMP,
                             param1=3.0, param2=1.0)
     items[n // 2] = jump
     return items
