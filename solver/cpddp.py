@@ -33,16 +33,7 @@ import numpy as np
 from numba import njit
 
 from solver.box_qp import box_qp1, box_qp2
-from solver.model import (
-    NUMBA_OPTIONS,
-    rollout_into,
-    running_cost_derivatives_into,
-    step_into,
-    step_jacobian_into,
-    terminal_error_into,
-    trajectory_cost,
-    weighted_step_hessian_into,
-)
+from solver.model import NUMBA_OPTIONS, terminal_cost, terminal_error_into
 
 # Kernel status codes.
 RUNNING = 0
@@ -68,8 +59,6 @@ NUM_SCALARS = 5
 I_ITER, I_STATUS, I_NEEDS_ROLLOUT = 0, 1, 2
 NUM_INTS = 3
 
-# Combined index layout of Q's arguments: state z = (px, py, psi, tau) at 0..3, controls a at 4, w at 5.
-_Y_TO_C = (0, 1, 2, 4, 3)  # model derivative order (px, py, psi, a, theta) -> combined order
 
 
 @njit(**NUMBA_OPTIONS)
@@ -118,6 +107,8 @@ def backward_pass(
     lam: np.ndarray,
     mu: np.ndarray,
     rho: float,
+    cos_psi: np.ndarray,
+    sin_psi: np.ndarray,
     k_a: np.ndarray,
     gain_a: np.ndarray,
     k_w: np.ndarray,
@@ -129,19 +120,23 @@ def backward_pass(
     ``gain_w`` (S, 4) for the segment times (entry 0 is theta_0, chosen at the virtual step before node 0).
     Returns (ok, dV1, dV2): the predicted change of the merit for step alpha is alpha dV1 + alpha^2 dV2.
     ok is False when a control Hessian is not positive definite at this regularization ``rho``.
+    ``cos_psi``, ``sin_psi`` (K,) are cos/sin of each node's course, as the forward pass leaves them.
+
+    The step Jacobian Fz = diag(1, 1, 1, keep) + E is sparse (E has five entries; keep = 0 on the step that
+    enters a new segment, where tau' = w), and Q is assembled from that structure rather than dense products.
+    The derivatives are those of :mod:`solver.model` written out inline (the hot loop must not allocate or
+    zero dense blocks); tests compare this pass with a dense reference built from the model's functions.
     """
     num_steps = controls.shape[0]
-    vz = np.zeros(4)
-    vzz = np.zeros((4, 4))
-    jac = np.empty((3, 5))
-    hess = np.empty((5, 5))
-    lgrad = np.empty(2)
-    lhess = np.empty((2, 2))
-    jc = np.zeros((3, 6))
-    qc = np.empty(6)
-    qcc = np.empty((6, 6))
-    tmp = np.empty((3, 6))
-    r = np.empty(6)
+    g = np.zeros(4)          # V_z at the next node
+    gg = np.zeros((4, 4))    # V_zz at the next node
+    m = np.empty((4, 4))     # G Fz
+    qzz = np.empty((4, 4))
+    qz = np.empty(4)
+    qaz = np.empty(4)
+    qwz = np.empty(4)
+    gain0 = np.empty(4)
+    gain1 = np.empty(4)
     err = np.empty(3)
     huu = np.empty((2, 2))
     gu = np.empty(2)
@@ -149,12 +144,11 @@ def backward_pass(
     hi = np.empty(2)
     du = np.empty(2)
     free = np.empty(2, dtype=np.bool_)
-    gain = np.zeros((2, 4))
 
     terminal_error_into(states[num_steps], target, err)
     for i in range(3):
-        vz[i] = terminal_weight * err[i]
-        vzz[i, i] = terminal_weight
+        g[i] = terminal_weight * err[i]
+        gg[i, i] = terminal_weight
     dv1 = 0.0
     dv2 = 0.0
 
@@ -166,70 +160,71 @@ def backward_pass(
             # Waypoint seg sits at this node: add the augmented-Lagrangian term to the cost-to-go.
             cx = states[node, 0] - waypoints[seg, 0]
             cy = states[node, 1] - waypoints[seg, 1]
-            vz[0] += lam[seg, 0] + mu[seg] * cx
-            vz[1] += lam[seg, 1] + mu[seg] * cy
-            vzz[0, 0] += mu[seg]
-            vzz[1, 1] += mu[seg]
+            g[0] += lam[seg, 0] + mu[seg] * cx
+            g[1] += lam[seg, 1] + mu[seg] * cy
+            gg[0, 0] += mu[seg]
+            gg[1, 1] += mu[seg]
         theta = times[seg]
         a = controls[k]
-        step_jacobian_into(states[k], a, theta, n, speed, jac)
-        weighted_step_hessian_into(states[k], a, theta, n, speed, vz[:3], hess)
-        running_cost_derivatives_into(a, theta, n, control_weight, lgrad, lhess)
+        keep = 0.0 if switch else 1.0
+        h = theta / n
+        cs = cos_psi[k]
+        sn = sin_psi[k]
+        e02 = -h * speed * sn
+        e12 = h * speed * cs
+        e03 = speed * cs / n
+        e13 = speed * sn / n
+        e23 = a / (speed * n)
+        fa = h / speed
+        h22 = -h * speed * (g[0] * cs + g[1] * sn)
+        h24 = speed * (-g[0] * sn + g[1] * cs) / n
+        h34 = g[2] / (speed * n)
+        la = control_weight * a * theta / n
+        laa = control_weight * theta / n
+        lt = 0.5 * control_weight * a * a / n
+        lat = control_weight * a / n
 
-        for m in range(3):
-            for yi in range(5):
-                jc[m, _Y_TO_C[yi]] = jac[m, yi]
-        sel = 5 if switch else 3  # where the next node's tau comes from: a new choice w, or tau itself
-        # Q gradient.
-        for c in range(6):
-            acc = 0.0
-            for m in range(3):
-                acc += jc[m, c] * vz[m]
-            qc[c] = acc
-        qc[4] += lgrad[0]
-        qc[3] += lgrad[1]
-        qc[sel] += vz[3]
-        # Q Hessian: Jc^T Vxx Jc + second-order dynamics + running cost + the tau' coupling.
-        for m in range(3):
-            for c in range(6):
-                acc = 0.0
-                for p in range(3):
-                    acc += vzz[m, p] * jc[p, c]
-                tmp[m, c] = acc
-        for c1 in range(6):
-            for c2 in range(c1, 6):
-                acc = 0.0
-                for m in range(3):
-                    acc += jc[m, c1] * tmp[m, c2]
-                qcc[c1, c2] = acc
-                qcc[c2, c1] = acc
-        for yi in range(5):
-            for yj in range(5):
-                qcc[_Y_TO_C[yi], _Y_TO_C[yj]] += hess[yi, yj]
-        qcc[4, 4] += lhess[0, 0]
-        qcc[4, 3] += lhess[0, 1]
-        qcc[3, 4] += lhess[1, 0]
-        qcc[3, 3] += lhess[1, 1]
-        for c in range(6):
-            acc = 0.0
-            for m in range(3):
-                acc += jc[m, c] * vzz[m, 3]
-            r[c] = acc
-        for c in range(6):
-            qcc[sel, c] += r[c]
-            qcc[c, sel] += r[c]
-        qcc[sel, sel] += vzz[3, 3]
+        # Q gradient: Fz^T g + l_z, Q_a = Fa^T g + l_a, Q_w = g_3.
+        qz[0] = g[0]
+        qz[1] = g[1]
+        qz[2] = g[2] + e02 * g[0] + e12 * g[1]
+        qz[3] = keep * g[3] + e03 * g[0] + e13 * g[1] + e23 * g[2] + lt
+        qa = fa * g[2] + la
+        qw = g[3]
+        # M = G Fz, column by column.
+        for i in range(4):
+            m[i, 0] = gg[i, 0]
+            m[i, 1] = gg[i, 1]
+            m[i, 2] = gg[i, 2] + e02 * gg[i, 0] + e12 * gg[i, 1]
+            m[i, 3] = keep * gg[i, 3] + e03 * gg[i, 0] + e13 * gg[i, 1] + e23 * gg[i, 2]
+        # Q_zz = Fz^T M (+ second-order dynamics terms), row by row; Q_az = Fa^T M, Q_wz = e_3^T M.
+        for j in range(4):
+            qzz[0, j] = m[0, j]
+            qzz[1, j] = m[1, j]
+            qzz[2, j] = m[2, j] + e02 * m[0, j] + e12 * m[1, j]
+            qzz[3, j] = keep * m[3, j] + e03 * m[0, j] + e13 * m[1, j] + e23 * m[2, j]
+            qaz[j] = fa * m[2, j]
+            qwz[j] = m[3, j]
+        qzz[2, 2] += h22
+        qzz[2, 3] += h24
+        qzz[3, 2] += h24
+        qaz[3] += h34 + lat
+        qaa = fa * fa * gg[2, 2] + laa
+        qaw = fa * gg[2, 3]
+        qww = gg[3, 3]
 
-        # Control subproblem.
-        gain[:, :] = 0.0
+        # Control subproblem: box QP, gains of clamped coordinates zero.
+        for c in range(4):
+            gain0[c] = 0.0
+            gain1[c] = 0.0
         if switch:
             nxt = seg + 1
-            huu[0, 0] = qcc[4, 4] + rho
-            huu[0, 1] = qcc[4, 5]
-            huu[1, 0] = qcc[5, 4]
-            huu[1, 1] = qcc[5, 5] + rho
-            gu[0] = qc[4]
-            gu[1] = qc[5]
+            huu[0, 0] = qaa + rho
+            huu[0, 1] = qaw
+            huu[1, 0] = qaw
+            huu[1, 1] = qww + rho
+            gu[0] = qa
+            gu[1] = qw
             lo[0] = -accel_limit - a
             hi[0] = accel_limit - a
             lo[1] = time_lo[nxt] - times[nxt]
@@ -239,64 +234,57 @@ def backward_pass(
             if free[0] and free[1]:
                 det = huu[0, 0] * huu[1, 1] - huu[0, 1] * huu[1, 0]
                 for c in range(4):
-                    gain[0, c] = -(huu[1, 1] * qcc[4, c] - huu[0, 1] * qcc[5, c]) / det
-                    gain[1, c] = -(-huu[1, 0] * qcc[4, c] + huu[0, 0] * qcc[5, c]) / det
+                    gain0[c] = -(huu[1, 1] * qaz[c] - huu[0, 1] * qwz[c]) / det
+                    gain1[c] = -(-huu[1, 0] * qaz[c] + huu[0, 0] * qwz[c]) / det
             elif free[0]:
                 for c in range(4):
-                    gain[0, c] = -qcc[4, c] / huu[0, 0]
+                    gain0[c] = -qaz[c] / huu[0, 0]
             elif free[1]:
                 for c in range(4):
-                    gain[1, c] = -qcc[5, c] / huu[1, 1]
-            nu = 2
+                    gain1[c] = -qwz[c] / huu[1, 1]
+            d0 = du[0]
+            d1 = du[1]
         else:
-            ok, d0, free0 = box_qp1(qcc[4, 4] + rho, qc[4], -accel_limit - a, accel_limit - a)
+            ok, d0, free0 = box_qp1(qaa + rho, qa, -accel_limit - a, accel_limit - a)
             if not ok:
                 return False, 0.0, 0.0
-            du[0] = d0
-            du[1] = 0.0
+            d1 = 0.0
             if free0:
                 for c in range(4):
-                    gain[0, c] = -qcc[4, c] / (qcc[4, 4] + rho)
-            nu = 1
+                    gain0[c] = -qaz[c] / (qaa + rho)
 
-        # Predicted decrease and value function update (with the unregularized Q_uu).
-        for i in range(nu):
-            dv1 += du[i] * qc[4 + i]
-            for j in range(nu):
-                dv2 += 0.5 * du[i] * qcc[4 + i, 4 + j] * du[j]
+        # Predicted decrease and the value function (with the unregularized Q_uu).
+        dv1 += d0 * qa + d1 * qw
+        dv2 += 0.5 * (d0 * qaa * d0 + 2.0 * d0 * qaw * d1 + d1 * qww * d1)
+        # u(z) = d + K dz; V_z = Q_z + K^T Q_uu d + K^T Q_u + Q_uz^T d, with Q_uu d + Q_u =: r.
+        r0 = qaa * d0 + qaw * d1 + qa
+        r1 = qaw * d0 + qww * d1 + qw
         for c in range(4):
-            acc = qc[c]
-            for i in range(nu):
-                acc += qcc[4 + i, c] * du[i]
-                acc += gain[i, c] * qc[4 + i]
-                for j in range(nu):
-                    acc += gain[i, c] * qcc[4 + i, 4 + j] * du[j]
-            vz[c] = acc
+            g[c] = qz[c] + gain0[c] * r0 + gain1[c] * r1 + qaz[c] * d0 + qwz[c] * d1
+        # V_zz = Q_zz + K^T Q_uu K + K^T Q_uz + Q_zu K.
         for c1 in range(4):
+            p0 = qaa * gain0[c1] + qaw * gain1[c1] + qaz[c1]
+            p1 = qaw * gain0[c1] + qww * gain1[c1] + qwz[c1]
             for c2 in range(c1, 4):
-                acc = qcc[c1, c2]
-                for i in range(nu):
-                    acc += gain[i, c1] * qcc[4 + i, c2] + qcc[4 + i, c1] * gain[i, c2]
-                    for j in range(nu):
-                        acc += gain[i, c1] * qcc[4 + i, 4 + j] * gain[j, c2]
-                vzz[c1, c2] = acc
-                vzz[c2, c1] = acc
-        k_a[k] = du[0]
+                value = qzz[c1, c2] + gain0[c2] * p0 + gain1[c2] * p1 + qaz[c2] * gain0[c1] + qwz[c2] * gain1[c1]
+                gg[c1, c2] = value
+                gg[c2, c1] = value
+        k_a[k] = d0
         for c in range(4):
-            gain_a[k, c] = gain[0, c]
+            gain_a[k, c] = gain0[c]
         if switch:
-            k_w[seg + 1] = du[1]
+            k_w[seg + 1] = d1
             for c in range(4):
-                gain_w[seg + 1, c] = gain[1, c]
+                gain_w[seg + 1, c] = gain1[c]
 
     # Virtual step before node 0: choose theta_0 (the start state itself is fixed).
-    ok, d0, _ = box_qp1(vzz[3, 3] + rho, vz[3], time_lo[0] - times[0], time_hi[0] - times[0])
+    ok, d0, _ = box_qp1(gg[3, 3] + rho, g[3], time_lo[0] - times[0], time_hi[0] - times[0])
     if not ok:
         return False, 0.0, 0.0
     k_w[0] = d0
     gain_w[0, :] = 0.0
-    dv1 += d0 * vz[3]
-    dv2 += 0.5 * d0 * vzz[3, 3] * d0
+    dv1 += d0 * g[3]
+    dv2 += 0.5 * d0 * gg[3, 3] * d0
     return True, dv1, dv2
 
 
@@ -312,6 +300,9 @@ def forward_pass(
     accel_limit: float,
     time_lo: np.ndarray,
     time_hi: np.ndarray,
+    target: np.ndarray,
+    terminal_weight: float,
+    control_weight: float,
     k_a: np.ndarray,
     gain_a: np.ndarray,
     k_w: np.ndarray,
@@ -319,28 +310,46 @@ def forward_pass(
     new_states: np.ndarray,
     new_controls: np.ndarray,
     new_times: np.ndarray,
-) -> None:
-    """Roll out the closed-loop update with feedforward step ``alpha`` into the ``new_*`` arrays."""
+    new_cos: np.ndarray,
+    new_sin: np.ndarray,
+) -> float:
+    """Roll out the closed-loop update with feedforward step ``alpha`` into the ``new_*`` arrays.
+
+    Returns the cost J of the new trajectory. The Euler step and the cost are those of
+    :func:`solver.model.step_into` and :func:`solver.model.trajectory_cost`, fused into one pass that also
+    keeps cos/sin of every node's course (``new_cos``, ``new_sin`` (K,)) for the next backward pass.
+    With ``alpha = 0`` and zero gains it evaluates the current controls and times.
+    """
     num_steps = controls.shape[0]
     new_times[0] = _clamp(times[0] + alpha * k_w[0], time_lo[0], time_hi[0])
     new_states[0, :] = start
-    dz = np.empty(4)
+    energy = 0.0
     for k in range(num_steps):
         seg = k // n
-        for i in range(3):
-            dz[i] = new_states[k, i] - states[k, i]
-        dz[3] = new_times[seg] - times[seg]
-        a = controls[k] + alpha * k_a[k]
-        for c in range(4):
-            a += gain_a[k, c] * dz[c]
-        new_controls[k] = _clamp(a, -accel_limit, accel_limit)
+        d0 = new_states[k, 0] - states[k, 0]
+        d1 = new_states[k, 1] - states[k, 1]
+        d2 = new_states[k, 2] - states[k, 2]
+        d3 = new_times[seg] - times[seg]
+        a = controls[k] + alpha * k_a[k] + gain_a[k, 0] * d0 + gain_a[k, 1] * d1 + gain_a[k, 2] * d2 + gain_a[k, 3] * d3
+        a = _clamp(a, -accel_limit, accel_limit)
+        new_controls[k] = a
         if (k + 1) % n == 0 and k + 1 < num_steps:
             nxt = seg + 1
             w = times[nxt] + alpha * k_w[nxt]
-            for c in range(4):
-                w += gain_w[nxt, c] * dz[c]
+            w += gain_w[nxt, 0] * d0 + gain_w[nxt, 1] * d1 + gain_w[nxt, 2] * d2 + gain_w[nxt, 3] * d3
             new_times[nxt] = _clamp(w, time_lo[nxt], time_hi[nxt])
-        step_into(new_states[k], new_controls[k], new_times[seg], n, speed, new_states[k + 1])
+        theta = new_times[seg]
+        h = theta / n
+        psi = new_states[k, 2]
+        cs = math.cos(psi)
+        sn = math.sin(psi)
+        new_cos[k] = cs
+        new_sin[k] = sn
+        new_states[k + 1, 0] = new_states[k, 0] + h * speed * cs
+        new_states[k + 1, 1] = new_states[k, 1] + h * speed * sn
+        new_states[k + 1, 2] = psi + h * a / speed
+        energy += 0.5 * control_weight * a * a * theta / n
+    return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
 
 
 @njit(**NUMBA_OPTIONS)
@@ -397,10 +406,23 @@ def run(
     new_states = np.empty_like(states)
     new_controls = np.empty_like(controls)
     new_times = np.empty_like(times)
+    cos_psi = np.empty(num_steps)
+    sin_psi = np.empty(num_steps)
+    new_cos = np.empty(num_steps)
+    new_sin = np.empty(num_steps)
 
+    # Evaluate the current iterate (zero gains, alpha = 0): states, cost and the trig cache. On the first
+    # call ``states`` may hold anything; the deviations it feeds are multiplied by zero gains, so clear it.
     if ints[I_NEEDS_ROLLOUT] == 1:
-        rollout_into(start, controls, times, n, speed, states)
-        cost = trajectory_cost(states, controls, times, n, target, terminal_weight, control_weight)
+        states[:, :] = 0.0
+    cost = forward_pass(
+        0.0, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
+        control_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi, sin_psi,
+    )
+    states[:, :] = new_states
+    controls[:] = new_controls
+    times[:] = new_times
+    if ints[I_NEEDS_ROLLOUT] == 1:
         scalars[S_COST] = cost
         scalars[S_MERIT] = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
         scalars[S_VIOL] = constraint_violation(states, waypoints, n)
@@ -426,7 +448,7 @@ def run(
         while True:
             ok, dv1, dv2 = backward_pass(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
-                control_weight, waypoints, lam, mu, rho, k_a, gain_a, k_w, gain_w,
+                control_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
             )
             if ok:
                 break
@@ -465,12 +487,10 @@ def run(
             accepted = False
             alpha = 1.0
             for _ in range(20):
-                forward_pass(
-                    alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi,
-                    k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times,
-                )
-                new_cost = trajectory_cost(
-                    new_states, new_controls, new_times, n, target, terminal_weight, control_weight
+                new_cost = forward_pass(
+                    alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target,
+                    terminal_weight, control_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times,
+                    new_cos, new_sin,
                 )
                 new_merit = augmented_lagrangian(new_states, new_cost, waypoints, n, lam, mu)
                 expected = alpha * dv1 + alpha * alpha * dv2
@@ -482,6 +502,8 @@ def run(
                 states[:, :] = new_states
                 controls[:] = new_controls
                 times[:] = new_times
+                cos_psi[:] = new_cos
+                sin_psi[:] = new_sin
                 merit = new_merit
                 cost = new_cost
                 viol = constraint_violation(states, waypoints, n)

@@ -31,34 +31,58 @@ class WarmStart:
     segment_times: np.ndarray
 
 
-def spline_path(problem: WaypointProblem, samples_per_segment: int = SAMPLES_PER_SEGMENT) -> np.ndarray:
-    """Hermite spline through start, waypoints and target, sampled: shape (S * samples + 1, 2), metres.
+@njit(**NUMBA_OPTIONS)
+def hermite_path(knots: np.ndarray, start_course: float, end_course: float, samples_per_segment: int) -> np.ndarray:
+    """Hermite spline through ``knots`` (S+1, 2), sampled: shape (S * samples + 1, 2), metres.
 
-    Point ``j * samples_per_segment`` is knot j (start, waypoint j-1, ..., target).
+    End tangents follow the given courses (rad); inner tangents bisect the adjacent legs (the incoming leg's
+    direction where the legs reverse). Tangent lengths are the segment chords. Point j * samples is knot j.
     """
-    knots = problem.segment_endpoints
-    legs = np.diff(knots, axis=0)
-    chords = np.maximum(np.hypot(legs[:, 0], legs[:, 1]), 1e-6)
-    units = legs / chords[:, None]
-    tangents = np.empty_like(knots)
-    tangents[0] = [math.cos(problem.start[2]), math.sin(problem.start[2])]
-    tangents[-1] = [math.cos(problem.target[2]), math.sin(problem.target[2])]
-    bisectors = units[:-1] + units[1:]
-    norms = np.hypot(bisectors[:, 0], bisectors[:, 1])
-    # A reversal (legs in opposite directions) has no bisector: keep the incoming leg's direction.
-    bisectors = np.where(norms[:, None] > 1e-9, bisectors / np.maximum(norms, 1e-12)[:, None], units[:-1])
-    tangents[1:-1] = bisectors
-    s = np.linspace(0.0, 1.0, samples_per_segment, endpoint=False)
-    h00 = 2 * s**3 - 3 * s**2 + 1
-    h10 = s**3 - 2 * s**2 + s
-    h01 = -2 * s**3 + 3 * s**2
-    h11 = s**3 - s**2
-    pieces = [
-        h00[:, None] * knots[j] + h10[:, None] * chords[j] * tangents[j]
-        + h01[:, None] * knots[j + 1] + h11[:, None] * chords[j] * tangents[j + 1]
-        for j in range(len(legs))
-    ]
-    return np.vstack(pieces + [knots[-1:]])
+    num_segments = knots.shape[0] - 1
+    tangents = np.empty((num_segments + 1, 2))
+    tangents[0, 0] = math.cos(start_course)
+    tangents[0, 1] = math.sin(start_course)
+    tangents[num_segments, 0] = math.cos(end_course)
+    tangents[num_segments, 1] = math.sin(end_course)
+    chords = np.empty(num_segments)
+    units = np.empty((num_segments, 2))
+    for j in range(num_segments):
+        dx = knots[j + 1, 0] - knots[j, 0]
+        dy = knots[j + 1, 1] - knots[j, 1]
+        chords[j] = max(math.hypot(dx, dy), 1e-6)
+        units[j, 0] = dx / chords[j]
+        units[j, 1] = dy / chords[j]
+    for j in range(1, num_segments):
+        bx = units[j - 1, 0] + units[j, 0]
+        by = units[j - 1, 1] + units[j, 1]
+        norm = math.hypot(bx, by)
+        if norm > 1e-9:
+            tangents[j, 0] = bx / norm
+            tangents[j, 1] = by / norm
+        else:
+            tangents[j, 0] = units[j - 1, 0]
+            tangents[j, 1] = units[j - 1, 1]
+    path = np.empty((num_segments * samples_per_segment + 1, 2))
+    for j in range(num_segments):
+        for i in range(samples_per_segment):
+            t = i / samples_per_segment
+            h00 = 2 * t**3 - 3 * t**2 + 1
+            h10 = t**3 - 2 * t**2 + t
+            h01 = -2 * t**3 + 3 * t**2
+            h11 = t**3 - t**2
+            for c in range(2):
+                path[j * samples_per_segment + i, c] = (
+                    h00 * knots[j, c] + h10 * chords[j] * tangents[j, c]
+                    + h01 * knots[j + 1, c] + h11 * chords[j] * tangents[j + 1, c]
+                )
+    path[num_segments * samples_per_segment, :] = knots[num_segments]
+    return path
+
+
+def spline_path(problem: WaypointProblem, samples_per_segment: int = SAMPLES_PER_SEGMENT) -> np.ndarray:
+    """The warm start's spline through start, waypoints and target, shape (S * samples + 1, 2), metres."""
+    return hermite_path(problem.segment_endpoints, float(problem.start[2]), float(problem.target[2]),
+                        samples_per_segment)
 
 
 @njit(**NUMBA_OPTIONS)
@@ -85,6 +109,7 @@ def follow_path(
     max_steps = int(time_hi.max() / dt) + 2
     history = np.empty(max_steps)
     progress = 0
+    aim = 0
     for j in range(num_segments):
         knot = (j + 1) * samples_per_segment
         steps = 0
@@ -93,7 +118,7 @@ def follow_path(
             # Advance the progress index to the nearest path point (searching forward only).
             best = (path[progress, 0] - x) ** 2 + (path[progress, 1] - y) ** 2
             i = progress + 1
-            while i <= min(last, progress + 32):
+            while i <= min(last, progress + 8):
                 d = (path[i, 0] - x) ** 2 + (path[i, 1] - y) ** 2
                 if d < best:
                     best = d
@@ -101,8 +126,9 @@ def follow_path(
                 i += 1
             if progress >= knot and steps > 0:
                 break
-            # Lookahead point: the first path point at least L1 away, beyond the progress point.
-            aim = progress
+            # Lookahead point: the first path point at least L1 away, beyond the progress point; it only
+            # moves forward along the path.
+            aim = max(aim, progress)
             while aim < last and (path[aim, 0] - x) ** 2 + (path[aim, 1] - y) ** 2 < lookahead * lookahead:
                 aim += 1
             eta = wrap_angle(math.atan2(path[aim, 1] - y, path[aim, 0] - x) - psi)
@@ -121,7 +147,7 @@ def follow_path(
     return controls, times
 
 
-def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.01) -> WarmStart:
+def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.05) -> WarmStart:
     """Spline-following initial guess for ``problem`` (see the module docstring)."""
     bounds = problem.time_bounds
     turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2

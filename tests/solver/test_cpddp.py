@@ -5,6 +5,7 @@ import pytest
 from solver import IterationRecord, solve
 from solver import cpddp
 from solver.api import CpddpOptions, _cpddp_attempt
+from solver import model
 from solver.model import rollout
 from solver.scenarios import random_problem, scenario2
 from solver.warm_start import geometric_warm_start
@@ -62,33 +63,112 @@ def test_states_are_exactly_the_rollout_and_times_are_cumulative():
     np.testing.assert_array_equal(sol.waypoint_nodes, [90, 180])
 
 
-def test_backward_pass_at_the_optimum_gives_a_zero_step():
-    p = scenario2()
-    opts = CpddpOptions()
-    # Re-run the kernel to get its converged multipliers along with the solution.
-    sol = solve(p)
-    n, k, s = p.nodes_per_segment, p.num_steps, p.num_segments
-    bounds = p.time_bounds
-    lam = np.zeros((s - 1, 2))
-    mu = np.full(s - 1, opts.initial_penalty)
-    # Multipliers at the optimum: lambda_j = -dJ/dp_j; recover them from a converged kernel run.
-    states = sol.states.copy()
-    controls = sol.controls.copy()
-    times = sol.segment_times.copy()
-    prev = np.full(s - 1, np.inf)
-    scalars = np.zeros(cpddp.NUM_SCALARS)
-    ints = np.zeros(cpddp.NUM_INTS, dtype=np.int64)
+def converged_kernel_state(problem):
+    """Run the kernel to convergence; return (states, controls, times, lam, mu) at the optimum."""
+    n, s = problem.nodes_per_segment, problem.num_segments
+    bounds = problem.time_bounds
+    warm = geometric_warm_start(problem)
+    states = np.zeros((problem.num_steps + 1, 3))
+    controls, times = warm.controls.copy(), warm.segment_times.copy()
+    lam, mu, prev = np.zeros((s - 1, 2)), np.full(s - 1, 10.0), np.full(s - 1, np.inf)
+    scalars, ints = np.zeros(cpddp.NUM_SCALARS), np.zeros(cpddp.NUM_INTS, dtype=np.int64)
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
     options = np.array([500, 1e-12, 1e-6, 10.0, 1e9, 1e-9, 1e10])
     hist = (np.zeros(501), np.zeros(501), np.zeros((501, s)), np.zeros(501), np.zeros(501))
-    status = cpddp.run(p.start_array, p.target_array, p.waypoint_array, n, p.speed_m_s, p.accel_limit_m_s2,
-                       bounds[:, 0].copy(), bounds[:, 1].copy(), p.terminal_weight, p.control_weight,
-                       states, controls, times, lam, mu, prev, scalars, ints, options, *hist, 501)
+    status = cpddp.run(problem.start_array, problem.target_array, problem.waypoint_array, n, problem.speed_m_s,
+                       problem.accel_limit_m_s2, bounds[:, 0].copy(), bounds[:, 1].copy(), problem.terminal_weight,
+                       problem.control_weight, states, controls, times, lam, mu, prev, scalars, ints, options,
+                       *hist, 501)
     assert status == cpddp.CONVERGED
-    k_a, gain_a, k_w, gain_w = np.zeros(k), np.zeros((k, 4)), np.zeros(s), np.zeros((s, 4))
-    ok, dv1, dv2 = cpddp.backward_pass(states, controls, times, n, p.speed_m_s, p.accel_limit_m_s2,
-                                       bounds[:, 0].copy(), bounds[:, 1].copy(), p.target_array, p.terminal_weight,
-                                       p.control_weight, p.waypoint_array, lam, mu, 0.0, k_a, gain_a, k_w, gain_w)
+    return states, controls, times, lam, mu
+
+
+def kernel_backward(problem, states, controls, times, lam, mu, rho):
+    n, k, s = problem.nodes_per_segment, problem.num_steps, problem.num_segments
+    bounds = problem.time_bounds
+    gains = (np.zeros(k), np.zeros((k, 4)), np.zeros(s), np.zeros((s, 4)))
+    ok, dv1, dv2 = cpddp.backward_pass(
+        states, controls, times, n, problem.speed_m_s, problem.accel_limit_m_s2, bounds[:, 0].copy(),
+        bounds[:, 1].copy(), problem.target_array, problem.terminal_weight, problem.control_weight,
+        problem.waypoint_array, lam, mu, rho, np.cos(states[:-1, 2]), np.sin(states[:-1, 2]), *gains)
+    return ok, dv1, dv2, gains
+
+
+def dense_backward(problem, states, controls, times, lam, mu, rho):
+    """Independent dense reference of the augmented-state backward pass, built from the model's derivatives.
+
+    Q is formed over c = (px, py, psi, tau, a, w) by plain matrix products; controls are unconstrained here
+    (the test keeps them inside their bounds), so k = -Q_uu^-1 Q_u and K = -Q_uu^-1 Q_uz.
+    """
+    n, num_steps = problem.nodes_per_segment, problem.num_steps
+    w_n, r, v = problem.terminal_weight, problem.control_weight, problem.speed_m_s
+    err = states[-1] - problem.target_array
+    err[2] = np.arctan2(np.sin(err[2]), np.cos(err[2]))
+    vz = np.concatenate([w_n * err, [0.0]])
+    vzz = np.diag([w_n, w_n, w_n, 0.0])
+    k_a, gain_a = np.zeros(num_steps), np.zeros((num_steps, 4))
+    k_w, gain_w = np.zeros(problem.num_segments), np.zeros((problem.num_segments, 4))
+    y_to_c = [0, 1, 2, 4, 3]
+    for k in range(num_steps - 1, -1, -1):
+        node, seg = k + 1, k // n
+        switch = node % n == 0 and node < num_steps
+        if switch:
+            c = states[node, :2] - problem.waypoint_array[seg]
+            vz[:2] += lam[seg] + mu[seg] * c
+            vzz[0, 0] += mu[seg]
+            vzz[1, 1] += mu[seg]
+        theta, a = times[seg], controls[k]
+        jac = model.step_jacobian(states[k], a, theta, n, v)            # (3, 5) over (px, py, psi, a, theta)
+        hess = model.weighted_step_hessian(states[k], a, theta, n, v, vz[:3])
+        f = np.zeros((4, 6))                                              # d z' / d c
+        f[:3, y_to_c] = jac
+        f[3, 5 if switch else 3] = 1.0
+        h2 = np.zeros((6, 6))
+        h2[np.ix_(y_to_c, y_to_c)] = hess
+        grad_l = np.zeros(6)
+        grad_l[4], grad_l[3] = r * a * theta / n, 0.5 * r * a * a / n
+        hess_l = np.zeros((6, 6))
+        hess_l[4, 4], hess_l[3, 4], hess_l[4, 3] = r * theta / n, r * a / n, r * a / n
+        q = grad_l + f.T @ vz
+        qq = hess_l + f.T @ vzz @ f + h2
+        u = [4, 5] if switch else [4]
+        quu = qq[np.ix_(u, u)] + rho * np.eye(len(u))
+        kk = -np.linalg.solve(quu, q[u])
+        gg = -np.linalg.solve(quu, qq[np.ix_(u, [0, 1, 2, 3])])
+        qz, qzz, quz, quu0 = q[:4], qq[:4, :4], qq[np.ix_(u, [0, 1, 2, 3])], qq[np.ix_(u, u)]
+        vz = qz + gg.T @ quu0 @ kk + gg.T @ q[u] + quz.T @ kk
+        vzz = qzz + gg.T @ quu0 @ gg + gg.T @ quz + quz.T @ gg
+        vzz = 0.5 * (vzz + vzz.T)
+        k_a[k], gain_a[k] = kk[0], gg[0]
+        if switch:
+            k_w[seg + 1], gain_w[seg + 1] = kk[1], gg[1]
+    k_w[0] = -vz[3] / (vzz[3, 3] + rho)
+    return k_a, gain_a, k_w, gain_w
+
+
+def test_backward_pass_matches_a_dense_reference_built_from_the_model():
+    p = scenario2()
+    rng = np.random.default_rng(5)
+    _, optimal_controls, optimal_times, lam, _ = converged_kernel_state(p)
+    # Near (not at) the optimum, so that gains and deviations are all non-trivial.
+    controls = np.clip(optimal_controls + rng.normal(0.0, 1.0, p.num_steps), -25.0, 25.0)
+    times = optimal_times + np.array([0.3, -0.2, 0.25])
+    states = rollout(p.start_array, controls, times, p.nodes_per_segment, p.speed_m_s)
+    lam = lam + rng.normal(0.0, 1.0, lam.shape)
+    mu = np.array([3.0, 7.0])
+    rho = 1e3  # every control Hessian positive definite, no bound active
+    ok, _, _, gains = kernel_backward(p, states, controls, times, lam, mu, rho)
+    assert ok
+    reference = dense_backward(p, states, controls, times, lam, mu, rho)
+    assert np.all(np.abs(controls + gains[0]) < p.accel_limit_m_s2)  # unconstrained, as the reference assumes
+    for got, want in zip(gains, reference):
+        np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-10)
+
+
+def test_backward_pass_at_the_optimum_gives_a_zero_step():
+    p = scenario2()
+    states, controls, times, lam, mu = converged_kernel_state(p)
+    ok, dv1, _, (k_a, _, k_w, _) = kernel_backward(p, states, controls, times, lam, mu, 0.0)
     assert ok
     assert np.max(np.abs(k_a)) < 1e-4  # m/s^2
     assert np.max(np.abs(k_w)) < 1e-5  # s
