@@ -1,6 +1,7 @@
 """``solve(problem, method=...)``: one entry point for every method, one Solution type out."""
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Callable, Optional
@@ -8,9 +9,9 @@ from typing import Callable, Optional
 import numpy as np
 
 from solver import cpddp
-from solver.model import rollout, trajectory_cost, waypoint_errors
+from solver.model import evaluate_trajectory
 from solver.problem import WaypointProblem
-from solver.solution import IterationRecord, Solution
+from solver.solution import IterationRecord, Solution, SolverHistory
 from solver.warm_start import geometric_warm_start
 
 ProgressCallback = Callable[[IterationRecord], None]
@@ -60,7 +61,7 @@ def build_solution(
     iterations: int,
     converged: bool,
     status: str,
-    history: list[IterationRecord],
+    history: SolverHistory,
     method: str,
     solve_time_s: float = 0.0,
 ) -> Solution:
@@ -68,12 +69,9 @@ def build_solution(
     n = problem.nodes_per_segment
     controls = np.ascontiguousarray(controls, dtype=float)
     segment_times = np.ascontiguousarray(segment_times, dtype=float)
-    states = rollout(problem.start_array, controls, segment_times, n, float(problem.speed_m_s))
-    dt = np.repeat(segment_times / n, n)
-    times = np.concatenate([[0.0], np.cumsum(dt)])
-    cost = trajectory_cost(
-        states, controls, segment_times, n, problem.target_array,
-        float(problem.terminal_weight), float(problem.control_weight),
+    states, times, cost, errors = evaluate_trajectory(
+        problem.start_array, controls, segment_times, n, float(problem.speed_m_s), problem.target_array,
+        float(problem.terminal_weight), float(problem.control_weight), problem.waypoint_array,
     )
     return Solution(
         states=states,
@@ -87,23 +85,9 @@ def build_solution(
         status=status,
         history=history,
         method=method,
-        waypoint_errors_m=waypoint_errors(states, problem.waypoint_array, n),
+        waypoint_errors_m=errors,
         solve_time_s=solve_time_s,
     )
-
-
-def history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, start: int, stop: int) -> list[IterationRecord]:
-    return [
-        IterationRecord(
-            iteration=i,
-            cost=float(hist_cost[i]),
-            constraint_violation_m=float(hist_viol[i]),
-            segment_times_s=hist_times[i].copy(),
-            step_size=float(hist_alpha[i]),
-            penalty=float(hist_mu[i]),
-        )
-        for i in range(start, stop)
-    ]
 
 
 def _cpddp_attempt(
@@ -133,18 +117,14 @@ def _cpddp_attempt(
         dtype=float,
     )
     rows = opts.max_iterations + 1
-    hist_cost = np.zeros(rows)
-    hist_viol = np.zeros(rows)
-    hist_times = np.zeros((rows, num_segments))
-    hist_alpha = np.zeros(rows)
-    hist_mu = np.zeros(rows)
+    hist = (np.zeros(rows), np.zeros(rows), np.zeros((rows, num_segments)), np.zeros(rows), np.zeros(rows))
     wp = problem.waypoint_array
     args = (
         problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
         float(problem.accel_limit_m_s2), np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
         float(problem.terminal_weight), float(problem.control_weight),
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
-        hist_cost, hist_viol, hist_times, hist_alpha, hist_mu,
+        *hist,
     )
     status = cpddp.RUNNING
     if callback is None:
@@ -153,15 +133,16 @@ def _cpddp_attempt(
         while status == cpddp.RUNNING:
             done = int(ints[cpddp.I_ITER])
             status = cpddp.run(*args, done + 1)
-            for record in history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, done, int(ints[cpddp.I_ITER])):
-                callback(record)
+            partial = SolverHistory.from_arrays(*hist, int(ints[cpddp.I_ITER]))
+            for i in range(done, len(partial)):
+                callback(partial[i])
     iterations = int(ints[cpddp.I_ITER])
     return build_solution(
         problem, controls, times,
         iterations=iterations,
         converged=status == cpddp.CONVERGED,
         status=cpddp.STATUS_TEXT[status],
-        history=history_records(hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, 0, iterations),
+        history=SolverHistory.from_arrays(*hist, iterations),
         method="cpddp",
     )
 
@@ -231,5 +212,4 @@ def solve(
 
         guess = np.zeros(problem.num_steps) if controls is None else controls
         solution = solve_ipopt(problem, guess, **options)
-    elapsed = time.perf_counter() - started
-    return Solution(**{**solution.__dict__, "solve_time_s": elapsed, "method": method})
+    return dataclasses.replace(solution, solve_time_s=time.perf_counter() - started, method=method)

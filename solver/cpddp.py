@@ -35,6 +35,10 @@ from numba import njit
 from solver.box_qp import box_qp1, box_qp2
 from solver.model import NUMBA_OPTIONS, terminal_cost, terminal_error_into
 
+# Floating-point contraction and reassociation for the hot loops; never 'nnan'/'ninf', so the finiteness
+# checks of the line search stay valid.
+KERNEL_OPTIONS = {**NUMBA_OPTIONS, "fastmath": {"nsz", "arcp", "contract", "reassoc"}}
+
 # Kernel status codes.
 RUNNING = 0
 CONVERGED = 1
@@ -90,7 +94,7 @@ def augmented_lagrangian(
     return total
 
 
-@njit(**NUMBA_OPTIONS)
+@njit(**KERNEL_OPTIONS)
 def backward_pass(
     states: np.ndarray,
     controls: np.ndarray,
@@ -128,15 +132,6 @@ def backward_pass(
     zero dense blocks); tests compare this pass with a dense reference built from the model's functions.
     """
     num_steps = controls.shape[0]
-    g = np.zeros(4)          # V_z at the next node
-    gg = np.zeros((4, 4))    # V_zz at the next node
-    m = np.empty((4, 4))     # G Fz
-    qzz = np.empty((4, 4))
-    qz = np.empty(4)
-    qaz = np.empty(4)
-    qwz = np.empty(4)
-    gain0 = np.empty(4)
-    gain1 = np.empty(4)
     err = np.empty(3)
     huu = np.empty((2, 2))
     gu = np.empty(2)
@@ -145,10 +140,17 @@ def backward_pass(
     du = np.empty(2)
     free = np.empty(2, dtype=np.bool_)
 
+    # Value function at the next node: gradient (v0..v3) and the symmetric Hessian (w00..w33), as scalars
+    # so that the recursion stays in registers.
     terminal_error_into(states[num_steps], target, err)
-    for i in range(3):
-        g[i] = terminal_weight * err[i]
-        gg[i, i] = terminal_weight
+    v0 = terminal_weight * err[0]
+    v1 = terminal_weight * err[1]
+    v2 = terminal_weight * err[2]
+    v3 = 0.0
+    w00 = terminal_weight
+    w11 = terminal_weight
+    w22 = terminal_weight
+    w01 = w02 = w03 = w12 = w13 = w23 = w33 = 0.0
     dv1 = 0.0
     dv2 = 0.0
 
@@ -160,63 +162,69 @@ def backward_pass(
             # Waypoint seg sits at this node: add the augmented-Lagrangian term to the cost-to-go.
             cx = states[node, 0] - waypoints[seg, 0]
             cy = states[node, 1] - waypoints[seg, 1]
-            g[0] += lam[seg, 0] + mu[seg] * cx
-            g[1] += lam[seg, 1] + mu[seg] * cy
-            gg[0, 0] += mu[seg]
-            gg[1, 1] += mu[seg]
+            v0 += lam[seg, 0] + mu[seg] * cx
+            v1 += lam[seg, 1] + mu[seg] * cy
+            w00 += mu[seg]
+            w11 += mu[seg]
         theta = times[seg]
         a = controls[k]
         keep = 0.0 if switch else 1.0
         h = theta / n
         cs = cos_psi[k]
         sn = sin_psi[k]
+        # Jacobian entries (model.step_jacobian_into) and the second-order terms
+        # (model.weighted_step_hessian_into with weights v0..v2).
         e02 = -h * speed * sn
         e12 = h * speed * cs
         e03 = speed * cs / n
         e13 = speed * sn / n
         e23 = a / (speed * n)
         fa = h / speed
-        h22 = -h * speed * (g[0] * cs + g[1] * sn)
-        h24 = speed * (-g[0] * sn + g[1] * cs) / n
-        h34 = g[2] / (speed * n)
-        la = control_weight * a * theta / n
-        laa = control_weight * theta / n
+        h22 = -h * speed * (v0 * cs + v1 * sn)
+        h23 = speed * (-v0 * sn + v1 * cs) / n
+        ha3 = v2 / (speed * n)
+        la = control_weight * a * h
+        laa = control_weight * h
         lt = 0.5 * control_weight * a * a / n
         lat = control_weight * a / n
 
-        # Q gradient: Fz^T g + l_z, Q_a = Fa^T g + l_a, Q_w = g_3.
-        qz[0] = g[0]
-        qz[1] = g[1]
-        qz[2] = g[2] + e02 * g[0] + e12 * g[1]
-        qz[3] = keep * g[3] + e03 * g[0] + e13 * g[1] + e23 * g[2] + lt
-        qa = fa * g[2] + la
-        qw = g[3]
-        # M = G Fz, column by column.
-        for i in range(4):
-            m[i, 0] = gg[i, 0]
-            m[i, 1] = gg[i, 1]
-            m[i, 2] = gg[i, 2] + e02 * gg[i, 0] + e12 * gg[i, 1]
-            m[i, 3] = keep * gg[i, 3] + e03 * gg[i, 0] + e13 * gg[i, 1] + e23 * gg[i, 2]
-        # Q_zz = Fz^T M (+ second-order dynamics terms), row by row; Q_az = Fa^T M, Q_wz = e_3^T M.
-        for j in range(4):
-            qzz[0, j] = m[0, j]
-            qzz[1, j] = m[1, j]
-            qzz[2, j] = m[2, j] + e02 * m[0, j] + e12 * m[1, j]
-            qzz[3, j] = keep * m[3, j] + e03 * m[0, j] + e13 * m[1, j] + e23 * m[2, j]
-            qaz[j] = fa * m[2, j]
-            qwz[j] = m[3, j]
-        qzz[2, 2] += h22
-        qzz[2, 3] += h24
-        qzz[3, 2] += h24
-        qaz[3] += h34 + lat
-        qaa = fa * fa * gg[2, 2] + laa
-        qaw = fa * gg[2, 3]
-        qww = gg[3, 3]
+        # Q gradient: Fz^T v + l_z, Q_a = Fa^T v + l_a, Q_w = v_3.
+        qz0 = v0
+        qz1 = v1
+        qz2 = v2 + e02 * v0 + e12 * v1
+        qz3 = keep * v3 + e03 * v0 + e13 * v1 + e23 * v2 + lt
+        qa = fa * v2 + la
+        qw = v3
+        # M = W Fz (rows 2 and 3 needed beyond what Q_zz reuses), Q_zz = Fz^T M, Q_az = Fa^T M, Q_wz = e3^T M.
+        m22 = w22 + e02 * w02 + e12 * w12
+        m23 = keep * w23 + e03 * w02 + e13 * w12 + e23 * w22
+        m32 = w23 + e02 * w03 + e12 * w13
+        m33 = keep * w33 + e03 * w03 + e13 * w13 + e23 * w23
+        q00 = w00
+        q01 = w01
+        q11 = w11
+        q02 = w02 + e02 * w00 + e12 * w01
+        q12 = w12 + e02 * w01 + e12 * w11
+        q03 = keep * w03 + e03 * w00 + e13 * w01 + e23 * w02
+        q13 = keep * w13 + e03 * w01 + e13 * w11 + e23 * w12
+        q22 = m22 + e02 * q02 + e12 * q12 + h22
+        q23 = m23 + e02 * q03 + e12 * q13 + h23
+        q33 = keep * m33 + e03 * q03 + e13 * q13 + e23 * m23
+        qa0 = fa * w02
+        qa1 = fa * w12
+        qa2 = fa * m22
+        qa3 = fa * m23 + ha3 + lat
+        qw0 = w03
+        qw1 = w13
+        qw2 = m32
+        qw3 = m33
+        qaa = fa * fa * w22 + laa
+        qaw = fa * w23
+        qww = w33
 
         # Control subproblem: box QP, gains of clamped coordinates zero.
-        for c in range(4):
-            gain0[c] = 0.0
-            gain1[c] = 0.0
+        k00 = k01 = k02 = k03 = 0.0  # acceleration feedback
+        k10 = k11 = k12 = k13 = 0.0  # segment-time feedback
         if switch:
             nxt = seg + 1
             huu[0, 0] = qaa + rho
@@ -231,60 +239,86 @@ def backward_pass(
             hi[1] = time_hi[nxt] - times[nxt]
             if not box_qp2(huu, gu, lo, hi, du, free):
                 return False, 0.0, 0.0
-            if free[0] and free[1]:
-                det = huu[0, 0] * huu[1, 1] - huu[0, 1] * huu[1, 0]
-                for c in range(4):
-                    gain0[c] = -(huu[1, 1] * qaz[c] - huu[0, 1] * qwz[c]) / det
-                    gain1[c] = -(-huu[1, 0] * qaz[c] + huu[0, 0] * qwz[c]) / det
-            elif free[0]:
-                for c in range(4):
-                    gain0[c] = -qaz[c] / huu[0, 0]
-            elif free[1]:
-                for c in range(4):
-                    gain1[c] = -qwz[c] / huu[1, 1]
             d0 = du[0]
             d1 = du[1]
+            if free[0] and free[1]:
+                det = huu[0, 0] * huu[1, 1] - qaw * qaw
+                i00 = huu[1, 1] / det
+                i01 = -qaw / det
+                i11 = huu[0, 0] / det
+                k00 = -(i00 * qa0 + i01 * qw0)
+                k01 = -(i00 * qa1 + i01 * qw1)
+                k02 = -(i00 * qa2 + i01 * qw2)
+                k03 = -(i00 * qa3 + i01 * qw3)
+                k10 = -(i01 * qa0 + i11 * qw0)
+                k11 = -(i01 * qa1 + i11 * qw1)
+                k12 = -(i01 * qa2 + i11 * qw2)
+                k13 = -(i01 * qa3 + i11 * qw3)
+            elif free[0]:
+                inv = 1.0 / huu[0, 0]
+                k00, k01, k02, k03 = -qa0 * inv, -qa1 * inv, -qa2 * inv, -qa3 * inv
+            elif free[1]:
+                inv = 1.0 / huu[1, 1]
+                k10, k11, k12, k13 = -qw0 * inv, -qw1 * inv, -qw2 * inv, -qw3 * inv
         else:
             ok, d0, free0 = box_qp1(qaa + rho, qa, -accel_limit - a, accel_limit - a)
             if not ok:
                 return False, 0.0, 0.0
             d1 = 0.0
             if free0:
-                for c in range(4):
-                    gain0[c] = -qaz[c] / (qaa + rho)
+                inv = 1.0 / (qaa + rho)
+                k00, k01, k02, k03 = -qa0 * inv, -qa1 * inv, -qa2 * inv, -qa3 * inv
 
-        # Predicted decrease and the value function (with the unregularized Q_uu).
+        # Predicted decrease and the value function (with the unregularized Q_uu):
+        # V_z = Q_z + K^T (Q_uu d + Q_u) + Q_zu d ;  V_zz = Q_zz + K^T Q_uu K + K^T Q_uz + Q_zu K.
         dv1 += d0 * qa + d1 * qw
         dv2 += 0.5 * (d0 * qaa * d0 + 2.0 * d0 * qaw * d1 + d1 * qww * d1)
-        # u(z) = d + K dz; V_z = Q_z + K^T Q_uu d + K^T Q_u + Q_uz^T d, with Q_uu d + Q_u =: r.
         r0 = qaa * d0 + qaw * d1 + qa
         r1 = qaw * d0 + qww * d1 + qw
-        for c in range(4):
-            g[c] = qz[c] + gain0[c] * r0 + gain1[c] * r1 + qaz[c] * d0 + qwz[c] * d1
-        # V_zz = Q_zz + K^T Q_uu K + K^T Q_uz + Q_zu K.
-        for c1 in range(4):
-            p0 = qaa * gain0[c1] + qaw * gain1[c1] + qaz[c1]
-            p1 = qaw * gain0[c1] + qww * gain1[c1] + qwz[c1]
-            for c2 in range(c1, 4):
-                value = qzz[c1, c2] + gain0[c2] * p0 + gain1[c2] * p1 + qaz[c2] * gain0[c1] + qwz[c2] * gain1[c1]
-                gg[c1, c2] = value
-                gg[c2, c1] = value
+        v0 = qz0 + k00 * r0 + k10 * r1 + qa0 * d0 + qw0 * d1
+        v1 = qz1 + k01 * r0 + k11 * r1 + qa1 * d0 + qw1 * d1
+        v2 = qz2 + k02 * r0 + k12 * r1 + qa2 * d0 + qw2 * d1
+        v3 = qz3 + k03 * r0 + k13 * r1 + qa3 * d0 + qw3 * d1
+        # p_c = Q_uu K[:, c] + Q_uz[:, c] for each state coordinate c.
+        p00 = qaa * k00 + qaw * k10 + qa0
+        p01 = qaa * k01 + qaw * k11 + qa1
+        p02 = qaa * k02 + qaw * k12 + qa2
+        p03 = qaa * k03 + qaw * k13 + qa3
+        p10 = qaw * k00 + qww * k10 + qw0
+        p11 = qaw * k01 + qww * k11 + qw1
+        p12 = qaw * k02 + qww * k12 + qw2
+        p13 = qaw * k03 + qww * k13 + qw3
+        # V_zz[i, j] = Q_zz[i, j] + K0[j] p0[i] + K1[j] p1[i] + Q_az[j] K0[i] + Q_wz[j] K1[i]
+        w00 = q00 + k00 * p00 + k10 * p10 + qa0 * k00 + qw0 * k10
+        w01 = q01 + k01 * p00 + k11 * p10 + qa1 * k00 + qw1 * k10
+        w02 = q02 + k02 * p00 + k12 * p10 + qa2 * k00 + qw2 * k10
+        w03 = q03 + k03 * p00 + k13 * p10 + qa3 * k00 + qw3 * k10
+        w11 = q11 + k01 * p01 + k11 * p11 + qa1 * k01 + qw1 * k11
+        w12 = q12 + k02 * p01 + k12 * p11 + qa2 * k01 + qw2 * k11
+        w13 = q13 + k03 * p01 + k13 * p11 + qa3 * k01 + qw3 * k11
+        w22 = q22 + k02 * p02 + k12 * p12 + qa2 * k02 + qw2 * k12
+        w23 = q23 + k03 * p02 + k13 * p12 + qa3 * k02 + qw3 * k12
+        w33 = q33 + k03 * p03 + k13 * p13 + qa3 * k03 + qw3 * k13
         k_a[k] = d0
-        for c in range(4):
-            gain_a[k, c] = gain0[c]
+        gain_a[k, 0] = k00
+        gain_a[k, 1] = k01
+        gain_a[k, 2] = k02
+        gain_a[k, 3] = k03
         if switch:
             k_w[seg + 1] = d1
-            for c in range(4):
-                gain_w[seg + 1, c] = gain1[c]
+            gain_w[seg + 1, 0] = k10
+            gain_w[seg + 1, 1] = k11
+            gain_w[seg + 1, 2] = k12
+            gain_w[seg + 1, 3] = k13
 
     # Virtual step before node 0: choose theta_0 (the start state itself is fixed).
-    ok, d0, _ = box_qp1(gg[3, 3] + rho, g[3], time_lo[0] - times[0], time_hi[0] - times[0])
+    ok, d0, _ = box_qp1(w33 + rho, v3, time_lo[0] - times[0], time_hi[0] - times[0])
     if not ok:
         return False, 0.0, 0.0
     k_w[0] = d0
     gain_w[0, :] = 0.0
-    dv1 += d0 * g[3]
-    dv2 += 0.5 * d0 * gg[3, 3] * d0
+    dv1 += d0 * v3
+    dv2 += 0.5 * d0 * w33 * d0
     return True, dv1, dv2
 
 
@@ -352,7 +386,7 @@ def forward_pass(
     return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
 
 
-@njit(**NUMBA_OPTIONS)
+@njit(**KERNEL_OPTIONS)
 def run(
     start: np.ndarray,
     target: np.ndarray,

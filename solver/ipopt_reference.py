@@ -16,7 +16,7 @@ import numpy as np
 
 from solver.model import rollout
 from solver.problem import WaypointProblem
-from solver.solution import Solution
+from solver.solution import Solution, SolverHistory
 
 
 def _import_casadi():
@@ -98,7 +98,7 @@ class IpoptReference:
             iterations=int(stats.get("iter_count", 0)),
             converged=bool(stats.get("success", False)),
             status=f"IPOPT: {stats.get('return_status', 'unknown')}",
-            history=[],
+            history=SolverHistory(),
             method="ipopt",
             solve_time_s=elapsed,
         )

@@ -118,10 +118,17 @@ def terminal_cost(x: np.ndarray, target: np.ndarray, weight: float) -> float:
 def rollout_into(
     start: np.ndarray, controls: np.ndarray, segment_times: np.ndarray, n: int, speed: float, states: np.ndarray
 ) -> None:
-    """Integrate the Euler steps from ``start`` (3,) under ``controls`` (K,) into ``states`` (K+1, 3)."""
+    """Integrate the Euler steps from ``start`` (3,) under ``controls`` (K,) into ``states`` (K+1, 3).
+
+    The arithmetic is :func:`step_into`'s, operation for operation, written inline (no per-step views).
+    """
     states[0, :] = start
     for k in range(controls.shape[0]):
-        step_into(states[k], controls[k], segment_times[k // n], n, speed, states[k + 1])
+        h = segment_times[k // n] / n
+        psi = states[k, 2]
+        states[k + 1, 0] = states[k, 0] + h * speed * math.cos(psi)
+        states[k + 1, 1] = states[k, 1] + h * speed * math.sin(psi)
+        states[k + 1, 2] = psi + h * controls[k] / speed
 
 
 @njit(**NUMBA_OPTIONS)
@@ -180,3 +187,30 @@ def weighted_step_hessian(x: np.ndarray, a: float, theta: float, n: int, speed: 
         np.asarray(x, dtype=float), float(a), float(theta), int(n), float(speed), np.asarray(weights, dtype=float), hess
     )
     return hess
+
+
+@njit(**NUMBA_OPTIONS)
+def evaluate_trajectory(
+    start: np.ndarray,
+    controls: np.ndarray,
+    segment_times: np.ndarray,
+    n: int,
+    speed: float,
+    target: np.ndarray,
+    terminal_weight: float,
+    control_weight: float,
+    waypoints: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """(states (K+1, 3), node times (K+1,) in s, cost J, waypoint errors (S-1,) in m) of a control sequence.
+
+    One call for everything a Solution reports: :func:`rollout`, the cumulative node times,
+    :func:`trajectory_cost` and :func:`waypoint_errors`.
+    """
+    states = rollout(start, controls, segment_times, n, speed)
+    num_steps = controls.shape[0]
+    node_times = np.empty(num_steps + 1)
+    node_times[0] = 0.0
+    for k in range(num_steps):
+        node_times[k + 1] = node_times[k] + segment_times[k // n] / n
+    cost = trajectory_cost(states, controls, segment_times, n, target, terminal_weight, control_weight)
+    return states, node_times, cost, waypoint_errors(states, waypoints, n)

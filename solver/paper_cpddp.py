@@ -45,7 +45,7 @@ from solver.model import (
     trajectory_cost,
 )
 from solver.problem import WaypointProblem
-from solver.solution import IterationRecord, Solution
+from solver.solution import IterationRecord, Solution, SolverHistory
 
 CONVERGED = 1
 MAX_ITERATIONS = 2
@@ -350,7 +350,7 @@ def solve_paper(
     **options,
 ) -> Solution:
     """Run Algorithm 1 (``free_time=True``: C-PDDP) or its fixed-time variant (C-DDP) on ``problem``."""
-    from solver.api import build_solution, history_records  # noqa: PLC0415 (avoid an import cycle)
+    from solver.api import build_solution  # noqa: PLC0415 (avoid an import cycle)
 
     opts = PaperOptions(**options)
     if not opts.stabilized:
@@ -372,7 +372,7 @@ def solve_paper(
         int(opts.max_iterations),
         *hist,
     )
-    history = history_records(*hist, 0, iterations)
+    history = SolverHistory.from_arrays(*hist, iterations)
     if callback is not None:
         for record in history:
             callback(record)

@@ -16,12 +16,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Sequence, Union
 
 import numpy as np
 
 TimeGuess = Union[float, Sequence[float]]
 TimeBounds = Union[tuple[float, float], Sequence[tuple[float, float]]]
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 def _finite(name: str, value: np.ndarray) -> None:
@@ -60,7 +66,7 @@ class WaypointProblem:
     def __post_init__(self) -> None:
         validate(self)
 
-    # Derived quantities -------------------------------------------------------------------------------
+    # Derived quantities (cached: the problem is immutable; treat the returned arrays as read-only) -------
     @property
     def num_segments(self) -> int:
         """S, the number of segments (waypoints + 1)."""
@@ -71,40 +77,40 @@ class WaypointProblem:
         """K = S * n, the number of Euler steps (controls)."""
         return self.num_segments * self.nodes_per_segment
 
-    @property
+    @cached_property
     def start_array(self) -> np.ndarray:
         """Start state, shape (3,)."""
-        return np.asarray(self.start, dtype=float)
+        return _frozen(np.array(self.start, dtype=float))
 
-    @property
+    @cached_property
     def target_array(self) -> np.ndarray:
         """Target state, shape (3,)."""
-        return np.asarray(self.target, dtype=float)
+        return _frozen(np.array(self.target, dtype=float))
 
-    @property
+    @cached_property
     def waypoint_array(self) -> np.ndarray:
         """Waypoint positions, shape (S-1, 2), metres."""
-        return np.asarray(self.waypoints, dtype=float).reshape(-1, 2)
+        return _frozen(np.array(self.waypoints, dtype=float).reshape(-1, 2))
 
-    @property
+    @cached_property
     def waypoint_nodes(self) -> np.ndarray:
         """Node index of each waypoint, (j+1)*n, shape (S-1,)."""
-        return (np.arange(1, self.num_segments) * self.nodes_per_segment).astype(np.int64)
+        return _frozen((np.arange(1, self.num_segments) * self.nodes_per_segment).astype(np.int64))
 
-    @property
+    @cached_property
     def time_guess(self) -> np.ndarray:
         """Per-segment time guess theta_j, shape (S,), seconds."""
-        return _per_segment_guess(self.segment_time_guess_s, self.num_segments)
+        return _frozen(_per_segment_guess(self.segment_time_guess_s, self.num_segments))
 
-    @property
+    @cached_property
     def time_bounds(self) -> np.ndarray:
         """Per-segment (min, max) time bounds, shape (S, 2), seconds."""
-        return _per_segment_bounds(self.segment_time_bounds_s, self.num_segments)
+        return _frozen(_per_segment_bounds(self.segment_time_bounds_s, self.num_segments).copy())
 
-    @property
+    @cached_property
     def segment_endpoints(self) -> np.ndarray:
         """Positions the segments join: start, waypoints..., target; shape (S+1, 2), metres."""
-        return np.vstack([self.start_array[:2], self.waypoint_array, self.target_array[:2]])
+        return _frozen(np.vstack([self.start_array[:2], self.waypoint_array, self.target_array[:2]]))
 
 
 def _per_segment_guess(guess: TimeGuess, num_segments: int) -> np.ndarray:

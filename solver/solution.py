@@ -1,6 +1,7 @@
 """What a solve returns: the timed trajectory, how it was reached, and how good it is."""
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +29,50 @@ class IterationRecord:
 
 
 @dataclass(frozen=True)
+class SolverHistory(Sequence):
+    """Per-iteration records as arrays (one row per iteration); indexing gives :class:`IterationRecord`.
+
+    Attributes:
+        cost: (I,) J of each iterate.
+        constraint_violation_m: (I,) max waypoint distance, metres.
+        segment_times_s: (I, S) segment times, seconds.
+        step_size: (I,) accepted line-search step (0 when no step was taken).
+        penalty: (I,) largest waypoint penalty mu in use.
+    """
+
+    cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    constraint_violation_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    segment_times_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    step_size: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    penalty: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __len__(self) -> int:
+        return int(self.cost.shape[0])
+
+    def __getitem__(self, index):  # type: ignore[override]
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        i = range(len(self))[index]
+        return IterationRecord(
+            iteration=i,
+            cost=float(self.cost[i]),
+            constraint_violation_m=float(self.constraint_violation_m[i]),
+            segment_times_s=self.segment_times_s[i].copy(),
+            step_size=float(self.step_size[i]),
+            penalty=float(self.penalty[i]),
+        )
+
+    def __iter__(self) -> Iterator[IterationRecord]:
+        return (self[i] for i in range(len(self)))
+
+    @classmethod
+    def from_arrays(cls, cost, violation, segment_times, step_size, penalty, stop: int) -> "SolverHistory":
+        """The first ``stop`` rows of the solver's preallocated history arrays (copied)."""
+        return cls(cost[:stop].copy(), violation[:stop].copy(), segment_times[:stop].copy(),
+                   step_size[:stop].copy(), penalty[:stop].copy())
+
+
+@dataclass(frozen=True)
 class Solution:
     """A solved (or attempted) waypoint problem.
 
@@ -43,7 +88,8 @@ class Solution:
         iterations: iterations used (over all attempts of a globalized solve, the winning attempt's).
         converged: whether the method's convergence test was met.
         status: the reason the solve ended, in words.
-        history: per-iteration records of the returned attempt.
+        history: per-iteration records of the returned attempt (a sequence of IterationRecord, with the
+            same data as arrays).
         method: the method that produced this solution.
         waypoint_errors_m: (S-1,) distance from each waypoint to its node, metres.
         solve_time_s: wall time of the solve, seconds.
@@ -58,7 +104,7 @@ class Solution:
     iterations: int
     converged: bool
     status: str
-    history: list[IterationRecord] = field(default_factory=list)
+    history: SolverHistory = field(default_factory=SolverHistory)
     method: str = ""
     waypoint_errors_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solve_time_s: float = 0.0

@@ -3,7 +3,8 @@
 The guess path is a C1 cubic Hermite spline through start, waypoints and target. Its tangents are the
 start and target headings at the ends and the bisector of the two adjacent legs at each waypoint, scaled
 by the chord lengths. The vehicle model (constant speed, |a| <= a_max) follows it with the L1 law
-a = 2 V^2 sin(eta) / L1 (eta: bearing to the point L1 ahead on the path minus course), integrated finely
+a = 2 V^2 sin(eta) / L1 (eta: bearing to the point L1 ahead on the path minus course; a point behind the
+vehicle commands the limit), integrated finely
 (``dt_s``). A segment ends when the vehicle's progress along the path passes the segment's knot; its duration
 (clamped to the bounds) is the time guess and its acceleration history, resampled onto the segment's n nodes,
 the control guess. It costs well under a millisecond and starts the solver in the basin of a smooth
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from solver.model import NUMBA_OPTIONS, wrap_angle
+from solver.model import NUMBA_OPTIONS
 from solver.problem import WaypointProblem
 
 SAMPLES_PER_SEGMENT = 64
@@ -131,12 +132,20 @@ def follow_path(
             aim = max(aim, progress)
             while aim < last and (path[aim, 0] - x) ** 2 + (path[aim, 1] - y) ** 2 < lookahead * lookahead:
                 aim += 1
-            eta = wrap_angle(math.atan2(path[aim, 1] - y, path[aim, 0] - x) - psi)
-            a = 2.0 * speed * speed * math.sin(eta) / lookahead
+            # sin(eta) from the cross product of course and line of sight; a point behind turns at the limit.
+            cs = math.cos(psi)
+            sn = math.sin(psi)
+            lx = path[aim, 0] - x
+            ly = path[aim, 1] - y
+            dist = max(math.hypot(lx, ly), 1e-9)
+            sin_eta = (cs * ly - sn * lx) / dist
+            if cs * lx + sn * ly < 0.0:
+                sin_eta = 1.0 if sin_eta >= 0.0 else -1.0
+            a = 2.0 * speed * speed * sin_eta / lookahead
             a = min(max(a, -accel_limit), accel_limit)
             history[steps] = a
-            x += dt * speed * math.cos(psi)
-            y += dt * speed * math.sin(psi)
+            x += dt * speed * cs
+            y += dt * speed * sn
             psi += dt * a / speed
             steps += 1
         steps = max(steps, 1)
