@@ -1,0 +1,471 @@
+"""From a MAVLink mission to solver problems: one ``WaypointProblem`` per run of consecutive NAV_WAYPOINT items.
+
+What a run is
+    A run is a maximal sequence of NAV_WAYPOINT items between other navigation items (takeoff, loiter, land,
+    RTL, any ``MAV_CMD_NAV_*`` but NAV_WAYPOINT) or the start of the mission. Two DO items also end a run,
+    because a constant-speed problem cannot hold what they do: DO_CHANGE_SPEED (the next run flies at the new
+    speed) and DO_JUMP (after the jump the vehicle flies straight to the jump target, not to the next item).
+    Every other DO/condition item inside a run is transparent (kept in order by ``timed_mission``).
+
+Start state
+    The position before the run: home, the last positioned navigation item (takeoff/loiter/land position; a
+    TAKEOFF at lat/lon 0 climbs where the vehicle is, RTL returns home), or the previous run's last waypoint
+    when a DO item split the runs. The course there is the one the vehicle is known to have (the previous
+    run's final course after a split, the vehicle's live course when given), otherwise toward the run's first
+    waypoint. ``vehicle_position``/``vehicle_course_rad`` replace home as the state the mission starts from.
+
+Target
+    The target must be *met*, not approached by the soft terminal cost. The run's last waypoint is therefore
+    appended to the problem's waypoints (an exact constraint of C-PDDP, met to the solver's 1e-4 m) and the
+    problem's soft terminal target is put ``EXTENSION_S`` seconds of flight beyond it along the last leg's
+    course. The short extension segment makes the path arrive at the last waypoint nearly along the last leg's
+    course (what the issue asks for), without the ill-conditioning of a huge terminal weight and without
+    forcing the heading exactly. The extension is not part of the mission: ``timed_mission`` drops it.
+
+Time bounds and discretization (per segment j of straight length d_j, speed V, lateral limit a)
+    lower d_j / V (nothing is faster than the straight line); upper d_j / V + 2 pi V / a + ``TIME_MARGIN_S``
+    (room for one full turn); guess d_j / V + |turn| V / a (the turn into the leg at the maximum turn rate).
+    One node count n for all segments (the solver's contract): n = ceil(max guess / time_step_s), so that no
+    segment's step exceeds about ``time_step_s`` at its guess.
+
+Refused, never changed
+    Consecutive positions (start included) closer than ``MIN_SEPARATION_M``, waypoints without a usable global
+    position, a run with no known start position: ``PlanningError`` naming the items.
+
+Units: SI inside (m, s, rad); degrees only where the mission carries them. Geodesy by ``gcs_planner.geodesy``
+with the origin at home (or, without home, the vehicle position or the first positioned item).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from gcs_planner.geodesy import EnuOrigin, enu_to_geodetic, geodetic_to_enu
+from gcs_planner.mission import MAV_CMD, Mission, MissionItem, is_global_frame
+from solver import WaypointProblem
+
+DEFAULT_SPEED_M_S = 30.0
+"""Airspeed of the vehicle when neither the mission nor the caller says otherwise (m/s)."""
+DEFAULT_ACCEL_LIMIT_M_S2 = 30.0
+"""Lateral acceleration limit of the vehicle (m/s^2)."""
+MIN_SEPARATION_M = 1.0
+"""Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
+EXTENSION_S = 1.0
+"""The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
+TIME_MARGIN_S = 2.0
+"""Added to each segment's upper time bound beyond the straight flight plus one full turn (s)."""
+
+NAV_WAYPOINT = mavlink2.MAV_CMD_NAV_WAYPOINT
+DO_CHANGE_SPEED = mavlink2.MAV_CMD_DO_CHANGE_SPEED
+DO_JUMP = mavlink2.MAV_CMD_DO_JUMP
+RETURN_TO_LAUNCH = mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH
+
+POSITIONED_NAV_COMMANDS = frozenset({
+    mavlink2.MAV_CMD_NAV_WAYPOINT, mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
+    mavlink2.MAV_CMD_NAV_LOITER_TIME, mavlink2.MAV_CMD_NAV_LAND, mavlink2.MAV_CMD_NAV_TAKEOFF,
+    mavlink2.MAV_CMD_NAV_LOITER_TO_ALT, mavlink2.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink2.MAV_CMD_NAV_VTOL_TAKEOFF,
+    mavlink2.MAV_CMD_NAV_VTOL_LAND, mavlink2.MAV_CMD_NAV_PAYLOAD_PLACE,
+})
+"""Navigation commands whose x/y (when not 0/0) is a place the vehicle flies to."""
+
+RELATIVE_ALT_FRAMES = frozenset({mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+AMSL_FRAMES = frozenset({mavlink2.MAV_FRAME_GLOBAL, mavlink2.MAV_FRAME_GLOBAL_INT})
+
+
+class PlanningError(ValueError):
+    """A mission that cannot be planned as it is; ``items`` are the Mission.items indices concerned."""
+
+    def __init__(self, message: str, items: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.items = tuple(items)
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of NAV_WAYPOINT items and the solver problem that plans it.
+
+    Attributes:
+        problem: the WaypointProblem. Its waypoints are the run's waypoints in order, the last one being the
+            run's target; its soft terminal target lies ``extension_m`` beyond (see the module docstring).
+        waypoint_items: Mission.items indices of the run's waypoints, in order; the last is the target.
+        start_item: index of the item the run starts at (a navigation item or the previous run's last
+            waypoint), or None when it starts at home / the vehicle's position.
+        start_label: the start in words ("home", "vehicle position", "item 4").
+        origin: the ENU origin of every position in ``problem`` (home).
+        start_alt_m: altitude of the start in the frame of the first waypoint (m), None if not known
+            (then the first leg holds the first waypoint's altitude).
+        waypoint_alts_m: altitude z of each waypoint item in its own frame (m), shape (W,).
+        waypoint_frames: MAV_FRAME of each waypoint item.
+        speed_m_s: airspeed of the run (m/s).
+        speed_source: where the speed came from ("DO_CHANGE_SPEED item 3", "cruise speed", "default", ...).
+        extension_m: distance of the soft terminal target beyond the last waypoint (m).
+    """
+
+    problem: WaypointProblem
+    waypoint_items: tuple[int, ...]
+    start_item: int | None
+    start_label: str
+    origin: EnuOrigin
+    start_alt_m: float | None
+    waypoint_alts_m: tuple[float, ...]
+    waypoint_frames: tuple[int, ...]
+    speed_m_s: float
+    speed_source: str
+    extension_m: float
+
+    @property
+    def target_item(self) -> int:
+        """Mission.items index of the run's target (its last waypoint)."""
+        return self.waypoint_items[-1]
+
+    @property
+    def num_legs(self) -> int:
+        """Legs of the run: start -> first waypoint, ..., -> target (the extension is not a leg)."""
+        return len(self.waypoint_items)
+
+    def leg_nodes(self, leg: int) -> tuple[int, int]:
+        """First and last node index of ``leg`` (0-based) in the solution's states."""
+        n = self.problem.nodes_per_segment
+        return leg * n, (leg + 1) * n
+
+    @property
+    def last_waypoint_node(self) -> int:
+        """Node index of the target waypoint; nodes after it belong to the extension."""
+        return self.num_legs * self.problem.nodes_per_segment
+
+
+# --------------------------------------------------------------------------------------------- geometry
+
+
+def origin_of(mission: Mission, vehicle_position: tuple[float, float] | None = None) -> EnuOrigin:
+    """The ENU origin: home; without home the vehicle position, else the first positioned item.
+
+    The origin's altitude is home's (0 if unknown); horizontal conversions are made at that height.
+    """
+    home = mission.home
+    if home is not None and home.is_global and (home.x, home.y) != (0, 0):
+        alt = home.z if math.isfinite(home.z) else 0.0
+        return EnuOrigin(home.x / 1e7, home.y / 1e7, float(alt))
+    if vehicle_position is not None:
+        return EnuOrigin(float(vehicle_position[0]), float(vehicle_position[1]), 0.0)
+    for item in mission.items:
+        if has_position(item):
+            return EnuOrigin(item.x / 1e7, item.y / 1e7, 0.0)
+    raise PlanningError("mission has no home and no item with a position: nothing to plan from")
+
+
+def geodetic_to_xy(lat_deg: float, lon_deg: float, origin: EnuOrigin) -> tuple[float, float]:
+    """Latitude/longitude (degrees) at the origin's height -> local (east, north) metres."""
+    e, n, _ = geodetic_to_enu(lat_deg, lon_deg, origin.alt_m, origin)
+    return float(e), float(n)
+
+
+def xy_to_geodetic(east_m: np.ndarray, north_m: np.ndarray, origin: EnuOrigin) -> tuple[np.ndarray, np.ndarray]:
+    """Local (east, north) metres, shape (M,) -> (lat_deg, lon_deg) (M,) at the origin's height.
+
+    The exact inverse of ``geodetic_to_xy``: the tangent plane's drop below the origin height is found by one
+    refinement (forward-convert the first guess, reuse its up component), good to micrometres at 10 km.
+    """
+    east = np.asarray(east_m, dtype=float)
+    north = np.asarray(north_m, dtype=float)
+    lat, lon, _ = enu_to_geodetic(east, north, np.zeros_like(east), origin)
+    _, _, up = geodetic_to_enu(lat, lon, origin.alt_m, origin)
+    lat, lon, _ = enu_to_geodetic(east, north, up, origin)
+    return lat, lon
+
+
+def has_position(item: MissionItem) -> bool:
+    """True for a navigation item with a global position the vehicle flies to (x/y not both 0)."""
+    return item.command in POSITIONED_NAV_COMMANDS and item.is_global and (item.x, item.y) != (0, 0)
+
+
+def is_navigation(item: MissionItem) -> bool:
+    """True for a MAV_CMD_NAV_* item (which the vehicle flies or executes as a navigation step)."""
+    entry = MAV_CMD.get(item.command)
+    return entry is not None and entry.name.startswith("MAV_CMD_NAV_")
+
+
+def item_xy(item: MissionItem, origin: EnuOrigin) -> tuple[float, float]:
+    """ENU (east, north) metres of a global-frame item."""
+    return geodetic_to_xy(item.x / 1e7, item.y / 1e7, origin)
+
+
+def course_between(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Course angle (rad, CCW from east) from point a to point b (metres)."""
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def wrap(angle_rad: float) -> float:
+    """Angle wrapped into (-pi, pi]."""
+    wrapped = math.fmod(angle_rad + math.pi, 2.0 * math.pi)
+    if wrapped <= 0.0:
+        wrapped += 2.0 * math.pi
+    return wrapped - math.pi
+
+
+def segment_timing(
+    points: np.ndarray, start_course_rad: float, speed_m_s: float, accel_limit_m_s2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-segment time guess (S,) and bounds (S, 2), seconds, for the polyline ``points`` (S+1, 2) metres.
+
+    lower = d/V; upper = d/V + 2 pi V/a + TIME_MARGIN_S; guess = d/V + |turn into the segment| * V/a.
+    """
+    legs = np.diff(points, axis=0)
+    dist = np.hypot(legs[:, 0], legs[:, 1])
+    courses = np.arctan2(legs[:, 1], legs[:, 0])
+    previous = np.concatenate([[start_course_rad], courses[:-1]])
+    turns = np.abs([wrap(c - p) for c, p in zip(courses, previous)])
+    turn_time = speed_m_s / accel_limit_m_s2
+    lower = dist / speed_m_s
+    upper = lower + 2.0 * math.pi * turn_time + TIME_MARGIN_S
+    guess = np.minimum(lower + turns * turn_time, upper)
+    return guess, np.column_stack([lower, upper])
+
+
+# --------------------------------------------------------------------------------------------- speed
+
+
+def speed_change(item: MissionItem, default_speed_m_s: float) -> float | None:
+    """The airspeed (m/s) a DO_CHANGE_SPEED item sets, or None if it leaves the cruise speed alone.
+
+    param1 speed type 0 (airspeed) or 1 (ground speed, flown as airspeed: no wind in the plan); param2 > 0 the
+    speed, -2 back to the default; types 2/3 (climb/descent) and param2 -1 change nothing here.
+    """
+    if item.command != DO_CHANGE_SPEED:
+        return None
+    if math.isfinite(item.param1) and int(item.param1) not in (0, 1):
+        return None
+    if not math.isfinite(item.param2):
+        return None
+    if item.param2 > 0.0:
+        return float(item.param2)
+    if item.param2 == -2.0:
+        return default_speed_m_s
+    return None
+
+
+def default_speed(mission: Mission, speed_m_s: float | None) -> tuple[float, str]:
+    """The speed flown before any DO_CHANGE_SPEED: ``speed_m_s``, else the mission's cruise speed, else 30 m/s."""
+    if speed_m_s is not None:
+        if not (math.isfinite(speed_m_s) and speed_m_s > 0.0):
+            raise PlanningError(f"speed must be positive, got {speed_m_s!r} m/s")
+        return float(speed_m_s), "given speed"
+    if mission.cruise_speed is not None and math.isfinite(mission.cruise_speed) and mission.cruise_speed > 0.0:
+        return float(mission.cruise_speed), "mission cruise speed"
+    return DEFAULT_SPEED_M_S, "vehicle default"
+
+
+def speeds_in_effect(mission: Mission, speed_m_s: float | None = None) -> list[float]:
+    """Airspeed (m/s) in effect while flying towards each item (index as Mission.items), in mission order.
+
+    DO jumps are not followed: the speed after a DO_CHANGE_SPEED holds for every later item.
+    """
+    speed, _ = default_speed(mission, speed_m_s)
+    base = speed
+    speeds = []
+    for item in mission.items:
+        speeds.append(speed)
+        change = speed_change(item, base)
+        if change is not None:
+            speed = change
+    return speeds
+
+
+# --------------------------------------------------------------------------------------------- runs
+
+
+@dataclass
+class _Cursor:
+    """Where the vehicle is before the next item: ENU position, known course, altitude reference, label."""
+
+    xy: tuple[float, float] | None
+    course: float | None
+    alt: tuple[float, int] | None  # (z, frame) of the last altitude set
+    item: int | None
+    label: str
+    speed: float
+    speed_source: str
+
+
+def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionItem | None) -> float | None:
+    """Altitude reference ``alt`` = (z metres, MAV_FRAME) expressed in ``frame`` (m), or None when it cannot be.
+
+    Same frame family: z itself; relative <-> AMSL through home's AMSL altitude; terrain frames: only to themselves.
+    """
+    if alt is None:
+        return None
+    z, alt_frame = alt
+    if alt_frame == frame or (alt_frame in RELATIVE_ALT_FRAMES and frame in RELATIVE_ALT_FRAMES) or (
+            alt_frame in AMSL_FRAMES and frame in AMSL_FRAMES):
+        return z if math.isfinite(z) else None
+    if home is not None and math.isfinite(home.z):
+        if alt_frame in RELATIVE_ALT_FRAMES and frame in AMSL_FRAMES:
+            return z + home.z
+        if alt_frame in AMSL_FRAMES and frame in RELATIVE_ALT_FRAMES:
+            return z - home.z
+    return None
+
+
+def _check_waypoint(mission: Mission, index: int) -> None:
+    item = mission.items[index]
+    if not item.is_global:
+        raise PlanningError(f"item {index}: NAV_WAYPOINT in {item.frame_name}; only global frames can be planned",
+                            [index])
+    if (item.x, item.y) == (0, 0):
+        raise PlanningError(f"item {index}: NAV_WAYPOINT at latitude/longitude 0/0 has no position to plan", [index])
+
+
+def _make_run(
+    mission: Mission,
+    indices: list[int],
+    cursor: _Cursor,
+    origin: EnuOrigin,
+    accel_limit_m_s2: float,
+    time_step_s: float,
+) -> PlannedRun:
+    """The PlannedRun of waypoint ``indices`` flown from ``cursor``."""
+    if cursor.xy is None:
+        raise PlanningError(f"item {indices[0]}: no start position (mission has no home and nothing positioned "
+                            "before this waypoint)", [indices[0]])
+    points = [cursor.xy] + [item_xy(mission.items[i], origin) for i in indices]
+    labels = [cursor.label] + [f"item {i}" for i in indices]
+    owners = [cursor.item] + indices
+    for k in range(len(points) - 1):
+        gap = math.dist(points[k], points[k + 1])
+        if gap < MIN_SEPARATION_M:
+            named = [i for i in owners[k:k + 2] if i is not None]
+            raise PlanningError(
+                f"{labels[k]} and {labels[k + 1]} are {gap:.2f} m apart (less than {MIN_SEPARATION_M:g} m): "
+                "a fixed-wing cannot turn through them; merge or move them", named)
+    speed = cursor.speed
+    start_course = cursor.course if cursor.course is not None else course_between(points[0], points[1])
+    final_course = course_between(points[-2], points[-1])
+    extension = speed * EXTENSION_S
+    target = (points[-1][0] + extension * math.cos(final_course),
+              points[-1][1] + extension * math.sin(final_course), final_course)
+    all_points = np.array(points + [target[:2]], dtype=float)
+    guess, bounds = segment_timing(all_points, start_course, speed, accel_limit_m_s2)
+    nodes = max(int(math.ceil(float(guess.max()) / time_step_s)), 4)
+    problem = WaypointProblem(
+        start=(points[0][0], points[0][1], start_course),
+        target=target,
+        waypoints=[tuple(p) for p in points[1:]],
+        segment_time_guess_s=guess.tolist(),
+        segment_time_bounds_s=[tuple(b) for b in bounds.tolist()],
+        nodes_per_segment=nodes,
+        speed_m_s=speed,
+        accel_limit_m_s2=accel_limit_m_s2,
+    )
+    first = mission.items[indices[0]]
+    return PlannedRun(
+        problem=problem,
+        waypoint_items=tuple(indices),
+        start_item=cursor.item,
+        start_label=cursor.label,
+        origin=origin,
+        start_alt_m=altitude_in_frame(cursor.alt, first.frame, mission.home),
+        waypoint_alts_m=tuple(float(mission.items[i].z) for i in indices),
+        waypoint_frames=tuple(mission.items[i].frame for i in indices),
+        speed_m_s=speed,
+        speed_source=cursor.speed_source,
+        extension_m=extension,
+    )
+
+
+def _after_nav_item(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin) -> None:
+    """Move ``cursor`` past navigation item ``index`` (not a run waypoint)."""
+    item = mission.items[index]
+    if has_position(item):
+        cursor.xy = item_xy(item, origin)
+        cursor.course = None
+        cursor.item = index
+        cursor.label = f"item {index}"
+    elif item.command == RETURN_TO_LAUNCH:
+        home = mission.home
+        cursor.xy = item_xy(home, origin) if home is not None and home.is_global else None
+        cursor.course = None
+        cursor.item = index
+        cursor.label = f"item {index} (home)"
+    if item.command in POSITIONED_NAV_COMMANDS and item.is_global:
+        cursor.alt = (float(item.z), item.frame)
+
+
+def problems_from_mission(
+    mission: Mission,
+    *,
+    vehicle_position: tuple[float, float] | None = None,
+    vehicle_course_rad: float | None = None,
+    speed_m_s: float | None = None,
+    accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
+    time_step_s: float = 0.1,
+) -> list[PlannedRun]:
+    """One PlannedRun per run of NAV_WAYPOINT items of ``mission`` (see the module docstring), in order.
+
+    Args:
+        mission: the mission (items numbered as Mission.items; home is the ENU origin).
+        vehicle_position: (lat_deg, lon_deg) the vehicle starts the mission from, instead of home.
+        vehicle_course_rad: the vehicle's course there (rad, CCW from east), instead of "toward the first
+            waypoint".
+        speed_m_s: the cruise airspeed before any DO_CHANGE_SPEED (default: the mission's cruise speed, else
+            30 m/s). DO_CHANGE_SPEED items in the mission still apply: the vehicle obeys them.
+        accel_limit_m_s2: lateral acceleration limit (m/s^2).
+        time_step_s: the node spacing aimed at (s).
+
+    Raises PlanningError naming the items for what cannot be planned; a mission without any NAV_WAYPOINT gives
+    an empty list (nothing to optimize).
+    """
+    if not (math.isfinite(accel_limit_m_s2) and accel_limit_m_s2 > 0.0):
+        raise PlanningError(f"lateral acceleration limit must be positive, got {accel_limit_m_s2!r} m/s^2")
+    if not (math.isfinite(time_step_s) and time_step_s > 0.0):
+        raise PlanningError(f"time step must be positive, got {time_step_s!r} s")
+    origin = origin_of(mission, vehicle_position)
+    base_speed, base_source = default_speed(mission, speed_m_s)
+    home = mission.home
+    if vehicle_position is not None:
+        start_xy = geodetic_to_xy(float(vehicle_position[0]), float(vehicle_position[1]), origin)
+        label, alt = "vehicle position", None
+    elif home is not None and home.is_global and (home.x, home.y) != (0, 0):
+        start_xy, label = item_xy(home, origin), "home"
+        alt = (0.0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    else:
+        start_xy, label, alt = None, "start", None
+    cursor = _Cursor(xy=start_xy, course=vehicle_course_rad, alt=alt, item=None, label=label,
+                     speed=base_speed, speed_source=base_source)
+    runs: list[PlannedRun] = []
+    pending: list[int] = []
+
+    def close_run() -> None:
+        """Plan the pending waypoints; what follows continues from the last one, on its final course."""
+        if not pending:
+            return
+        run = _make_run(mission, pending, cursor, origin, accel_limit_m_s2, time_step_s)
+        runs.append(run)
+        last = pending[-1]
+        cursor.xy = run.problem.waypoints[-1]
+        cursor.course = run.problem.target[2]
+        cursor.item = last
+        cursor.label = f"item {last}"
+        cursor.alt = (float(mission.items[last].z), mission.items[last].frame)
+        pending.clear()
+
+    for index, item in enumerate(mission.items):
+        if item.command == NAV_WAYPOINT:
+            _check_waypoint(mission, index)
+            pending.append(index)
+        elif item.command == DO_JUMP:
+            close_run()
+        elif item.command == DO_CHANGE_SPEED:
+            change = speed_change(item, base_speed)
+            if change is not None:
+                close_run()
+                cursor.speed = change
+                cursor.speed_source = f"DO_CHANGE_SPEED item {index}"
+        elif is_navigation(item):
+            close_run()
+            _after_nav_item(cursor, mission, index, origin)
+    close_run()
+    return runs
