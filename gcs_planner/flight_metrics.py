@@ -9,12 +9,15 @@ Everything is in the local ENU frame of the mission's home (metres) and in secon
   are taken in order: each one is searched for after the previous one's closest approach and, when the
   vehicle reported reaching its item, no later than ``REACHED_WINDOW_S`` after that report (so a later
   pass, e.g. a DO_JUMP loop, does not count as the first).
-- Cross-track error: distance of each flown sample to the planned polyline (the dense planned path), over the
-  samples between the launch (or, for a later run, the flown closest approach to the run's start) and the
-  flown arrival at the run's last waypoint; RMS over those samples and the maximum.
+- Run windows: a planned run is flown from the moment the vehicle reports (MISSION_CURRENT) that it is on the
+  run's first uploaded item (not before the launch, nor before the previous run's window ends; without such
+  a report: the launch for the first run, the flown closest approach to the run's start for a later one) to
+  the flown arrival at the run's last waypoint. What lies between runs (takeoff climbs, loiters) is outside.
+- Cross-track error: distance of each flown sample in a run window to that run's planned polyline (the dense
+  planned path); RMS over those samples and the maximum.
 - Total time: flown arrival at the last checked waypoint.
-- Lateral-acceleration energy 1/2 * integral(a^2 dt) (m^2/s^3) from launch to the flown arrival at the last
-  waypoint, comparable to ``solver.Solution.control_energy``. Two estimates: from ATTITUDE roll,
+- Lateral-acceleration energy 1/2 * integral(a^2 dt) (m^2/s^3) over the run windows, comparable to
+  ``solver.Solution.control_energy`` of the runs. Two estimates: from ATTITUDE roll,
   a = g tan(roll) (a coordinated turn: the acceleration the vehicle flew relative to the air, what the
   solver's control is; the headline number), and from the track, a = V_ground * d(course)/dt (ground
   referenced; equal to the first without wind). Integrated with the trapezoidal rule over the samples.
@@ -26,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from gcs_planner.flight_recording import FlightLog
+from gcs_planner.flight_recording import FlightEvent, FlightLog
 
 GRAVITY_M_S2 = 9.80665
 REACHED_WINDOW_S = 3.0
@@ -43,11 +46,13 @@ class PlannedRun:
         path_enu_m: (M, 2) planned positions, east/north metres.
         path_time_s: (M,) planned time of each position, seconds since launch.
         waypoint_indices: indices into ``PlannedFlight.waypoints`` of the waypoints on this run, in order.
+        first_item_seq: seq (in the uploaded mission) of the run's first item; None if not known.
     """
 
     path_enu_m: np.ndarray
     path_time_s: np.ndarray
     waypoint_indices: tuple[int, ...]
+    first_item_seq: int | None = None
 
 
 @dataclass(frozen=True)
@@ -254,26 +259,79 @@ def _waypoint_results(plan: PlannedFlight, flown: FlightLog, t_launch: float
     return results, indices
 
 
-def _cross_track(plan: PlannedFlight, flown: FlightLog, t_launch: float, indices: list[int]) -> np.ndarray:
-    """Cross-track distances (m) of the flown samples of every run (see the module docstring)."""
+@dataclass(frozen=True)
+class _Window:
+    """Where run ``run`` was flown: vehicle times [t0, t1] (s) and position samples [begin, end)."""
+
+    run: int
+    t0: float
+    t1: float
+    begin: int
+    end: int
+
+
+def _first_time_on(current: tuple[FlightEvent, ...], seq: int, after_s: float) -> float | None:
+    """First vehicle time at or after ``after_s`` at which the current item was ``seq`` or later, None if never.
+
+    ``current`` is the MISSION_CURRENT step function (changes in order); the item in effect at ``after_s``
+    counts from ``after_s``.
+    """
+    in_effect = None
+    for event in current:
+        if event.time_s <= after_s:
+            in_effect = event
+            continue
+        if in_effect is not None and in_effect.seq >= seq:
+            return after_s
+        if event.seq >= seq:
+            return event.time_s
+        in_effect = event
+    if in_effect is not None and in_effect.seq >= seq:
+        return after_s
+    return None
+
+
+def _run_windows(plan: PlannedFlight, flown: FlightLog, t_launch: float, results: list[WaypointResult]
+                 ) -> list[_Window]:
+    """The flown window of every run (see the module docstring)."""
     times = flown.position_time_s
     track = flown.position_enu_m[:, :2]
-    first = int(np.searchsorted(times, t_launch, side="left"))
-    out = []
+    t_prev = t_launch
+    windows = []
     for r, run in enumerate(plan.runs):
         if not run.waypoint_indices:
             continue
-        end = indices[run.waypoint_indices[-1]] + 1
-        if r == 0:
-            begin = first
-        else:
-            search = slice(first, end + 1)
-            _, _, i = closest_approach(track[search], times[search], run.path_enu_m[0])
-            begin = first + i + 1
-        if end > begin:
-            out.append(distances_to_polyline(track[begin:end], run.path_enu_m))
-        first = end
+        t1 = t_launch + results[run.waypoint_indices[-1]].flown_arrival_s
+        t0 = None
+        if run.first_item_seq is not None:
+            t0 = _first_time_on(flown.current, run.first_item_seq, t_prev)
+        if t0 is None:
+            if r == 0:
+                t0 = t_launch
+            else:
+                search = slice(int(np.searchsorted(times, t_prev)), int(np.searchsorted(times, t1, side="right")))
+                _, t0, _ = closest_approach(track[search], times[search], run.path_enu_m[0])
+        begin = int(np.searchsorted(times, t0, side="left"))
+        end = int(np.searchsorted(times, t1, side="right"))
+        if t1 > t0:
+            windows.append(_Window(r, t0, t1, begin, end))
+        t_prev = max(t1, t_prev)
+    return windows
+
+
+def _cross_track(plan: PlannedFlight, flown: FlightLog, windows: list[_Window]) -> np.ndarray:
+    """Cross-track distances (m) of the flown samples in every run window to that run's planned path."""
+    track = flown.position_enu_m[:, :2]
+    out = [distances_to_polyline(track[w.begin:w.end], plan.runs[w.run].path_enu_m) for w in windows]
     return np.concatenate(out) if out else np.zeros(0)
+
+
+def _window_energy(times_s: np.ndarray, accel: np.ndarray, windows: list[_Window], t_launch: float,
+                   t_end: float) -> float:
+    """Sum over run windows of 1/2 integral a^2 dt (m^2/s^3); launch to ``t_end`` when there are no windows."""
+    if not windows:
+        return trapezoid_energy(times_s, accel, t_launch, t_end)
+    return float(sum(trapezoid_energy(times_s, accel, w.t0, w.t1) for w in windows))
 
 
 def flight_metrics(plan: PlannedFlight, flown: FlightLog) -> FlightReport:
@@ -286,14 +344,16 @@ def flight_metrics(plan: PlannedFlight, flown: FlightLog) -> FlightReport:
     t_launch = flown.launch_time_s
     if not math.isfinite(t_launch):
         raise ValueError("the vehicle never moved: no launch in the flight log")
-    results, indices = _waypoint_results(plan, flown, t_launch)
-    xtrack = _cross_track(plan, flown, t_launch, indices)
+    results, _ = _waypoint_results(plan, flown, t_launch)
+    windows = _run_windows(plan, flown, t_launch, results)
+    xtrack = _cross_track(plan, flown, windows)
     total = results[-1].flown_arrival_s if results else math.nan
     t_end = t_launch + total
-    energy_roll = trapezoid_energy(flown.attitude_time_s, accel_from_roll(flown.roll_rad), t_launch, t_end)
-    energy_track = trapezoid_energy(flown.position_time_s,
-                                    accel_from_track(flown.position_time_s, flown.ground_velocity_m_s),
-                                    t_launch, t_end)
+    energy_roll = _window_energy(flown.attitude_time_s, accel_from_roll(flown.roll_rad), windows,
+                                 t_launch, t_end)
+    energy_track = _window_energy(flown.position_time_s,
+                                  accel_from_track(flown.position_time_s, flown.ground_velocity_m_s),
+                                  windows, t_launch, t_end)
     use_roll = flown.attitude_time_s.size >= 2
     return FlightReport(
         label=plan.label, waypoints=tuple(results),

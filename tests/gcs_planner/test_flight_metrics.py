@@ -142,3 +142,16 @@ def test_a_log_without_launch_is_refused():
     log = straight_log(duration=0.0)
     with pytest.raises(ValueError, match="never moved"):
         flight_metrics(straight_plan(), log)
+
+
+def test_run_window_starts_when_the_vehicle_reports_the_runs_first_item():
+    """Energy and cross-track count only while the vehicle flies the run (here: from t = 7 s, item 3)."""
+    base = straight_log(roll=math.radians(20.0))
+    log = FlightLog(**{**base.__dict__, "current": (FlightEvent(1.0, 0), FlightEvent(7.0, 3), FlightEvent(9.0, 4))})
+    plan = straight_plan()
+    plan = PlannedFlight(**{**plan.__dict__, "runs": (PlannedRun(**{**plan.runs[0].__dict__, "first_item_seq": 3}),)})
+    a = 9.80665 * math.tan(math.radians(20.0))
+    report = flight_metrics(plan, log)
+    assert report.flown_energy == pytest.approx(0.5 * a * a * (13.0 - 7.0))
+    plan0 = PlannedFlight(**{**plan.__dict__, "runs": (PlannedRun(**{**plan.runs[0].__dict__, "first_item_seq": 0}),)})
+    assert flight_metrics(plan0, log).flown_energy == pytest.approx(0.5 * a * a * 8.0)

@@ -1,0 +1,120 @@
+"""Closed loop: paper scenario 2 planned, flown on the embedded simulated vehicle, measured from telemetry.
+
+Floors (issue 4): no wind, every waypoint within 3 m and arrival within 0.5 s of the plan, the optimized
+mission faster and lower in lateral-acceleration energy than the mission as drawn; 5 m/s wind, every
+waypoint within 10 m. Everything runs on loopback and ends by itself (wall-clock bounds in the recorder).
+"""
+from __future__ import annotations
+
+import json
+import time
+from argparse import Namespace
+from pathlib import Path
+
+import pytest
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+SCENARIO2 = MISSIONS / "paper_scenario2.plan"
+SPEEDUP = 200.0
+
+
+# ------------------------------------------------------------------------------------------- closed loop
+
+
+@pytest.fixture(scope="module")
+def scenario2_no_wind():
+    from gcs_planner.closed_loop import fly_mission
+
+    started = time.monotonic()
+    result = fly_mission(SCENARIO2, speedup=SPEEDUP, compare_as_drawn=True)
+    wall = time.monotonic() - started
+    print(f"\nscenario 2 closed loop, no wind: {wall:.2f} s wall (planning {result.planning.solve_time_s:.2f} s, "
+          f"flights {result.optimized.log.wall_time_s:.2f} + {result.as_drawn.log.wall_time_s:.2f} s)")
+    return result
+
+
+def test_scenario2_no_wind_meets_the_waypoint_and_timing_floors(scenario2_no_wind):
+    report = scenario2_no_wind.optimized.report
+    assert report.mission_complete
+    assert [w.seq for w in report.waypoints] == [0, 1, 2]
+    for w in report.waypoints:
+        assert w.miss_m <= 3.0, w
+        assert abs(w.arrival_error_s) <= 0.5, w
+
+
+def test_scenario2_optimized_uses_less_energy_than_as_drawn(scenario2_no_wind):
+    opt, drawn = scenario2_no_wind.optimized.report, scenario2_no_wind.as_drawn.report
+    assert drawn.mission_complete
+    assert opt.flown_energy < drawn.flown_energy
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the plan minimizes lateral-acceleration energy with free segment times and no time cost (the paper's "
+    "W_s = 0): it takes ~24.0 s where the straight legs as drawn, flown fly-through by L1 guidance, take "
+    "~23.3 s at the same 30 m/s (no path through the exact waypoints at the turn limit beats that; see the "
+    "closing note of issue 4). Strict, so that it is noticed when the plan becomes faster."))
+def test_scenario2_optimized_is_faster_than_as_drawn(scenario2_no_wind):
+    opt, drawn = scenario2_no_wind.optimized.report, scenario2_no_wind.as_drawn.report
+    assert opt.flown_total_time_s < drawn.flown_total_time_s
+
+
+def test_turn_anticipation_is_what_brings_the_timing_within_the_floor():
+    """Without it (inserted waypoints at the vehicle's default 5 m radius) the L1 vehicle overshoots every
+    corner of the decimated path and falls behind the plan; measured, not a floor."""
+    from gcs_planner.closed_loop import fly_mission
+
+    plain = fly_mission(SCENARIO2, speedup=SPEEDUP, anticipate_turns=False).optimized.report
+    anticipated = fly_mission(SCENARIO2, speedup=SPEEDUP).optimized.report
+    print(f"\nmax arrival error: default radius {plain.max_arrival_error_s:.2f} s, anticipated "
+          f"{anticipated.max_arrival_error_s:.2f} s; max miss {plain.max_miss_m:.2f} m vs {anticipated.max_miss_m:.2f} m")
+    assert anticipated.max_arrival_error_s < plain.max_arrival_error_s
+
+
+@pytest.mark.parametrize("from_deg", [270.0, 45.0])
+def test_scenario2_with_5_m_s_wind_passes_every_waypoint_within_10_m(from_deg):
+    from gcs_planner.closed_loop import fly_mission
+
+    result = fly_mission(SCENARIO2, speedup=SPEEDUP, wind=(5.0, from_deg), seed=1)
+    report = result.optimized.report
+    assert report.mission_complete
+    assert len(report.waypoints) == 3
+    assert max(w.miss_m for w in report.waypoints) <= 10.0
+
+
+def test_run_fly_prints_the_table_and_writes_the_report(tmp_path, capsys):
+    from gcs_planner.closed_loop import run_fly
+
+    out = tmp_path / "report.json"
+    args = Namespace(mission=str(SCENARIO2), connect=None, speedup=SPEEDUP, wind=(3.0, 90.0), report=str(out),
+                     compare_as_drawn=False, signing_key_file=None, rerun=None)
+    assert run_fly(args) == 0
+    text = capsys.readouterr().out
+    assert "optimized" in text and "miss m" in text and "wind 3 m/s from 90 deg" in text
+    data = json.loads(out.read_text())
+    assert [w["seq"] for w in data["optimized"]["waypoints"]] == [0, 1, 2]
+    assert data["as_drawn"] is None
+    assert data["optimized"]["max_miss_m"] <= 10.0
+
+
+def test_run_fly_errors_are_one_line(tmp_path, capsys):
+    from gcs_planner.closed_loop import run_fly
+
+    args = Namespace(mission=str(tmp_path / "missing.plan"), connect=None, speedup=SPEEDUP, wind=None, report=None,
+                     compare_as_drawn=False, signing_key_file=None, rerun=None)
+    assert run_fly(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gcs-planner fly: error:")
+    args.mission, args.wind = str(SCENARIO2), "5"
+    assert run_fly(args) == 1
+    assert "SPEED,FROM_DEG" in capsys.readouterr().err
+
+
+def test_gcs_planner_fly_command_line(tmp_path, capsys):
+    main = pytest.importorskip("gcs_planner.cli").main
+
+    out = tmp_path / "fly.json"
+    code = main(["fly", str(SCENARIO2), "--speedup", str(SPEEDUP), "--wind", "5,270", "--report", str(out)])
+    assert code == 0
+    assert "max miss" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["optimized"]["mission_complete"] and data["optimized"]["max_miss_m"] <= 10.0
