@@ -13,7 +13,8 @@ The timed mission is the original mission with, per optimized run:
 
 Inserted waypoints: the frame of the waypoint they lead to, altitude interpolated by path length between the
 leg's original altitudes (held at the leg end's altitude when the start's altitude is not known in that frame),
-hold 0, acceptance radius 0 (the autopilot's default), pass radius 0 (fly through), yaw NaN (no request).
+hold 0, acceptance radius 0 (the autopilot's default), pass radius 0 (fly through), yaw NaN (no request); the
+altitude is rounded to the centimetre and stored as the float32 MAVLink carries, so the vehicle holds it exactly.
 
 Every other item is kept, in order; DO_JUMP targets (param1) are renumbered to the new sequence numbers of the
 items they pointed at (a jump to a run's waypoint lands on that waypoint, not on the items inserted before it,
@@ -189,11 +190,19 @@ def speed_item(speed_m_s: float) -> MissionItem:
                        param1=0.0, param2=float(speed_m_s), param3=-1.0, param4=0.0)
 
 
+def wire_altitude(alt_m: float) -> float:
+    """``alt_m`` rounded to the centimetre and then to float32, MISSION_ITEM_INT's type for z.
+
+    An inserted altitude is thus exactly what a vehicle stores and sends back, and what a file holds.
+    """
+    return float(np.float32(round(float(alt_m), 2)))
+
+
 def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int) -> MissionItem:
     """A pass-through NAV_WAYPOINT (hold 0, default acceptance, fly through, yaw NaN) at degE7 of the position."""
     return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0, param2=0.0,
                        param3=0.0, param4=math.nan, x=int(round(lat_deg * 1e7)), y=int(round(lon_deg * 1e7)),
-                       z=float(alt_m))
+                       z=wire_altitude(alt_m))
 
 
 def _position_of(item: MissionItem) -> tuple[float | None, float | None, float | None]:

@@ -1,0 +1,478 @@
+"""``gcs-planner``: plan timed missions, upload them (verified), fly them, look at them.
+
+    gcs-planner plan MISSION -o OUT [--tolerance M] [--speed M_S] [--rerun MODE]
+    gcs-planner upload-optimized-mission [MISSION] --connect URL [--from-vehicle] [--save-timed OUT] [--dry-run]
+                                         [--signing-key-file PATH] [--timeout S] [--tolerance M] [--speed M_S]
+    gcs-planner fly MISSION [--connect URL] [--speedup N] [--wind SPEED,FROM_DEG] [--report PATH]
+                            [--compare-as-drawn] [--signing-key-file PATH]
+    gcs-planner view RUN.rrd
+
+``--rerun spawn|serve|save PATH|off`` (plan, upload-optimized-mission, fly; default off) is parsed into a
+:class:`RerunTarget` and handed to ``gcs_planner.viewer`` when that module exists.
+
+Hooks for modules other engineers own (imported lazily, only when used):
+
+* ``gcs_planner.closed_loop.run_fly(args) -> int``: the ``fly`` subcommand; ``args`` is the argparse namespace
+  with ``mission``, ``connect`` (None = embedded simulated vehicle), ``speedup``, ``wind`` ((speed m/s, from
+  degrees) or None), ``report``, ``compare_as_drawn``, ``signing_key_file``, ``tolerance``, ``speed``, ``timeout``
+  and ``rerun`` (a RerunTarget).
+* ``gcs_planner.viewer.log_plan(plan: MissionPlan, rerun: RerunTarget) -> None`` after planning when ``--rerun``
+  is not off, and ``gcs_planner.viewer.run_view(args) -> int`` for ``view`` (``args.recording``).
+
+Exit codes: 0 success, 1 a user's or vehicle's error (one line on stderr, no traceback), 2 bad command line,
+130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Callable, Optional, Sequence, TextIO
+
+from gcs_planner.file_errors import MissionFileError
+from gcs_planner.mission import Mission
+from gcs_planner.problem_from_mission import PlanningError
+from gcs_planner.timed_mission import DEFAULT_TOLERANCE_M, TimedMission, write_timed_mission
+
+if TYPE_CHECKING:
+    from gcs_planner.planning import MissionPlan
+
+PROG = "gcs-planner"
+RERUN_MODES = ("spawn", "serve", "save", "off")
+DEFAULT_TIMEOUT_S = 10.0
+
+
+class CliError(Exception):
+    """A user's mistake or a refused operation: printed as one line, exit code 1."""
+
+
+@dataclass(frozen=True)
+class RerunTarget:
+    """Where rerun logging goes: ``mode`` one of spawn, serve, save, off; ``path`` the .rrd file for save."""
+
+    mode: str
+    path: str | None = None
+
+    @property
+    def enabled(self) -> bool:
+        """True unless the mode is off."""
+        return self.mode != "off"
+
+
+# --------------------------------------------------------------------------------------------- argument types
+
+
+def parse_rerun(text: str) -> RerunTarget:
+    """``spawn``, ``serve``, ``off`` or ``save=PATH`` (what ``--rerun save PATH`` is rewritten to) -> RerunTarget."""
+    mode, _, path = text.partition("=")
+    if mode not in RERUN_MODES:
+        raise argparse.ArgumentTypeError(f"must be one of spawn, serve, save PATH, off; got {text!r}")
+    if mode == "save" and not path:
+        raise argparse.ArgumentTypeError("save needs a PATH: --rerun save RUN.rrd")
+    if mode != "save" and path:
+        raise argparse.ArgumentTypeError(f"{mode} takes no PATH")
+    return RerunTarget(mode, path or None)
+
+
+def join_rerun_save(argv: Sequence[str]) -> list[str]:
+    """Rewrite ``--rerun save PATH`` (two values) into ``--rerun save=PATH`` (one) so that argparse can parse it."""
+    out: list[str] = []
+    i = 0
+    args = list(argv)
+    while i < len(args):
+        token = args[i]
+        if (token == "--rerun" and i + 2 < len(args) and args[i + 1] == "save"
+                and not args[i + 2].startswith("-")):
+            out += ["--rerun", f"save={args[i + 2]}"]
+            i += 3
+            continue
+        if token == "--rerun=save" and i + 1 < len(args) and not args[i + 1].startswith("-"):
+            out += ["--rerun", f"save={args[i + 1]}"]
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
+def parse_wind(text: str) -> tuple[float, float]:
+    """``SPEED,FROM_DEG`` (m/s, compass degrees the wind blows from) -> (speed, from_deg)."""
+    parts = text.split(",")
+    try:
+        speed, from_deg = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected SPEED,FROM_DEG such as 5,270; got {text!r}") from None
+    if not (math.isfinite(speed) and speed >= 0.0 and math.isfinite(from_deg)):
+        raise argparse.ArgumentTypeError(f"wind speed must be >= 0 and the direction finite; got {text!r}")
+    return speed, from_deg % 360.0
+
+
+def _positive(kind: type, what: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"{what} must be positive, got {text!r}")
+        return value
+    return parse
+
+
+# --------------------------------------------------------------------------------------------- parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (usage stays available with --help)."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _planning_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tolerance", type=_positive(float, "--tolerance"), default=DEFAULT_TOLERANCE_M,
+                        metavar="M", help=f"largest distance of the optimized path from the timed mission's "
+                                          f"polyline, metres (default {DEFAULT_TOLERANCE_M:g})")
+    parser.add_argument("--speed", type=_positive(float, "--speed"), default=None, metavar="M_S",
+                        help="cruise airspeed before any DO_CHANGE_SPEED in the mission (default: the mission's "
+                             "cruise speed, else 30 m/s)")
+    parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
+                        help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
+                             "(default)")
+
+
+def _signing_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--signing-key-file", metavar="PATH", default=None,
+                        help="sign everything sent with this MAVLink 2 key (64 hex digits, 32 raw bytes, or a "
+                             "passphrase hashed with SHA-256, as sitl-bridge and MAVProxy)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The gcs-planner argument parser."""
+    parser = _Parser(prog=PROG, description="Ground station of wayfinder: optimal timed missions for fixed-wing "
+                                             "UAVs, planned, uploaded and verified over MAVLink.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    plan = sub.add_parser("plan", help="plan a mission file into a timed mission file and its schedule",
+                          description="Plan MISSION (.plan or QGC WPL 110) into a timed mission OUT (format from "
+                                      "its extension: .plan, .waypoints, .txt) and OUT.schedule.csv.")
+    plan.add_argument("mission", metavar="MISSION", help="mission file (.plan, .waypoints, .txt)")
+    plan.add_argument("-o", "--output", metavar="OUT", required=True, help="timed mission file to write")
+    _planning_options(plan)
+
+    upload = sub.add_parser("upload-optimized-mission", help="plan a mission and upload it, verified by read-back",
+                            description="Plan MISSION and upload the timed mission to the vehicle at --connect; "
+                                        "success only when the read-back matches item by item.")
+    upload.add_argument("mission", metavar="MISSION", nargs="?", default=None,
+                        help="mission file; may be left out with --from-vehicle (then the vehicle's mission is "
+                             "downloaded and optimized)")
+    upload.add_argument("--connect", metavar="URL", default=None,
+                        help="MAVLink connection (udpin:, udpout:, tcp:, tcpin:, serial device)")
+    upload.add_argument("--from-vehicle", action="store_true",
+                        help="plan from the vehicle's live position and course (GLOBAL_POSITION_INT); without "
+                             "MISSION, download and optimize the vehicle's own mission")
+    upload.add_argument("--save-timed", metavar="OUT", default=None,
+                        help="also write the timed mission (and OUT.schedule.csv)")
+    upload.add_argument("--dry-run", action="store_true", help="plan (and save) but do not upload")
+    upload.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
+                        help=f"seconds to wait for the vehicle's heartbeat and position (default "
+                             f"{DEFAULT_TIMEOUT_S:g})")
+    _signing_option(upload)
+    _planning_options(upload)
+
+    fly = sub.add_parser("fly", help="plan, upload, fly and report a mission (simulated vehicle by default)",
+                         description="Plan MISSION, upload and verify it, arm, start, record the flight and "
+                                     "report plan against flown track.")
+    fly.add_argument("mission", metavar="MISSION", help="mission file")
+    fly.add_argument("--connect", metavar="URL", default=None,
+                     help="fly a vehicle already running at URL (default: start the embedded simulated vehicle)")
+    fly.add_argument("--speedup", type=_positive(float, "--speedup"), default=1.0, metavar="N",
+                     help="simulated vehicle: run N times faster than real time (default 1)")
+    fly.add_argument("--wind", type=parse_wind, default=None, metavar="SPEED,FROM_DEG",
+                     help="simulated vehicle: steady wind, m/s and the compass direction it blows from")
+    fly.add_argument("--report", metavar="PATH", default=None, help="write the flight report as JSON")
+    fly.add_argument("--compare-as-drawn", action="store_true",
+                     help="also fly the mission as drawn and show both side by side")
+    fly.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
+                     help=f"seconds to wait for the vehicle (default {DEFAULT_TIMEOUT_S:g})")
+    _signing_option(fly)
+    _planning_options(fly)
+
+    view = sub.add_parser("view", help="open a saved rerun recording", description="Open RUN.rrd in rerun.")
+    view.add_argument("recording", metavar="RUN.rrd", help="a recording saved with --rerun save PATH")
+    return parser
+
+
+# --------------------------------------------------------------------------------------------- helpers
+
+
+def optional_module(name: str) -> Optional[ModuleType]:
+    """``importlib.import_module(name)``, or None if that module itself does not exist (its own errors raise)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:
+            return None
+        raise
+
+
+def _viewer_for(rerun: RerunTarget) -> Optional[ModuleType]:
+    """The viewer module when ``rerun`` asks for logging; CliError if it is not available."""
+    if not rerun.enabled:
+        return None
+    viewer = optional_module("gcs_planner.viewer")
+    if viewer is None or not hasattr(viewer, "log_plan"):
+        raise CliError(f"--rerun {rerun.mode}: rerun logging is not available in this build "
+                       "(gcs_planner.viewer is missing); use --rerun off")
+    return viewer
+
+
+def _read(path: str) -> Mission:
+    from gcs_planner.mission_files import read_mission
+
+    return read_mission(path)
+
+
+def _signing_key(path: str | None) -> bytes | None:
+    """The 32-byte key of ``--signing-key-file`` (the key-file format sitl-bridge reads), None without one."""
+    if path is None:
+        return None
+    from sitl_bridge.signing import SigningKeyError, load_signing_key
+
+    try:
+        return load_signing_key(path)
+    except SigningKeyError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _solver_progress(out: TextIO):
+    """A tqdm bar of solver iterations on ``out`` (hidden when it is not a terminal) and its callback."""
+    from tqdm import tqdm
+
+    bar = tqdm(desc="solving", unit="iter", file=out, disable=None, leave=False)
+
+    def callback(run_index: int, record) -> None:
+        bar.update(1)
+        bar.set_postfix(run=run_index + 1, miss_m=f"{record.constraint_violation_m:.2g}", refresh=False)
+
+    return bar, (None if bar.disable else callback)
+
+
+def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) -> MissionPlan:
+    from gcs_planner.planning import plan_mission
+
+    bar, callback = _solver_progress(err)
+    try:
+        return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, callback=callback, **vehicle)
+    finally:
+        bar.close()
+
+
+# --------------------------------------------------------------------------------------------- report
+
+
+def format_plan_report(plan: MissionPlan) -> str:
+    """The per-run tables ``plan`` prints: optimized legs beside the mission as drawn (straight legs)."""
+    from gcs_planner.planning import leg_summaries
+
+    lines: list[str] = []
+    if not plan.runs:
+        lines.append("no run of NAV_WAYPOINT items to optimize: the mission is kept as it is")
+    header = (f"  {'leg':>3} {'to item':>7} {'time s':>8} {'length m':>9} {'wp err m':>9} {'energy':>9}"
+              f"  | {'drawn s':>8} {'drawn m':>9} {'drawn energy':>12}")
+    for number, (run, solution) in enumerate(zip(plan.runs, plan.solutions), start=1):
+        legs = leg_summaries(run, solution)
+        items = run.waypoint_items
+        span = f"item {items[0]}" if len(items) == 1 else f"items {items[0]}-{items[-1]}"
+        lines.append(f"run {number}/{len(plan.runs)}: {span} ({len(items)} waypoints) from {run.start_label}, "
+                     f"{run.speed_m_s:g} m/s ({run.speed_source}), {solution.iterations} iterations, "
+                     f"{solution.status.split(':')[0]}")
+        lines.append(header)
+        for k, leg in enumerate(legs, start=1):
+            lines.append(f"  {k:>3} {leg.to_item:>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f} "
+                         f"{leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f}  | {leg.drawn_time_s:>8.2f} "
+                         f"{leg.drawn_length_m:>9.1f} {'n/a':>12}")
+        total_t = sum(leg.planned_time_s for leg in legs)
+        total_l = sum(leg.path_length_m for leg in legs)
+        total_e = sum(leg.energy for leg in legs)
+        worst = max(leg.waypoint_error_m for leg in legs)
+        drawn_t = sum(leg.drawn_time_s for leg in legs)
+        drawn_l = sum(leg.drawn_length_m for leg in legs)
+        lines.append(f"  {'all':>3} {'':>7} {total_t:>8.2f} {total_l:>9.1f} {worst:>9.5f} {total_e:>9.1f}  | "
+                     f"{drawn_t:>8.2f} {drawn_l:>9.1f} {'n/a':>12}")
+    if plan.runs:
+        lines.append("time s / length m: optimized (left) and straight legs at the same speed (right; no vehicle "
+                     "flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
+                     "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a).")
+    timed = plan.timed
+    times = [row.planned_time_s for row in timed.schedule if row.planned_time_s is not None]
+    end = f", planned time {times[-1]:.1f} s" if times else ""
+    lines.append(f"timed mission: {len(timed.mission.items)} items ({len(plan.mission.items)} original, "
+                 f"{timed.inserted_waypoints} inserted waypoints, {timed.inserted_speed_items} speed items), "
+                 f"path within {timed.tolerance_m:g} m{end}")
+    return "\n".join(lines)
+
+
+def _save(timed: TimedMission, output: str, out: TextIO) -> None:
+    csv_path = write_timed_mission(timed, output)
+    print(f"wrote {output} and {csv_path}", file=out)
+
+
+# --------------------------------------------------------------------------------------------- commands
+
+
+def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
+    viewer = _viewer_for(args.rerun)
+    mission = _read(args.mission)
+    plan = _plan(mission, args, err)
+    _save(plan.timed, args.output, out)
+    print(format_plan_report(plan), file=out)
+    if viewer is not None:
+        viewer.log_plan(plan, args.rerun)
+    return 0
+
+
+def _upload_progress(err: TextIO):
+    from tqdm import tqdm
+
+    bar = tqdm(desc="uploading", unit="item", file=err, disable=None, leave=False)
+
+    def progress(sent: int, total: int) -> None:
+        bar.total = total
+        bar.n = sent
+        bar.refresh()
+
+    return bar, progress
+
+
+def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``upload-optimized-mission``: plan (from the vehicle if asked), upload, verify, report."""
+    if args.connect is None and not args.dry_run:
+        raise CliError("--connect URL is required (or --dry-run to plan only)")
+    if args.mission is None and not args.from_vehicle:
+        raise CliError("give a MISSION file, or --from-vehicle to optimize the mission the vehicle holds")
+    if args.from_vehicle and args.connect is None:
+        raise CliError("--from-vehicle needs --connect URL")
+    viewer = _viewer_for(args.rerun)
+    mission = _read(args.mission) if args.mission is not None else None
+    key = _signing_key(args.signing_key_file)
+    if args.connect is None:  # dry run from a file: no vehicle needed
+        plan = _plan(mission, args, err)
+        return _finish_upload(plan, args, out, viewer, link=None, err=err)
+
+    from gcs_planner.link import connect
+
+    link = connect(args.connect, signing_key=key, timeout_s=args.timeout)
+    try:
+        print(f"connected to system {link.info.system_id} ({link.info.autopilot_name}) at {args.connect}", file=out)
+        vehicle = {}
+        if args.from_vehicle:
+            mission, vehicle = _from_vehicle(link, mission, args.timeout, out)
+        plan = _plan(mission, args, err, **vehicle)
+        return _finish_upload(plan, args, out, viewer, link=link, err=err)
+    finally:
+        link.close()
+
+
+def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO) -> tuple[Mission, dict]:
+    """The mission to plan (downloaded if not given) and the vehicle's state as plan_mission keywords."""
+    from gcs_planner.vehicle_state import read_vehicle_state
+
+    downloaded = None
+    if mission is None:
+        downloaded = link.download()
+        print(f"downloaded {len(downloaded.items)} items from the vehicle", file=out)
+    state = read_vehicle_state(link.connection, link.info.system_id, link.info.component_id, timeout_s)
+    if state is None:
+        raise CliError(f"no GLOBAL_POSITION_INT from the vehicle within {timeout_s:g} s: its position is unknown")
+    if downloaded is not None:
+        home = downloaded.home if downloaded.home is not None and (downloaded.home.x, downloaded.home.y) != (0, 0) \
+            else state.home
+        mission = Mission(items=list(downloaded.items), home=home)
+    course = "unknown course" if state.course_rad is None else f"course {math.degrees(state.course_rad):.1f} deg"
+    print(f"vehicle at {state.lat_deg:.7f}, {state.lon_deg:.7f} ({course} CCW from east)", file=out)
+    if not mission.items:
+        raise CliError("the vehicle holds no mission to optimize")
+    return mission, {"vehicle_position": (state.lat_deg, state.lon_deg), "vehicle_course_rad": state.course_rad}
+
+
+def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link, err: TextIO) -> int:
+    print(format_plan_report(plan), file=out)
+    if args.save_timed is not None:
+        _save(plan.timed, args.save_timed, out)
+    if viewer is not None:
+        viewer.log_plan(plan, args.rerun)
+    items = plan.timed.mission.items
+    if args.dry_run:
+        print(f"dry run: {len(items)} items planned, nothing uploaded", file=out)
+        return 0
+    bar, progress = _upload_progress(err)
+    try:
+        verified = link.upload_and_verify(items, progress=progress, home=plan.timed.mission.home)
+    finally:
+        bar.close()
+    print(f"uploaded {verified.upload.items} items ({verified.upload.sent_count} on the wire) and verified them by "
+          f"read-back in {verified.duration_s:.2f} s", file=out)
+    return 0
+
+
+def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``fly``: handed to ``gcs_planner.closed_loop.run_fly(args)`` (another engineer's module)."""
+    closed_loop = optional_module("gcs_planner.closed_loop")
+    if closed_loop is None or not hasattr(closed_loop, "run_fly"):
+        raise CliError("fly is not available in this build yet (gcs_planner.closed_loop.run_fly is missing)")
+    _viewer_for(args.rerun)
+    return int(closed_loop.run_fly(args))
+
+
+def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``view``: handed to ``gcs_planner.viewer.run_view(args)``."""
+    viewer = optional_module("gcs_planner.viewer")
+    if viewer is None or not hasattr(viewer, "run_view"):
+        raise CliError("view is not available in this build yet (gcs_planner.viewer.run_view is missing)")
+    if not Path(args.recording).is_file():
+        raise CliError(f"{args.recording}: no such file")
+    return int(viewer.run_view(args))
+
+
+COMMANDS = {"plan": cmd_plan, "upload-optimized-mission": cmd_upload, "fly": cmd_fly, "view": cmd_view}
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err: TextIO | None = None) -> int:
+    """Run gcs-planner with ``argv`` (default sys.argv[1:]); returns the exit code."""
+    from gcs_planner.link_errors import LinkError
+
+    out = sys.stdout if out is None else out
+    err = sys.stderr if err is None else err
+    argv = join_rerun_save(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or a bad command line (already reported by argparse)
+        return int(exc.code or 0)
+    try:
+        return COMMANDS[args.command](args, out, err)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=err)
+        return 130
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=err)
+        return 1
+    except (CliError, MissionFileError, PlanningError, LinkError, ValueError) as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=err)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""gcs-planner: plan end to end on real files, one-line errors, hooks, upload to the simulated vehicle."""
+import io
+import socket
+import sys
+import types
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as m2
+
+from gcs_planner import cli
+from gcs_planner.cli import RerunTarget, join_rerun_save, main, parse_wind
+from gcs_planner.link import connect
+from gcs_planner.mission import Mission, MissionItem
+from gcs_planner.mission_files import read_mission, write_mission
+from gcs_planner.problem_from_mission import xy_to_geodetic
+from gcs_planner.geodesy import EnuOrigin
+
+REAL = Path(__file__).parents[2].parent / "shared" / "missions-real"
+CIRCUIT = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
+REAL_FILES = sorted(p for p in REAL.glob("*") if p.suffix in (".txt", ".plan", ".waypoints")) if REAL.is_dir() else []
+# Every real file reads and plans; none needs a PlanningError (asserted per file below).
+PLANS = {p.name: "plans" for p in REAL_FILES}
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    code = main(argv, out=out, err=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def assert_one_line_error(code, err, *fragments):
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gcs-planner: error: "), err
+    assert "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+
+
+@pytest.fixture
+def circuit():
+    if not CIRCUIT.is_file():
+        pytest.skip("real missions not present")
+    return CIRCUIT
+
+
+@pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.name[:40])
+def test_plan_every_real_mission(path, tmp_path):
+    out = tmp_path / "timed.plan"
+    code, stdout, err = run_cli(["plan", str(path), "-o", str(out)])
+    assert PLANS[path.name] == "plans"
+    assert code == 0, err
+    assert out.is_file() and (tmp_path / "timed.plan.schedule.csv").is_file()
+    timed = read_mission(out)
+    original = read_mission(path)
+    assert len(timed.items) >= len(original.items)
+    assert "run 1/" in stdout and "drawn s" in stdout and "timed mission:" in stdout
+
+
+def test_plan_table_numbers(circuit, tmp_path):
+    code, stdout, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "c.waypoints"), "--tolerance", "1"])
+    assert code == 0
+    lines = stdout.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.strip().startswith("leg"))
+    rows = [line.split() for line in lines[header + 1:header + 6]]
+    assert [int(r[1]) for r in rows] == [1, 2, 3, 4, 5]
+    for r in rows:
+        planned_s, length_m, error_m, drawn_s, drawn_m = map(float, (r[2], r[3], r[4], r[7], r[8]))
+        assert length_m == pytest.approx(planned_s * 30.0, abs=0.2)  # constant 30 m/s (printed rounded)
+        assert error_m < 0.01
+        assert planned_s >= drawn_s - 1e-6 and length_m >= drawn_m - 1e-3  # nothing beats the straight line
+        assert r[9] == "n/a"
+    assert "path within 1 m" in stdout
+
+
+def test_speed_option_changes_the_plan(circuit, tmp_path):
+    code, stdout, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "c.plan"), "--speed", "20"])
+    assert code == 0 and "20 m/s (given speed)" in stdout
+    speed_items = [i for i in read_mission(tmp_path / "c.plan").items if i.command == m2.MAV_CMD_DO_CHANGE_SPEED]
+    assert [i.param2 for i in speed_items] == [20.0]
+
+
+def test_missing_file(tmp_path):
+    code, _, err = run_cli(["plan", str(tmp_path / "nope.plan"), "-o", str(tmp_path / "x.plan")])
+    assert_one_line_error(code, err, "nope.plan", "No such file")
+
+
+def test_malformed_file(tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\tabc\t8.5\t10\t1\n")
+    code, _, err = run_cli(["plan", str(bad), "-o", str(tmp_path / "x.plan")])
+    assert_one_line_error(code, err, "bad.waypoints:2")
+
+
+def test_unknown_output_extension(circuit, tmp_path):
+    code, _, err = run_cli(["plan", str(circuit), "-o", str(tmp_path / "x.kml")])
+    assert_one_line_error(code, err, "unknown mission file extension")
+
+
+def _mission_file(tmp_path, points, name="m.plan"):
+    origin = EnuOrigin(47.397742, 8.545594, 488.0)
+    east, north = np.array(points, float).T
+    lat, lon = xy_to_geodetic(east, north, origin)
+    items = [MissionItem(seq=i, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m2.MAV_CMD_NAV_WAYPOINT,
+                         x=round(a * 1e7), y=round(b * 1e7), z=50.0) for i, (a, b) in enumerate(zip(lat, lon))]
+    home = MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=m2.MAV_CMD_NAV_WAYPOINT,
+                       x=round(origin.lat_deg * 1e7), y=round(origin.lon_deg * 1e7), z=origin.alt_m)
+    path = tmp_path / name
+    write_mission(Mission(items=items, home=home), path)
+    return path
+
+
+def test_close_waypoints_one_line_planning_error(tmp_path):
+    path = _mission_file(tmp_path, [(300, 0), (300.5, 0.1), (600, 200)])
+    code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "x.plan")])
+    assert_one_line_error(code, err, "item 0 and item 1 are 0.5", "m apart (less than 1 m)")
+    assert not (tmp_path / "x.plan").exists()
+
+
+def test_bad_command_line_exits_2(circuit, capsys):
+    assert main(["plan", str(circuit), "-o", "x.plan", "--tolerance", "-1"]) == 2
+    assert main(["plan", str(circuit)]) == 2  # -o missing
+    assert main(["frobnicate"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "--tolerance must be positive" in err
+
+
+def test_rerun_option_parsing(circuit, tmp_path, monkeypatch):
+    assert join_rerun_save(["plan", "--rerun", "save", "a.rrd", "m.plan"]) == ["plan", "--rerun", "save=a.rrd", "m.plan"]
+    args = cli.build_parser().parse_args(join_rerun_save(["fly", "m.plan", "--rerun", "save", "r.rrd"]))
+    assert args.rerun == RerunTarget("save", "r.rrd")
+    args = cli.build_parser().parse_args(["upload-optimized-mission", "m.plan", "--rerun", "serve"])
+    assert args.rerun == RerunTarget("serve")
+    assert cli.build_parser().parse_args(["plan", "m", "-o", "x.plan"]).rerun == RerunTarget("off")
+    assert main(["plan", str(circuit), "-o", "x.plan", "--rerun", "save"]) == 2  # no PATH
+    assert main(["plan", str(circuit), "-o", "x.plan", "--rerun", "bogus"]) == 2
+    # without gcs_planner.viewer, anything but off is a clear error before any work
+    monkeypatch.setitem(sys.modules, "gcs_planner.viewer", None)
+    out = tmp_path / "x.plan"
+    code, _, err = run_cli(["plan", str(circuit), "-o", str(out), "--rerun", "spawn"])
+    assert_one_line_error(code, err, "--rerun spawn", "gcs_planner.viewer is missing")
+    assert not out.exists()
+    assert run_cli(["plan", str(circuit), "-o", str(out), "--rerun", "off"])[0] == 0
+
+
+def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
+    calls = []
+    fake = types.ModuleType("gcs_planner.viewer")
+    fake.log_plan = lambda plan, rerun: calls.append((plan, rerun))
+    monkeypatch.setitem(sys.modules, "gcs_planner.viewer", fake)
+    code, _, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "x.plan"), "--rerun", "save", "p.rrd"])
+    assert code == 0
+    (plan, rerun), = calls
+    assert rerun == RerunTarget("save", "p.rrd") and len(plan.runs) == 1
+
+
+def test_fly_without_closed_loop_is_one_clear_line(circuit, monkeypatch):
+    monkeypatch.setitem(sys.modules, "gcs_planner.closed_loop", None)
+    code, _, err = run_cli(["fly", str(circuit)])
+    assert_one_line_error(code, err, "fly is not available", "gcs_planner.closed_loop")
+
+
+def test_fly_hands_parsed_arguments_to_closed_loop(circuit, monkeypatch):
+    seen = []
+    fake = types.ModuleType("gcs_planner.closed_loop")
+    fake.run_fly = lambda args: seen.append(args) or 7
+    monkeypatch.setitem(sys.modules, "gcs_planner.closed_loop", fake)
+    code, _, _ = run_cli(["fly", str(circuit), "--speedup", "50", "--wind", "5,-90", "--report", "r.json",
+                          "--compare-as-drawn"])
+    assert code == 7
+    (args,) = seen
+    assert args.mission == str(circuit) and args.connect is None and args.speedup == 50.0
+    assert args.wind == (5.0, 270.0) and args.report == "r.json" and args.compare_as_drawn
+    assert args.rerun == RerunTarget("off") and args.signing_key_file is None
+    assert main(["fly", str(circuit), "--wind", "east"]) == 2
+    with pytest.raises(Exception):
+        parse_wind("5")
+
+
+def test_view_without_viewer(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "gcs_planner.viewer", None)
+    code, _, err = run_cli(["view", str(tmp_path / "x.rrd")])
+    assert_one_line_error(code, err, "view is not available")
+
+
+def test_upload_needs_connect_or_dry_run(circuit, tmp_path):
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit)])
+    assert_one_line_error(code, err, "--connect URL is required")
+    code, _, err = run_cli(["upload-optimized-mission", "--connect", "udpin:127.0.0.1:1"])
+    assert_one_line_error(code, err, "--from-vehicle")
+
+
+def test_dry_run_plans_and_saves_without_a_vehicle(circuit, tmp_path):
+    out = tmp_path / "t.waypoints"
+    code, stdout, err = run_cli(["upload-optimized-mission", str(circuit), "--dry-run", "--save-timed", str(out)])
+    assert code == 0, err
+    assert "dry run: 56 items planned, nothing uploaded" in stdout
+    assert len(read_mission(out).items) == 56
+
+
+def test_no_vehicle_is_a_link_error(circuit):
+    port = _free_port()
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", f"udpin:127.0.0.1:{port}",
+                            "--timeout", "0.5"])
+    assert_one_line_error(code, err, "no vehicle heartbeat")
+
+
+def _free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def vehicle(circuit):
+    """The simulated vehicle at the circuit's home, sending to a free loopback port; yields the GCS URL."""
+    from sitl_bridge.local_frame import Home
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    home = read_mission(circuit).home
+    port = _free_port()
+    config = VehicleConfig(home=Home(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
+                           speedup=50.0)
+    with SimulatedVehicle(config) as sim:
+        yield f"udpin:127.0.0.1:{port}", sim
+
+
+def _vehicle_items(url):
+    with connect(url, timeout_s=5.0) as link:
+        return link.download_mission()
+
+
+@pytest.mark.timeout(60)
+def test_upload_to_the_simulated_vehicle_holds_the_timed_mission(circuit, vehicle, tmp_path):
+    url, _ = vehicle
+    saved = tmp_path / "timed.plan"
+    code, stdout, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", url,
+                                 "--save-timed", str(saved), "--timeout", "5"])
+    assert code == 0, err
+    assert "verified them by read-back" in stdout
+    held = _vehicle_items(url)
+    expected = read_mission(saved).items  # the .plan drops only 'current' flags, which a vehicle sets itself
+    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in expected]
+    assert len(held) == 56
+
+
+@pytest.mark.timeout(60)
+def test_dry_run_with_a_vehicle_uploads_nothing(circuit, vehicle):
+    url, _ = vehicle
+    code, stdout, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", url, "--dry-run"])
+    assert code == 0, err
+    assert "nothing uploaded" in stdout
+    assert _vehicle_items(url) == []
+
+
+@pytest.mark.timeout(60)
+def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tmp_path):
+    url, _ = vehicle
+    original = read_mission(circuit)
+    with connect(url, timeout_s=5.0) as link:
+        link.upload_and_verify(original.items)
+    saved = tmp_path / "from-vehicle.waypoints"
+    code, stdout, err = run_cli(["upload-optimized-mission", "--from-vehicle", "--connect", url,
+                                 "--save-timed", str(saved), "--timeout", "5"])
+    assert code == 0, err
+    assert f"downloaded {len(original.items)} items" in stdout
+    assert "from vehicle position" in stdout and "course 0.0 deg" in stdout  # on the ground, nose east
+    held = _vehicle_items(url)
+    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in read_mission(saved).items]
+    originals = [i for i in held if i.command == m2.MAV_CMD_NAV_WAYPOINT and any(
+        (i.x, i.y, i.z) == (o.x, o.y, o.z) for o in original.items)]
+    assert len(originals) == 5
