@@ -273,3 +273,45 @@ def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tm
     originals = [i for i in held if i.command == m2.MAV_CMD_NAV_WAYPOINT and any(
         (i.x, i.y, i.z) == (o.x, o.y, o.z) for o in original.items)]
     assert len(originals) == 5
+
+
+@pytest.mark.timeout(60)
+def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(tmp_path):
+    """ArduPilot-type vehicle (home at seq 0, DO_JUMP shifted on the wire) that accepts only signed messages."""
+    from gcs_planner.link import first_difference
+    from sitl_bridge.local_frame import Home
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    source = REAL / "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
+    if not source.is_file():
+        pytest.skip("real missions not present")
+    key_file = tmp_path / "key.txt"
+    key_file.write_text("wayfinder test passphrase\n")
+    from sitl_bridge.signing import load_signing_key
+
+    key = load_signing_key(key_file)
+    home = read_mission(source).home
+    port = _free_port()
+    config = VehicleConfig(home=Home(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
+                           speedup=50.0, autopilot=m2.MAV_AUTOPILOT_ARDUPILOTMEGA, signing_key=key)
+    saved = tmp_path / "timed.waypoints"
+    url = f"udpin:127.0.0.1:{port}"
+    with SimulatedVehicle(config):
+        code, stdout, err = run_cli(["upload-optimized-mission", str(source), "--connect", url, "--save-timed",
+                                     str(saved), "--signing-key-file", str(key_file), "--timeout", "5"])
+        assert code == 0, err
+        assert "MAV_AUTOPILOT_ARDUPILOTMEGA" in stdout and "on the wire" in stdout
+        with connect(url, timeout_s=5.0, signing_key=key) as link:
+            held = link.download_mission()
+    timed = read_mission(saved).items
+    assert first_difference(timed, held) is None
+    jump = next(i for i in held if i.command == m2.MAV_CMD_DO_JUMP)
+    assert held[int(jump.param1)].x == read_mission(source).items[1].x  # still jumps to original item 1
+
+
+def test_empty_signing_key_file_is_one_line(circuit, tmp_path):
+    key_file = tmp_path / "empty.key"
+    key_file.write_text("")
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", "udpin:127.0.0.1:1",
+                            "--signing-key-file", str(key_file)])
+    assert_one_line_error(code, err, "signing key file is empty")
