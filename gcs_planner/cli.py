@@ -313,7 +313,8 @@ def format_plan_report(plan: MissionPlan) -> str:
     times = [row.planned_time_s for row in timed.schedule if row.planned_time_s is not None]
     end = f", planned time {times[-1]:.1f} s" if times else ""
     lines.append(f"timed mission: {len(timed.mission.items)} items ({len(plan.mission.items)} original, "
-                 f"{timed.inserted_waypoints} inserted waypoints, {timed.inserted_speed_items} speed items), "
+                 f"{timed.inserted_waypoints} inserted waypoints, {timed.inserted_speed_items} speed "
+                 f"item{'' if timed.inserted_speed_items == 1 else 's'}), "
                  f"path within {timed.tolerance_m:g} m{end}")
     return "\n".join(lines)
 

@@ -45,7 +45,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs_planner.geodesy import EnuOrigin, enu_to_geodetic, geodetic_to_enu
-from gcs_planner.mission import MAV_CMD, Mission, MissionItem, is_global_frame
+from gcs_planner.mission import MAV_CMD, Mission, MissionItem
 from solver import WaypointProblem
 
 DEFAULT_SPEED_M_S = 30.0
