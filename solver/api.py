@@ -71,7 +71,8 @@ def build_solution(
     segment_times = np.ascontiguousarray(segment_times, dtype=float)
     states, times, cost, errors = evaluate_trajectory(
         problem.start_array, controls, segment_times, n, float(problem.speed_m_s), problem.target_array,
-        float(problem.terminal_weight), float(problem.control_weight), problem.waypoint_array,
+        float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
+        problem.waypoint_array,
     )
     return Solution(
         states=states,
@@ -122,7 +123,7 @@ def _cpddp_attempt(
     args = (
         problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
         float(problem.accel_limit_m_s2), np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
-        float(problem.terminal_weight), float(problem.control_weight),
+        float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
     )

@@ -107,6 +107,7 @@ def backward_pass(
     target: np.ndarray,
     terminal_weight: float,
     control_weight: float,
+    time_weight: float,
     waypoints: np.ndarray,
     lam: np.ndarray,
     mu: np.ndarray,
@@ -185,7 +186,7 @@ def backward_pass(
         ha3 = v2 / (speed * n)
         la = control_weight * a * h
         laa = control_weight * h
-        lt = 0.5 * control_weight * a * a / n
+        lt = (0.5 * control_weight * a * a + time_weight) / n
         lat = control_weight * a / n
 
         # Q gradient: Fz^T v + l_z, Q_a = Fa^T v + l_a, Q_w = v_3.
@@ -337,6 +338,7 @@ def forward_pass(
     target: np.ndarray,
     terminal_weight: float,
     control_weight: float,
+    time_weight: float,
     k_a: np.ndarray,
     gain_a: np.ndarray,
     k_w: np.ndarray,
@@ -382,7 +384,7 @@ def forward_pass(
         new_states[k + 1, 0] = new_states[k, 0] + h * speed * cs
         new_states[k + 1, 1] = new_states[k, 1] + h * speed * sn
         new_states[k + 1, 2] = psi + h * a / speed
-        energy += 0.5 * control_weight * a * a * theta / n
+        energy += (0.5 * control_weight * a * a + time_weight) * theta / n
     return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
 
 
@@ -398,6 +400,7 @@ def run(
     time_hi: np.ndarray,
     terminal_weight: float,
     control_weight: float,
+    time_weight: float,
     states: np.ndarray,
     controls: np.ndarray,
     times: np.ndarray,
@@ -451,7 +454,8 @@ def run(
         states[:, :] = 0.0
     cost = forward_pass(
         0.0, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
-        control_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi, sin_psi,
+        control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi,
+        sin_psi,
     )
     states[:, :] = new_states
     controls[:] = new_controls
@@ -482,7 +486,7 @@ def run(
         while True:
             ok, dv1, dv2 = backward_pass(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
-                control_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
+                control_weight, time_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
             )
             if ok:
                 break
@@ -523,7 +527,8 @@ def run(
             for _ in range(20):
                 new_cost = forward_pass(
                     alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target,
-                    terminal_weight, control_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times,
+                    terminal_weight, control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls,
+                    new_times,
                     new_cos, new_sin,
                 )
                 new_merit = augmented_lagrangian(new_states, new_cost, waypoints, n, lam, mu)

@@ -3,7 +3,7 @@
 Direct multiple shooting over exactly the project's discretization: decision variables are every node's
 state (K+1, 3), every control (K,) and every segment time (S,); the Euler steps, the start state and the
 waypoints (position at node (j+1)*n) are hard equality constraints; controls and times are bounded; the
-objective is J (the terminal heading error wrapped with atan2). IPOPT uses exact second derivatives.
+objective is J (the terminal heading error wrapped with atan2, plus W_t sum theta when set). IPOPT uses exact second derivatives.
 
 CasADi is an optional dependency: ``pip install .[reference]``.
 """
@@ -59,6 +59,7 @@ class IpoptReference:
         terminal = 0.5 * p.terminal_weight * (
             (x[0, num_steps] - tx) ** 2 + (x[1, num_steps] - ty) ** 2 + heading_error**2
         )
+        time_cost = p.time_weight * ca.sum1(theta)
         decision = ca.vertcat(ca.reshape(x, -1, 1), a, theta)
         g = ca.vertcat(*constraints)
         options = {
@@ -68,7 +69,7 @@ class IpoptReference:
             "ipopt.tol": tol,
             "ipopt.max_iter": max_iter,
         }
-        self._solver = ca.nlpsol("wayfinder_reference", "ipopt", {"x": decision, "f": terminal + energy, "g": g}, options)
+        self._solver = ca.nlpsol("wayfinder_reference", "ipopt", {"x": decision, "f": terminal + energy + time_cost, "g": g}, options)
         bounds = p.time_bounds
         inf = np.inf
         self._lbx = np.concatenate([np.full(3 * (num_steps + 1), -inf), np.full(num_steps, -p.accel_limit_m_s2), bounds[:, 0]])

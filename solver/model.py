@@ -4,7 +4,7 @@ One step of segment j with duration theta (step dt = theta / n), state x = (px_m
 lateral acceleration a (m/s^2):
 
     f(x, a, theta) = x + (theta / n) * (V cos psi, V sin psi, a / V)
-    l(a, theta)    = 1/2 R a^2 theta / n
+    l(a, theta)    = (1/2 R a^2 + W_t) theta / n      (W_t: optional weight on flight time, default 0)
 
 Derivatives are taken with respect to y = (px, py, psi, a, theta) (index order used everywhere below).
 All functions are numba-compiled; the ``*_into`` variants write into caller-owned arrays so the solvers'
@@ -79,18 +79,18 @@ def weighted_step_hessian_into(
 
 
 @njit(**NUMBA_OPTIONS)
-def running_cost(a: float, theta: float, n: int, control_weight: float) -> float:
-    """l(a, theta) = 1/2 R a^2 theta / n (control energy of one step)."""
-    return 0.5 * control_weight * a * a * theta / n
+def running_cost(a: float, theta: float, n: int, control_weight: float, time_weight: float) -> float:
+    """l(a, theta) = (1/2 R a^2 + W_t) theta / n: control energy and flight time of one step."""
+    return (0.5 * control_weight * a * a + time_weight) * theta / n
 
 
 @njit(**NUMBA_OPTIONS)
 def running_cost_derivatives_into(
-    a: float, theta: float, n: int, control_weight: float, grad: np.ndarray, hess: np.ndarray
+    a: float, theta: float, n: int, control_weight: float, time_weight: float, grad: np.ndarray, hess: np.ndarray
 ) -> None:
     """Gradient (2,) and Hessian (2, 2) of l with respect to (a, theta)."""
     grad[0] = control_weight * a * theta / n
-    grad[1] = 0.5 * control_weight * a * a / n
+    grad[1] = (0.5 * control_weight * a * a + time_weight) / n
     hess[0, 0] = control_weight * theta / n
     hess[0, 1] = control_weight * a / n
     hess[1, 0] = hess[0, 1]
@@ -148,11 +148,12 @@ def trajectory_cost(
     target: np.ndarray,
     terminal_weight: float,
     control_weight: float,
+    time_weight: float,
 ) -> float:
     """J = phi(x_K) + sum_k l(a_k, theta_j(k)) for a rolled-out trajectory (no penalty terms)."""
     total = terminal_cost(states[states.shape[0] - 1], target, terminal_weight)
     for k in range(controls.shape[0]):
-        total += running_cost(controls[k], segment_times[k // n], n, control_weight)
+        total += running_cost(controls[k], segment_times[k // n], n, control_weight, time_weight)
     return total
 
 
@@ -199,6 +200,7 @@ def evaluate_trajectory(
     target: np.ndarray,
     terminal_weight: float,
     control_weight: float,
+    time_weight: float,
     waypoints: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """(states (K+1, 3), node times (K+1,) in s, cost J, waypoint errors (S-1,) in m) of a control sequence.
@@ -212,5 +214,5 @@ def evaluate_trajectory(
     node_times[0] = 0.0
     for k in range(num_steps):
         node_times[k + 1] = node_times[k] + segment_times[k // n] / n
-    cost = trajectory_cost(states, controls, segment_times, n, target, terminal_weight, control_weight)
+    cost = trajectory_cost(states, controls, segment_times, n, target, terminal_weight, control_weight, time_weight)
     return states, node_times, cost, waypoint_errors(states, waypoints, n)

@@ -102,7 +102,7 @@ def _merit(states, cost, waypoints, n, mu):
 
 @njit(**NUMBA_OPTIONS)
 def paper_backward_pass(
-    states, controls, times, n, speed, target, terminal_weight, control_weight, waypoints, mu, rho,
+    states, controls, times, n, speed, target, terminal_weight, control_weight, time_weight, waypoints, mu, rho,
     dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta,
 ):
     """Algorithm 1 lines 7-18: gains k (K,), K (K, 3), M (K,) and per-segment dtheta (S,) (eq. 35)."""
@@ -152,7 +152,7 @@ def paper_backward_pass(
                 vr[i, j] = vxx[i, j] + (rho if i == j else 0.0)
         lu = control_weight * a * h
         luu = control_weight * h
-        lt = 0.5 * control_weight * a * a / n
+        lt = (0.5 * control_weight * a * a + time_weight) / n
         lut = control_weight * a / n
         # Q derivatives (eq. 11 / 26).
         for j in range(3):
@@ -264,7 +264,7 @@ def paper_forward_pass(
 
 @njit(**NUMBA_OPTIONS)
 def paper_run(
-    start, target, waypoints, n, speed, accel_limit, time_lo, time_hi, terminal_weight, control_weight,
+    start, target, waypoints, n, speed, accel_limit, time_lo, time_hi, terminal_weight, control_weight, time_weight,
     states, controls, times, free_time, mu0, mu_growth, mu_max, rho, time_damping, line_search, box_controls,
     tol, max_iter, hist_cost, hist_viol, hist_times, hist_alpha, hist_mu,
 ):
@@ -280,13 +280,13 @@ def paper_run(
     new_controls = np.empty_like(controls)
     new_times = np.empty_like(times)
     rollout_into(start, controls, times, n, speed, states)
-    cost = trajectory_cost(states, controls, times, n, target, terminal_weight, control_weight)
+    cost = trajectory_cost(states, controls, times, n, target, terminal_weight, control_weight, time_weight)
     mu = mu0
     prev_cost = np.inf
     stalled = 0
     for it in range(max_iter):
         ok, dv = paper_backward_pass(
-            states, controls, times, n, speed, target, terminal_weight, control_weight, waypoints, mu, rho,
+            states, controls, times, n, speed, target, terminal_weight, control_weight, time_weight, waypoints, mu, rho,
             dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta,
         )
         if not ok:
@@ -299,7 +299,9 @@ def paper_run(
                 alpha, time_damping, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi,
                 k_ff, k_fb, m_fb, dtheta, new_states, new_controls, new_times,
             )
-            new_cost = trajectory_cost(new_states, new_controls, new_times, n, target, terminal_weight, control_weight)
+            new_cost = trajectory_cost(
+                new_states, new_controls, new_times, n, target, terminal_weight, control_weight, time_weight
+            )
             new_merit = _merit(new_states, new_cost, waypoints, n, mu)
             if not line_search or (math.isfinite(new_merit) and new_merit <= merit):
                 accepted = True
@@ -365,7 +367,8 @@ def solve_paper(
     status, iterations = paper_run(
         problem.start_array, problem.target_array, problem.waypoint_array, n, float(problem.speed_m_s),
         float(problem.accel_limit_m_s2), np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
-        float(problem.terminal_weight), float(problem.control_weight), states, controls, times, free_time,
+        float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight), states, controls,
+        times, free_time,
         float(opts.penalty), float(opts.penalty_growth), float(opts.max_penalty), float(opts.regularization),
         float(opts.time_step_damping), bool(opts.line_search), bool(opts.box_controls),
         float(opts.tolerance),

@@ -6,7 +6,8 @@ Discretization (the contract every method and every outside check shares):
 * Segment j lasts theta_j seconds, its step is dt_j = theta_j / n, and
   x_{k+1} = x_k + dt_j * (V cos psi_k, V sin psi_k, a_k / V)   (the paper's eq. 39, constant speed).
 * Waypoint j sits at node (j+1)*n; the target is node K.
-* J = 1/2 W_N |x_K - x_target|^2 (heading error wrapped to (-pi, pi]) + sum_k 1/2 R a_k^2 dt_j.
+* J = 1/2 W_N |x_K - x_target|^2 (heading error wrapped to (-pi, pi]) + sum_k 1/2 R a_k^2 dt_j
+      (+ W_t * sum_j theta_j when the optional ``time_weight`` W_t is set; 0 by default, as in the paper).
 * |a_k| <= accel limit; theta_j within its bounds.
 
 State x = (x_m east, y_m north, psi_rad course from +x counter-clockwise); control a = lateral acceleration
@@ -50,6 +51,9 @@ class WaypointProblem:
         accel_limit_m_s2: lateral acceleration limit |a| <= a_max.
         terminal_weight: W_N (the same weight on x, y and psi).
         control_weight: R.
+        time_weight: W_t, cost per second of flight (not in the paper; 0 keeps its cost). Without it the
+            segment times only trade control energy, which always falls as a leg gets longer, so sharp
+            corners take their whole upper bound; a positive W_t prices time against energy.
     """
 
     start: tuple[float, float, float]
@@ -62,6 +66,7 @@ class WaypointProblem:
     accel_limit_m_s2: float = 30.0
     terminal_weight: float = 15.0
     control_weight: float = 1.0
+    time_weight: float = 0.0
 
     def __post_init__(self) -> None:
         validate(self)
@@ -155,7 +160,7 @@ def validate(p: WaypointProblem) -> None:
         value = float(getattr(p, name))
         if not math.isfinite(value) or value <= 0.0:
             raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    for name in ("terminal_weight", "control_weight"):
+    for name in ("terminal_weight", "control_weight", "time_weight"):
         value = float(getattr(p, name))
         if not math.isfinite(value) or value < 0.0:
             raise ValueError(f"{name} must be non-negative and finite, got {value!r}")

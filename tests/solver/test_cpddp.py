@@ -1,4 +1,6 @@
 """The production method against the independent IPOPT reference, and its contract."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -44,6 +46,21 @@ def test_scenario2_reaches_the_ipopt_optimum():
     assert sol.cost == pytest.approx(511.78, abs=0.01)
 
 
+@pytest.mark.parametrize("time_weight", [10.0, 60.0])
+def test_a_time_weight_reaches_the_ipopt_optimum_and_shortens_the_flight(time_weight):
+    free = solve(scenario2())
+    p = dataclasses.replace(scenario2(), time_weight=time_weight)
+    sol = solve(p)
+    assert_reaches(sol, best_ipopt(p), p)
+    assert sol.total_time_s < free.total_time_s
+    # J includes the time term: the reported cost is terminal + energy + W_t * T.
+    energy = 0.5 * np.sum(sol.controls**2 * np.diff(sol.times))
+    err = sol.states[-1] - p.target_array
+    err[2] = np.arctan2(np.sin(err[2]), np.cos(err[2]))
+    terminal = 0.5 * p.terminal_weight * err @ err
+    assert sol.cost == pytest.approx(terminal + energy + time_weight * sol.total_time_s, rel=1e-9)
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_random_problems_reach_the_ipopt_optimum(seed):
     rng = np.random.default_rng(1000 + seed)
@@ -77,7 +94,7 @@ def converged_kernel_state(problem):
     hist = (np.zeros(501), np.zeros(501), np.zeros((501, s)), np.zeros(501), np.zeros(501))
     status = cpddp.run(problem.start_array, problem.target_array, problem.waypoint_array, n, problem.speed_m_s,
                        problem.accel_limit_m_s2, bounds[:, 0].copy(), bounds[:, 1].copy(), problem.terminal_weight,
-                       problem.control_weight, states, controls, times, lam, mu, prev, scalars, ints, options,
+                       problem.control_weight, problem.time_weight, states, controls, times, lam, mu, prev, scalars, ints, options,
                        *hist, 501)
     assert status == cpddp.CONVERGED
     return states, controls, times, lam, mu
@@ -90,7 +107,8 @@ def kernel_backward(problem, states, controls, times, lam, mu, rho):
     ok, dv1, dv2 = cpddp.backward_pass(
         states, controls, times, n, problem.speed_m_s, problem.accel_limit_m_s2, bounds[:, 0].copy(),
         bounds[:, 1].copy(), problem.target_array, problem.terminal_weight, problem.control_weight,
-        problem.waypoint_array, lam, mu, rho, np.cos(states[:-1, 2]), np.sin(states[:-1, 2]), *gains)
+        problem.time_weight, problem.waypoint_array, lam, mu, rho, np.cos(states[:-1, 2]), np.sin(states[:-1, 2]),
+        *gains)
     return ok, dv1, dv2, gains
 
 
@@ -126,7 +144,7 @@ def dense_backward(problem, states, controls, times, lam, mu, rho):
         h2 = np.zeros((6, 6))
         h2[np.ix_(y_to_c, y_to_c)] = hess
         grad_l = np.zeros(6)
-        grad_l[4], grad_l[3] = r * a * theta / n, 0.5 * r * a * a / n
+        grad_l[4], grad_l[3] = r * a * theta / n, (0.5 * r * a * a + problem.time_weight) / n
         hess_l = np.zeros((6, 6))
         hess_l[4, 4], hess_l[3, 4], hess_l[4, 3] = r * theta / n, r * a / n, r * a / n
         q = grad_l + f.T @ vz
@@ -146,8 +164,9 @@ def dense_backward(problem, states, controls, times, lam, mu, rho):
     return k_a, gain_a, k_w, gain_w
 
 
-def test_backward_pass_matches_a_dense_reference_built_from_the_model():
-    p = scenario2()
+@pytest.mark.parametrize("time_weight", [0.0, 25.0])
+def test_backward_pass_matches_a_dense_reference_built_from_the_model(time_weight):
+    p = dataclasses.replace(scenario2(), time_weight=time_weight)
     rng = np.random.default_rng(5)
     _, optimal_controls, optimal_times, lam, _ = converged_kernel_state(p)
     # Near (not at) the optimum, so that gains and deviations are all non-trivial.

@@ -46,11 +46,11 @@ def test_weighted_step_hessian_matches_finite_differences_of_the_jacobian(seed):
 
 
 def test_running_cost_derivatives_match_finite_differences():
-    a, theta, r = 12.5, 8.3, 1.7
+    a, theta, r, wt = 12.5, 8.3, 1.7, 40.0
     grad = np.empty(2)
     hess = np.empty((2, 2))
-    model.running_cost_derivatives_into(a, theta, N, r, grad, hess)
-    f = lambda y: model.running_cost(y[0], y[1], N, r)  # noqa: E731
+    model.running_cost_derivatives_into(a, theta, N, r, wt, grad, hess)
+    f = lambda y: model.running_cost(y[0], y[1], N, r, wt)  # noqa: E731
     eps = 1e-5
     y = np.array([a, theta])
     fd_grad = np.array([(f(y + e) - f(y - e)) / (2 * eps) for e in np.eye(2) * eps])
@@ -82,7 +82,7 @@ def test_rollout_is_the_euler_recursion_of_the_contract():
     np.testing.assert_allclose(states, np.array(expected), rtol=0, atol=1e-10)
 
 
-def test_trajectory_cost_is_terminal_plus_energy():
+def test_trajectory_cost_is_terminal_plus_energy_plus_time():
     n, times = 5, np.array([2.0, 4.0])
     controls = np.linspace(-3, 3, 2 * n)
     states = model.rollout(np.zeros(3), controls, times, n, V)
@@ -91,4 +91,6 @@ def test_trajectory_cost_is_terminal_plus_energy():
     err[2] = math.atan2(math.sin(err[2]), math.cos(err[2]))
     dt = np.repeat(times / n, n)
     expected = 0.5 * 15.0 * err @ err + np.sum(0.5 * 2.0 * controls**2 * dt)
-    assert model.trajectory_cost(states, controls, times, n, target, 15.0, 2.0) == pytest.approx(expected, rel=1e-12)
+    assert model.trajectory_cost(states, controls, times, n, target, 15.0, 2.0, 0.0) == pytest.approx(expected, rel=1e-12)
+    with_time = model.trajectory_cost(states, controls, times, n, target, 15.0, 2.0, 7.0)
+    assert with_time == pytest.approx(expected + 7.0 * times.sum(), rel=1e-12)
