@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Callable, Optional, Sequence, TextIO
 
 from gcs_planner.file_errors import MissionFileError
 from gcs_planner.mission import Mission
-from gcs_planner.problem_from_mission import PlanningError
+from gcs_planner.problem_from_mission import DEFAULT_TIME_WEIGHT, PlanningError
 from gcs_planner.timed_mission import DEFAULT_TOLERANCE_M, TimedMission, write_timed_mission
 
 if TYPE_CHECKING:
@@ -111,14 +111,15 @@ def parse_wind(text: str) -> tuple[float, float]:
     return speed, from_deg % 360.0
 
 
-def _positive(kind: type, what: str) -> Callable[[str], float]:
+def _positive(kind: type, what: str, *, allow_zero: bool = False) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
-        if not (math.isfinite(value) and value > 0):
-            raise argparse.ArgumentTypeError(f"{what} must be positive, got {text!r}")
+        if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+            raise argparse.ArgumentTypeError(f"{what} must be {'non-negative' if allow_zero else 'positive'}, "
+                                             f"got {text!r}")
         return value
     return parse
 
@@ -140,6 +141,11 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=_positive(float, "--speed"), default=None, metavar="M_S",
                         help="cruise airspeed before any DO_CHANGE_SPEED in the mission (default: the mission's "
                              "cruise speed, else 30 m/s)")
+    parser.add_argument("--time-weight", type=_positive(float, "--time-weight", allow_zero=True),
+                        default=DEFAULT_TIME_WEIGHT, metavar="W",
+                        help="price of one second of flight against lateral-acceleration energy, (m/s^2)^2: a "
+                             "second of flight costs as much as a second of turning at sqrt(2 W) m/s^2; 0 is the "
+                             f"paper's energy-only cost (default {DEFAULT_TIME_WEIGHT:g})")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -268,7 +274,8 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) ->
 
     bar, callback = _solver_progress(err)
     try:
-        return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, callback=callback, **vehicle)
+        return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
+                            callback=callback, **vehicle)
     finally:
         bar.close()
 

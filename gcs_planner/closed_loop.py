@@ -5,12 +5,9 @@
 1. plan: ``gcs_planner.planning.plan_mission`` (runs -> C-PDDP solutions -> timed mission). With the embedded
    vehicle the first run starts from its launch state (home, course ``launch_heading_rad``, east by default:
    the paper's start state), so plan and flight start alike;
-2. turn anticipation: every NAV_WAYPOINT *inserted* by the timed mission with acceptance radius 0 gets
-   the radius ``V^2 / a_max`` (the vehicle's minimum turn radius, 30 m at 30 m/s and 30 m/s^2), so that an
-   L1 autopilot switches to the next leg of the decimated path a turn radius early instead of overshooting
-   each corner (what ArduPlane's own turn anticipation does). The mission's own waypoints keep their radius.
-   Measured on paper scenario 2 (no wind, 2 m decimation): with the vehicle's default 5 m the flown track
-   lags the plan by 0.3-0.8 s and misses waypoints by up to 4 m; with 30 m it is within 0.1 s and 1 m;
+2. turn anticipation (``anticipate_turns``, on by default, done by the timed mission): the waypoints it
+   inserts accept at the vehicle's minimum turn radius, so an L1 autopilot does not overshoot each corner of
+   the decimated path (see ``gcs_planner.timed_mission``);
 3. fly: start the embedded simulated vehicle at the mission's home (no ``connect_url``) or connect to a
    running one, upload and verify, arm, AUTO, start, record telemetry until the mission is complete
    (``gcs_planner.flight_recording``);
@@ -29,21 +26,21 @@ import socket
 import sys
 import time
 from contextlib import ExitStack
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs_planner.flight_metrics import FlightReport, PlannedFlight, PlannedRun as PlannedPath, flight_metrics
 from gcs_planner.flight_recording import FlightLog, record_flight
 from gcs_planner.geodesy import EnuOrigin
 from gcs_planner.mission import Mission, MissionItem
+from gcs_planner.timed_mission import turn_radius_m
 
 __all__ = [
     "FlightRun", "FlyResult", "PlanSummary", "as_drawn_plan", "fly_mission", "format_report", "optimized_plan",
-    "record_flight", "flight_metrics", "run_fly", "with_turn_anticipation",
+    "record_flight", "flight_metrics", "run_fly",
 ]
 
 EXIT_OK = 0
@@ -124,20 +121,6 @@ def _json_default(value):
 
 
 # ------------------------------------------------------------------------------------------- plans
-
-
-def with_turn_anticipation(timed_items: Sequence[MissionItem], inserted: Sequence[bool], radius_m: float
-                           ) -> list[MissionItem]:
-    """Items with acceptance radius (param2) ``radius_m`` (m) on every inserted NAV_WAYPOINT whose radius is 0.
-
-    ``inserted[i]`` says whether item i was inserted by the timed mission (not an original item).
-    """
-    out = []
-    for item, new in zip(timed_items, inserted):
-        if new and item.command == mavlink2.MAV_CMD_NAV_WAYPOINT and item.param2 == 0.0:
-            item = replace(item, param2=float(radius_m))
-        out.append(item)
-    return out
 
 
 def optimized_plan(plan, label: str = "optimized") -> PlannedFlight:
@@ -295,7 +278,7 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
                 compare_as_drawn: bool = False, seed: int = 0, tolerance_m: float = 2.0,
                 launch_heading_rad: float = 0.0, anticipate_turns: bool = True, timeout_s: float | None = None,
                 speed_m_s: float | None = None, connect_timeout_s: float = 10.0,
-                progress: Progress | None = None) -> FlyResult:
+                progress: Progress | None = None, time_weight: float | None = None) -> FlyResult:
     """Plan, fly and measure the mission at ``mission_path`` (see the module docstring).
 
     ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
@@ -304,6 +287,7 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     ``timeout_s``: wall-clock bound of each flight (default from the planned duration and the speedup).
     ``speed_m_s``: cruise airspeed planned before any DO_CHANGE_SPEED (default: the mission's, else 30 m/s).
     ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
+    ``time_weight``: the solver's price of a second of flight (default: the planner's DEFAULT_TIME_WEIGHT).
     Raises MissionFileError / PlanningError / LinkError / ValueError for what cannot be done.
     """
     from gcs_planner.mission_files import read_mission
@@ -317,16 +301,16 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     home = _home_of(mission) if embedded else None
     say("planning")
     t0 = time.perf_counter()
+    weight = {} if time_weight is None else {"time_weight": time_weight}
     plan = plan_mission(mission, tolerance_m=tolerance_m, speed_m_s=speed_m_s,
-                        vehicle_course_rad=launch_heading_rad if embedded else None)
+                        vehicle_course_rad=launch_heading_rad if embedded else None,
+                        anticipate_turns=anticipate_turns, **weight)
     solve_time = time.perf_counter() - t0
     if not plan.runs:
         raise ValueError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
     origin = plan.runs[0].origin
-    inserted = [row.original_seq is None for row in plan.timed.schedule]
-    radius = max(run.speed_m_s ** 2 / run.problem.accel_limit_m_s2 for run in plan.runs) if anticipate_turns else 0.0
-    items = with_turn_anticipation(plan.timed.mission.items, inserted, radius) if anticipate_turns \
-        else list(plan.timed.mission.items)
+    radius = max(turn_radius_m(run) for run in plan.runs) if anticipate_turns else 0.0
+    items = list(plan.timed.mission.items)
     optimized = optimized_plan(plan)
     summary = PlanSummary(
         runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,
@@ -473,7 +457,7 @@ def run_fly(args) -> int:
         result = fly_mission(args.mission, connect_url=getattr(args, "connect", None), speedup=speedup, wind=wind,
                              signing_key=key, compare_as_drawn=bool(getattr(args, "compare_as_drawn", False)),
                              tolerance_m=float(getattr(args, "tolerance", None) or 2.0),
-                             speed_m_s=getattr(args, "speed", None),
+                             speed_m_s=getattr(args, "speed", None), time_weight=getattr(args, "time_weight", None),
                              connect_timeout_s=float(getattr(args, "timeout", None) or 10.0), progress=progress)
     except (MissionFileError, LinkError, ValueError, OSError) as error:
         print(f"gcs-planner fly: error: {error}", file=sys.stderr)

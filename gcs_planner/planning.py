@@ -19,6 +19,7 @@ import numpy as np
 from gcs_planner.mission import Mission
 from gcs_planner.problem_from_mission import (
     DEFAULT_ACCEL_LIMIT_M_S2,
+    DEFAULT_TIME_WEIGHT,
     PlannedRun,
     PlanningError,
     problems_from_mission,
@@ -93,21 +94,25 @@ def plan_mission(
     vehicle_position: tuple[float, float] | None = None,
     vehicle_course_rad: float | None = None,
     callback: Optional[RunCallback] = None,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
+    anticipate_turns: bool = True,
 ) -> MissionPlan:
     """Problems from ``mission``, each solved and checked, and the timed mission (tolerance in metres).
 
     ``speed_m_s``: cruise airspeed before any DO_CHANGE_SPEED (default: the mission's, else 30 m/s).
     ``vehicle_position`` (lat_deg, lon_deg) / ``vehicle_course_rad``: plan from the vehicle's live state.
+    ``time_weight``: the solver's price of a second of flight, (m/s^2)^2 (0: the paper's energy-only cost).
+    ``anticipate_turns``: inserted waypoints accept at the turn radius (see ``gcs_planner.timed_mission``).
     Raises PlanningError (a ValueError) for anything that cannot be planned.
     """
     runs = problems_from_mission(mission, vehicle_position=vehicle_position, vehicle_course_rad=vehicle_course_rad,
-                                 speed_m_s=speed_m_s, accel_limit_m_s2=accel_limit_m_s2)
+                                 speed_m_s=speed_m_s, accel_limit_m_s2=accel_limit_m_s2, time_weight=time_weight)
     solutions = []
     for index, run in enumerate(runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
         solutions.append(solve_run(run, per_iteration))
     timed = build_timed_mission(mission, runs, solutions, tolerance_m=tolerance_m, cruise_speed_m_s=speed_m_s,
-                                accel_limit_m_s2=accel_limit_m_s2)
+                                accel_limit_m_s2=accel_limit_m_s2, anticipate_turns=anticipate_turns)
     return MissionPlan(mission=mission, runs=runs, solutions=solutions, timed=timed)
 
 

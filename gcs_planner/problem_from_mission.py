@@ -58,6 +58,11 @@ EXTENSION_S = 1.0
 """The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
 TIME_MARGIN_S = 2.0
 """Added to each segment's upper time bound beyond the straight flight plus one full turn (s)."""
+DEFAULT_TIME_WEIGHT = 50.0
+"""The solver's time weight W_t in (m/s^2)^2 per second: a second of flight costs as much as a second of turning
+at 10 m/s^2 (W_t = 1/2 a^2). The paper's cost has none (W_t = 0): its segment times only trade control energy,
+which always falls as a leg gets longer, so sharp corners take their whole upper bound and the plan flies
+slower than the mission as drawn."""
 
 NAV_WAYPOINT = mavlink2.MAV_CMD_NAV_WAYPOINT
 DO_CHANGE_SPEED = mavlink2.MAV_CMD_DO_CHANGE_SPEED
@@ -326,6 +331,7 @@ def _make_run(
     origin: EnuOrigin,
     accel_limit_m_s2: float,
     time_step_s: float,
+    time_weight: float,
 ) -> PlannedRun:
     """The PlannedRun of waypoint ``indices`` flown from ``cursor``."""
     if cursor.xy is None:
@@ -359,6 +365,7 @@ def _make_run(
         nodes_per_segment=nodes,
         speed_m_s=speed,
         accel_limit_m_s2=accel_limit_m_s2,
+        time_weight=time_weight,
     )
     first = mission.items[indices[0]]
     return PlannedRun(
@@ -402,6 +409,7 @@ def problems_from_mission(
     speed_m_s: float | None = None,
     accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
     time_step_s: float = 0.1,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> list[PlannedRun]:
     """One PlannedRun per run of NAV_WAYPOINT items of ``mission`` (see the module docstring), in order.
 
@@ -414,6 +422,8 @@ def problems_from_mission(
             30 m/s). DO_CHANGE_SPEED items in the mission still apply: the vehicle obeys them.
         accel_limit_m_s2: lateral acceleration limit (m/s^2).
         time_step_s: the node spacing aimed at (s).
+        time_weight: the solver's W_t, cost per second of flight in (m/s^2)^2: one second of flight costs as
+            much as one second of turning at sqrt(2 W_t) m/s^2 (see DEFAULT_TIME_WEIGHT).
 
     Raises PlanningError naming the items for what cannot be planned; a mission without any NAV_WAYPOINT gives
     an empty list (nothing to optimize).
@@ -442,7 +452,7 @@ def problems_from_mission(
         """Plan the pending waypoints; what follows continues from the last one, on its final course."""
         if not pending:
             return
-        run = _make_run(mission, pending, cursor, origin, accel_limit_m_s2, time_step_s)
+        run = _make_run(mission, pending, cursor, origin, accel_limit_m_s2, time_step_s, time_weight)
         runs.append(run)
         last = pending[-1]
         cursor.xy = run.problem.waypoints[-1]

@@ -13,8 +13,13 @@ The timed mission is the original mission with, per optimized run:
 
 Inserted waypoints: the frame of the waypoint they lead to, altitude interpolated by path length between the
 leg's original altitudes (held at the leg end's altitude when the start's altitude is not known in that frame),
-hold 0, acceptance radius 0 (the autopilot's default), pass radius 0 (fly through), yaw NaN (no request); the
-altitude is rounded to the centimetre and stored as the float32 MAVLink carries, so the vehicle holds it exactly.
+hold 0, pass radius 0 (fly through), yaw NaN (no request) and, with ``anticipate_turns`` (the default), the
+acceptance radius V^2 / a_max, the vehicle's minimum turn radius (30 m at 30 m/s and 30 m/s^2): an L1 autopilot
+then switches to the next chord of the decimated path a turn radius early instead of overshooting each corner,
+as ArduPlane's own turn anticipation does (without it, 0: the autopilot's default). Measured on paper scenario 2
+(no wind, 2 m decimation, the simulated vehicle): with the vehicle's default 5 m the flown track lags the plan
+by 0.3-0.8 s and misses waypoints by up to 4 m; with 30 m it is within 0.1 s and 1 m. The mission's own
+waypoints keep their params. The altitude is rounded to the centimetre and stored as the float32 MAVLink carries, so the vehicle holds it exactly.
 
 Every other item is kept, in order; DO_JUMP targets (param1) are renumbered to the new sequence numbers of the
 items they pointed at (a jump to a run's waypoint lands on that waypoint, not on the items inserted before it,
@@ -198,11 +203,20 @@ def wire_altitude(alt_m: float) -> float:
     return float(np.float32(round(float(alt_m), 2)))
 
 
-def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int) -> MissionItem:
-    """A pass-through NAV_WAYPOINT (hold 0, default acceptance, fly through, yaw NaN) at degE7 of the position."""
-    return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0, param2=0.0,
+def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int,
+                      acceptance_radius_m: float = 0.0) -> MissionItem:
+    """A pass-through NAV_WAYPOINT (hold 0, fly through, yaw NaN) at degE7 of the position.
+
+    ``acceptance_radius_m`` is param2 (0: the autopilot's default)."""
+    return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0,
+                       param2=float(acceptance_radius_m),
                        param3=0.0, param4=math.nan, x=int(round(lat_deg * 1e7)), y=int(round(lon_deg * 1e7)),
                        z=wire_altitude(alt_m))
+
+
+def turn_radius_m(run: PlannedRun) -> float:
+    """The vehicle's minimum turn radius V^2 / a_max on ``run`` (m)."""
+    return run.speed_m_s**2 / run.problem.accel_limit_m_s2
 
 
 def _position_of(item: MissionItem) -> tuple[float | None, float | None, float | None]:
@@ -234,7 +248,7 @@ class _Leg:
 
 
 def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float,
-               start_time_s: float) -> _Leg:
+               start_time_s: float, acceptance_radius_m: float) -> _Leg:
     """Decimated inserted waypoints of ``leg`` of ``run`` (times from ``start_time_s``)."""
     first, last = run.leg_nodes(leg)
     dense = solution.states[first:last + 1, :2].copy()
@@ -256,7 +270,7 @@ def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, 
     else:
         alts = z_start + (z_end - z_start) * fraction[kept]
     lats, lons = xy_to_geodetic(dense[kept, 0], dense[kept, 1], run.origin)
-    items = [inserted_waypoint(float(la), float(lo), float(z), end_item.frame)
+    items = [inserted_waypoint(float(la), float(lo), float(z), end_item.frame, acceptance_radius_m)
              for la, lo, z in zip(lats, lons, alts)]
     times = [start_time_s + float(solution.times[first + k]) for k in kept]
     return _Leg(items=items, times_s=times, end_time_s=start_time_s + float(solution.times[last]))
@@ -290,11 +304,13 @@ def build_timed_mission(
     tolerance_m: float = DEFAULT_TOLERANCE_M,
     cruise_speed_m_s: float | None = None,
     accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
+    anticipate_turns: bool = True,
 ) -> TimedMission:
     """The timed mission of ``mission`` given its planned ``runs`` and their ``solutions`` (see module docstring).
 
     ``cruise_speed_m_s``/``accel_limit_m_s2``: what the runs were planned with (``problems_from_mission``'s
-    ``speed_m_s``), used to time the flight between runs.
+    ``speed_m_s``), used to time the flight between runs. ``anticipate_turns``: inserted waypoints get the
+    run's turn radius as acceptance radius (module docstring).
     """
     _check_inputs(runs, solutions, tolerance_m)
     leg_of: dict[int, tuple[int, int]] = {}
@@ -331,7 +347,8 @@ def build_timed_mission(
                 run_start[r] = t
                 emit(speed_item(run.speed_m_s), t, None)
             start = run_start[r]
-            leg = _leg_items(run, solution, j, mission, tolerance_m, 0.0 if start is None else start)
+            radius = turn_radius_m(run) if anticipate_turns else 0.0
+            leg = _leg_items(run, solution, j, mission, tolerance_m, 0.0 if start is None else start, radius)
             for inserted, time_s in zip(leg.items, leg.times_s):
                 emit(inserted, None if start is None else time_s, None)
             t = None if start is None else leg.end_time_s

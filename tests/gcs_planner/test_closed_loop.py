@@ -49,10 +49,11 @@ def test_scenario2_optimized_uses_less_energy_than_as_drawn(scenario2_no_wind):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the plan minimizes lateral-acceleration energy with free segment times and no time cost (the paper's "
-    "W_s = 0): it takes ~24.0 s where the straight legs as drawn, flown fly-through by L1 guidance, take "
-    "~23.3 s at the same 30 m/s (no path through the exact waypoints at the turn limit beats that; see the "
-    "closing note of issue 4). Strict, so that it is noticed when the plan becomes faster."))
+    "the plan passes every waypoint exactly; the mission as drawn, flown fly-through by L1 guidance, cuts each "
+    "corner (misses up to ~0.6 m) and takes ~23.3 s at 30 m/s, within 0.1 s of the exact-waypoint minimum time "
+    "at the turn limit (23.24 s planned at time weight 5000). At the default time weight 50 the plan flies "
+    "~23.95 s with ~35 % less energy; no time weight gives both less time and less energy here. Strict, so "
+    "that it is noticed when the plan becomes faster (see the closing note of issue 4)."))
 def test_scenario2_optimized_is_faster_than_as_drawn(scenario2_no_wind):
     opt, drawn = scenario2_no_wind.optimized.report, scenario2_no_wind.as_drawn.report
     assert opt.flown_total_time_s < drawn.flown_total_time_s

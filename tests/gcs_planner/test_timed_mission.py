@@ -1,5 +1,6 @@
 """Solution -> timed mission: decimation tolerance, exact originals, DO_JUMP remap, speed items, schedule, files."""
 import csv
+import dataclasses
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -133,8 +134,10 @@ def test_one_speed_item_at_the_start_of_each_run():
             assert seq > timed.new_seq[run.start_item]
 
 
-def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude():
-    plan = plan_mission(real(CIRCUIT))
+@pytest.mark.parametrize("anticipate_turns, radius_m", [(True, 30.0), (False, 0.0)])
+def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(anticipate_turns, radius_m):
+    # turn anticipation: inserted waypoints accept at the turn radius V^2 / a = 30 m, else the default (0)
+    plan = plan_mission(real(CIRCUIT), anticipate_turns=anticipate_turns)
     timed = plan.timed
     items = timed.mission.items
     # leg into item 4 descends from 100 m (item 3) to 25 m (item 4)
@@ -144,7 +147,9 @@ def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude()
     assert inserted and all(row.original_seq is None for row in timed.schedule[a + 1:b])
     for item in inserted:
         assert item.command == m2.MAV_CMD_NAV_WAYPOINT and item.frame == items[b].frame
-        assert (item.param1, item.param2, item.param3) == (0.0, 0.0, 0.0) and math.isnan(item.param4)
+        assert (item.param1, item.param2, item.param3) == (0.0, radius_m, 0.0) and math.isnan(item.param4)
+    for i, item in ((3, items[a]), (4, items[b])):  # the originals keep their params (only seq is renumbered)
+        assert dataclasses.replace(item, seq=i) == plan.mission.items[i]
     alts = [item.z for item in inserted]
     assert all(25.0 < z < 100.0 for z in alts)
     assert alts == sorted(alts, reverse=True)
