@@ -44,7 +44,7 @@ from typing import Sequence
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs_planner.geodesy import EnuOrigin, enu_to_geodetic, geodetic_to_enu
+from gcs_planner.geodesy import EnuOrigin, enu_to_geodetic, geodetic_to_enu, wrap_angle
 from gcs_planner.mission import MAV_CMD, Mission, MissionItem
 from solver import WaypointProblem
 
@@ -204,14 +204,6 @@ def course_between(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
-def wrap(angle_rad: float) -> float:
-    """Angle wrapped into (-pi, pi]."""
-    wrapped = math.fmod(angle_rad + math.pi, 2.0 * math.pi)
-    if wrapped <= 0.0:
-        wrapped += 2.0 * math.pi
-    return wrapped - math.pi
-
-
 def segment_timing(
     points: np.ndarray, start_course_rad: float, speed_m_s: float, accel_limit_m_s2: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +215,7 @@ def segment_timing(
     dist = np.hypot(legs[:, 0], legs[:, 1])
     courses = np.arctan2(legs[:, 1], legs[:, 0])
     previous = np.concatenate([[start_course_rad], courses[:-1]])
-    turns = np.abs([wrap(c - p) for c, p in zip(courses, previous)])
+    turns = np.abs(wrap_angle(courses - previous))
     turn_time = speed_m_s / accel_limit_m_s2
     lower = dist / speed_m_s
     upper = lower + 2.0 * math.pi * turn_time + TIME_MARGIN_S
