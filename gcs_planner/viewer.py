@@ -29,11 +29,15 @@ What is logged (entity paths; units SI, the map in degrees):
 Time: the flight is on the ``sim_time`` timeline (a duration, seconds; whatever clock the caller stamps
 samples with, e.g. the vehicle's time since boot). The solver is on ``iteration`` (a sequence).
 
-The growing track costs O(1) per sample: samples are buffered and sent as columns (``rr.send_columns``) at
-most every ``flush_interval_s`` of wall time or ``flush_samples`` samples; the track is split in blocks of
+The growing track costs O(1) per sample, and the caller's thread (the telemetry loop) never waits for rerun:
+samples, passes and events are appended to lists, and a daemon thread sends them as columns
+(``rr.send_columns``: a dozen calls per flush, whatever the number of samples) every ``flush_interval_s`` of
+wall time. One ``rr.log`` per sample would cost ~40 us per entity and, worse, hand the GIL to the simulated
+vehicle's thread at every native call (measured in bench/viewer_overhead.py). The track is split in blocks of
 ``TRACK_BLOCK`` samples, each an entity whose strip grows row by row (one row per sample, at most
-TRACK_BLOCK + 1 points), so that the viewer's latest-at query at any time shows the track flown so far,
-in the 3D view and on the map alike (a map view has no visible-time-range setting).
+TRACK_BLOCK + 1 points), so that the viewer's latest-at query at any time shows the track flown so far, in
+the 3D view and on the map alike (a map view has no visible-time-range setting); re-logging the whole track
+every sample would be O(n^2).
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass
@@ -325,6 +330,18 @@ class Viewer:
         east), roll (rad, right wing down positive), current mission item seq, cross-track error (m), lateral
         acceleration (m/s^2), and the position's latitude/longitude (deg) for the map."""
 
+    def log_flight_samples(self, t_s: npt.ArrayLike, position_enu: npt.ArrayLike, course_rad: npt.ArrayLike,
+                           roll_rad: npt.ArrayLike, current_seq: npt.ArrayLike, cross_track_m: npt.ArrayLike,
+                           lateral_accel_m_s2: npt.ArrayLike, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike) -> None:
+        """``log_flight_sample`` for N samples at once, as columns: shapes (N,), ``position_enu`` (N, 3). Samples
+        must come in time order, after those logged before (e.g. a whole recorded flight, after the fact)."""
+
+    def add_feeder(self, feeder: Any) -> None:
+        """Have ``feeder.drain()`` called at every flush (a telemetry hook that buffers raw messages)."""
+
+    flush_interval_s = math.inf
+    """Wall seconds between sends of buffered samples (live latency); feeders drain at this rate too."""
+
     def log_waypoint_pass(self, t_s: float, seq: int, position_enu: Sequence[float], miss_m: float) -> None:
         """A waypoint pass at ``t_s`` (s): item ``seq`` passed at ``position_enu`` (m) missing it by ``miss_m`` (m)."""
 
@@ -362,15 +379,17 @@ class RerunViewer(Viewer):
     """A viewer backed by a rerun ``RecordingStream`` of its own (not rerun's global recording)."""
 
     def __init__(self, mode: str, path: str | None, *, application_id: str, grpc_port: int | None,
-                 web_port: int | None, flush_interval_s: float, flush_samples: int, blueprint: bool) -> None:
+                 web_port: int | None, flush_interval_s: float, blueprint: bool) -> None:
         import rerun as rr
 
         self._rr = rr
         self.mode = mode
         self.path = path
         self.url = None
-        self._flush_interval_s = float(flush_interval_s)
-        self._flush_samples = int(flush_samples)
+        self.flush_interval_s = float(flush_interval_s)
+        self._feeders: list[Any] = []
+        self._lock = threading.Lock()  # guards the pending lists (appended by callers, taken by the flusher)
+        self._flush_lock = threading.Lock()  # one flush at a time
         self._closed = False
         self._rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
         bp = default_blueprint() if blueprint else None
@@ -387,16 +406,28 @@ class RerunViewer(Viewer):
             self.grpc_url = uri
         self._rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_vehicle_body()
-        # flight state
+        for entity, colour, radius in ((TARGET, _YELLOW, 9.0), (PASSES, _MAGENTA, 5.0)):
+            self._rec.log(entity, rr.Points3D.from_fields(colors=[colour], radii=rr.Radius.ui_points(radius),
+                                                          show_labels=True), static=True)
+        for entity, colour, radius in ((MAP_TARGET, _YELLOW, 9.0), (MAP_PASSES, _MAGENTA, 5.0)):
+            self._rec.log(entity, rr.GeoPoints.from_fields(colors=[colour], radii=rr.Radius.ui_points(radius)),
+                          static=True)
+        # flight state: pending (appended by the callers' threads) ...
         self._buffer: list[tuple[float, ...]] = []
-        self._last_flush = time.monotonic()
+        self._batches: list[np.ndarray] = []
+        self._events: list[tuple[float, str, str]] = []
+        self._new_passes: list[tuple[float, np.ndarray, str]] = []
+        # ... and sent (touched by the flusher only)
         self._track = np.zeros((1024, 5))  # east, north, up, lat, lon of every sample so far
         self._samples = 0
         self._last_seq: int | None = None
         self._items: dict[int, np.ndarray] = {}
         self._origin: EnuOrigin | None = None
-        self._passes: list[tuple[np.ndarray, str]] = []
-        self._pass_lat_lon: list[tuple[float, float]] = []
+        self._passes: list[tuple[float, np.ndarray, str]] = []
+        # the flusher: a daemon thread, so that the telemetry loop never waits for rerun
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._flush_loop, name="wayfinder-rerun-flush", daemon=True)
+        self._thread.start()
 
     @property
     def enabled(self) -> bool:
@@ -480,18 +511,72 @@ class RerunViewer(Viewer):
 
     def log_flight_sample(self, t_s, position_enu, course_rad, roll_rad, current_seq, cross_track_m,
                           lateral_accel_m_s2, lat_deg, lon_deg) -> None:
-        self._buffer.append((t_s, position_enu[0], position_enu[1], position_enu[2], course_rad, roll_rad,
-                             current_seq, cross_track_m, lateral_accel_m_s2, lat_deg, lon_deg))
-        if len(self._buffer) >= self._flush_samples or time.monotonic() - self._last_flush >= self._flush_interval_s:
-            self.flush()
+        row = (t_s, position_enu[0], position_enu[1], position_enu[2], course_rad, roll_rad, current_seq,
+               cross_track_m, lateral_accel_m_s2, lat_deg, lon_deg)
+        with self._lock:
+            self._buffer.append(row)
+
+    def log_flight_samples(self, t_s, position_enu, course_rad, roll_rad, current_seq, cross_track_m,
+                           lateral_accel_m_s2, lat_deg, lon_deg) -> None:
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        if t.size == 0:
+            return
+        columns = [t, *np.asarray(position_enu, dtype=float).reshape(-1, 3).T]
+        columns += [np.broadcast_to(np.asarray(c, dtype=float), t.shape) for c in
+                    (course_rad, roll_rad, current_seq, cross_track_m, lateral_accel_m_s2, lat_deg, lon_deg)]
+        batch = np.column_stack(columns)
+        with self._lock:
+            self._take_buffer()  # keep the samples in order
+            self._batches.append(batch)
+
+    def _take_buffer(self) -> None:
+        """Move single samples into the batch list (lock held)."""
+        if self._buffer:
+            self._batches.append(np.asarray(self._buffer, dtype=float))
+            self._buffer = []
+
+    def add_feeder(self, feeder) -> None:
+        self._feeders.append(feeder)
+
+    def log_waypoint_pass(self, t_s, seq, position_enu, miss_m) -> None:
+        point = as_enu3([position_enu])[0]
+        label = f"seq {seq}: miss {miss_m:.2f} m"
+        with self._lock:
+            self._new_passes.append((float(t_s), point, label))
+            self._events.append((float(t_s), f"passed {label}", "INFO"))
+
+    def log_event(self, t_s, text, level="INFO") -> None:
+        with self._lock:
+            self._events.append((float(t_s), str(text), str(level)))
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_interval_s):
+            try:
+                self.flush()
+            except Exception:  # noqa: BLE001 - a viewer must never take the flight down; close() re-raises
+                pass
 
     def flush(self) -> None:
-        self._last_flush = time.monotonic()
-        if not self._buffer:
-            return
+        """Send everything pending: feeders' samples, samples, item changes, passes, events (a few
+        ``send_columns`` calls, whatever the number of samples)."""
+        with self._flush_lock:
+            for feeder in self._feeders:
+                feeder.drain()
+            with self._lock:
+                self._take_buffer()
+                batches, self._batches = self._batches, []
+                events, self._events = self._events, []
+                passes, self._new_passes = self._new_passes, []
+            for batch in batches:
+                events += self._send_samples(batch)
+            self._send_passes(passes)
+            self._send_events(events)
+
+    def _send_samples(self, a: np.ndarray) -> list[tuple[float, str, str]]:
+        """Samples (m, 11): t, east, north, up, course, roll, seq, cross-track, lateral accel, lat, lon.
+
+        Returns the events of current-item changes (sent with the other events)."""
         rr, rec = self._rr, self._rec
-        a = np.asarray(self._buffer, dtype=float)
-        self._buffer.clear()
         m = a.shape[0]
         first = self._samples
         while self._track.shape[0] < first + m:
@@ -515,51 +600,67 @@ class RerunViewer(Viewer):
             geo = _strip_array(self._track[flat, 3:5], offsets, np.float64)
             rr.send_columns(f"{MAP_TRACK}/{block:04d}", block_times, rr.GeoLineStrings.columns(line_strings=geo),
                             recording=rec)
-        self._log_current_items(t, a[:, 6])
+        return self._send_current_items(t, a[:, 6].astype(int))
 
-    def _log_current_items(self, t: np.ndarray, seqs: np.ndarray) -> None:
+    def _send_current_items(self, t: np.ndarray, seqs: np.ndarray) -> list[tuple[float, str, str]]:
+        """Mark each change of the current mission item (the item's position, if known from the plan)."""
         rr, rec = self._rr, self._rec
-        for time_s, seq in zip(t, seqs.astype(int)):
-            if seq == self._last_seq:
-                continue
-            self._last_seq = int(seq)
-            rec.set_time(SIM_TIME, duration=float(time_s))
-            rec.log(EVENTS, rr.TextLog(f"current mission item: seq {seq}", level="INFO"))
-            point = self._items.get(int(seq))
-            if point is not None:
-                rec.log(TARGET, rr.Points3D([point], colors=[_YELLOW], radii=rr.Radius.ui_points(9.0),
-                                            labels=[f"seq {seq}"]))
-                if self._origin is not None:
-                    rec.log(MAP_TARGET, rr.GeoPoints(lat_lon=enu_to_lat_lon(point[None, :], self._origin),
-                                                     colors=[_YELLOW], radii=rr.Radius.ui_points(9.0)))
-            else:
-                rec.log(TARGET, rr.Clear(recursive=False))
-                rec.log(MAP_TARGET, rr.Clear(recursive=False))
+        previous = np.concatenate([[-10**9 if self._last_seq is None else self._last_seq], seqs[:-1]])
+        changed = np.flatnonzero(seqs != previous)
+        if seqs.size:
+            self._last_seq = int(seqs[-1])
+        events = [(float(t[i]), f"current mission item: seq {seqs[i]}", "INFO") for i in changed]
+        known = [i for i in changed if int(seqs[i]) in self._items]
+        if known:
+            points = np.array([self._items[int(seqs[i])] for i in known])
+            times = [rr.TimeColumn(SIM_TIME, duration=t[known])]
+            rr.send_columns(TARGET, times, rr.Points3D.columns(positions=points,
+                                                               labels=[f"seq {seqs[i]}" for i in known]),
+                            recording=rec)
+            if self._origin is not None:
+                rr.send_columns(MAP_TARGET, times,
+                                rr.GeoPoints.columns(positions=enu_to_lat_lon(points, self._origin)), recording=rec)
+        return events
 
-    def log_waypoint_pass(self, t_s, seq, position_enu, miss_m) -> None:
+    def _send_passes(self, passes: list[tuple[float, np.ndarray, str]]) -> None:
+        """Each new pass re-sends every pass so far (a handful), so that all stay drawn."""
+        if not passes:
+            return
         rr, rec = self._rr, self._rec
-        self.flush()
-        point = as_enu3([position_enu])[0]
-        label = f"seq {seq}: miss {miss_m:.2f} m"
-        self._passes.append((point, label))
-        rec.set_time(SIM_TIME, duration=float(t_s))
-        rec.log(PASSES, rr.Points3D([p for p, _ in self._passes], labels=[lab for _, lab in self._passes],
-                                    colors=[_MAGENTA], radii=rr.Radius.ui_points(5.0), show_labels=True))
+        before = len(self._passes)
+        self._passes += passes
+        points = np.array([p for _, p, _ in self._passes])
+        lengths = np.arange(before + 1, len(self._passes) + 1)
+        flat = np.concatenate([np.arange(k) for k in lengths])
+        times = [rr.TimeColumn(SIM_TIME, duration=[t for t, _, _ in passes])]
+        labels = [self._passes[i][2] for i in flat]
+        rr.send_columns(PASSES, times, rr.Points3D.columns(positions=points[flat], labels=labels).partition(lengths),
+                        recording=rec)
         if self._origin is not None:
-            self._pass_lat_lon.append(tuple(enu_to_lat_lon(point[None, :], self._origin)[0]))
-            rec.log(MAP_PASSES, rr.GeoPoints(lat_lon=self._pass_lat_lon, colors=[_MAGENTA],
-                                             radii=rr.Radius.ui_points(5.0)))
-        rec.log(EVENTS, rr.TextLog(f"passed {label}", level="INFO"))
+            lat_lon = enu_to_lat_lon(points, self._origin)[flat]
+            rr.send_columns(MAP_PASSES, times, rr.GeoPoints.columns(positions=lat_lon).partition(lengths),
+                            recording=rec)
 
-    def log_event(self, t_s, text, level="INFO") -> None:
-        self._rec.set_time(SIM_TIME, duration=float(t_s))
-        self._rec.log(EVENTS, self._rr.TextLog(text, level=level))
+    def _send_events(self, events: list[tuple[float, str, str]]) -> None:
+        if not events:
+            return
+        rr = self._rr
+        events.sort(key=lambda e: e[0])
+        rr.send_columns(EVENTS, [rr.TimeColumn(SIM_TIME, duration=[e[0] for e in events])],
+                        rr.TextLog.columns(text=[e[1] for e in events], level=[e[2] for e in events]),
+                        recording=self._rec)
 
     # ------------------------------------------------------------------ lifetime
+
+    def _stop_flusher(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join()
 
     def close(self) -> None:
         if self._closed:
             return
+        self._stop_flusher()
         self.flush()
         self._rec.flush()
         if self.mode != "serve":
@@ -569,6 +670,7 @@ class RerunViewer(Viewer):
     def wait(self, timeout_s: float | None = None) -> None:
         if self.mode != "serve" or self._closed:
             return
+        self._stop_flusher()
         self.flush()
         self._rec.flush()
         deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
@@ -598,12 +700,12 @@ def _strip_array(points: np.ndarray, offsets: np.ndarray, dtype: type) -> Any:
 
 
 def open_viewer(mode: str, path: str | os.PathLike | None = None, *, application_id: str = "wayfinder",
-                grpc_port: int | None = None, web_port: int | None = None, flush_interval_s: float = 0.1,
-                flush_samples: int = 256, blueprint: bool = True) -> Viewer:
+                grpc_port: int | None = None, web_port: int | None = None, flush_interval_s: float = 0.25,
+                blueprint: bool = True) -> Viewer:
     """A viewer: ``spawn`` a native window, ``serve`` a web viewer (headless), ``save`` to ``path`` (.rrd), ``off``.
 
     ``grpc_port`` / ``web_port``: ports for spawn/serve (default 9876 / 9090). Flight samples are sent every
-    ``flush_interval_s`` seconds of wall time or ``flush_samples`` samples, whichever comes first.
+    ``flush_interval_s`` seconds of wall time by a background thread (and at ``flush``/``close``).
     Raises ViewerError (a ValueError) for an unknown mode, save without a path (or a path not ending .rrd),
     spawn without a display, or serve on a port in use.
     """
@@ -631,7 +733,7 @@ def open_viewer(mode: str, path: str | os.PathLike | None = None, *, application
                 raise ViewerError(f"rerun serve: port {port} ({what}) is in use; stop the other viewer or use "
                                   f"--rerun save RUN.rrd")
     return RerunViewer(mode, path, application_id=application_id, grpc_port=grpc_port, web_port=web_port,
-                       flush_interval_s=flush_interval_s, flush_samples=flush_samples, blueprint=blueprint)
+                       flush_interval_s=flush_interval_s, blueprint=blueprint)
 
 
 def open_viewer_for(target: Any, **options: Any) -> Viewer:
@@ -645,18 +747,23 @@ def open_viewer_for(target: Any, **options: Any) -> Viewer:
 
 
 class TelemetryLogger:
-    """A pymavlink message hook (``conn.message_hooks.append(hook)``) feeding a viewer one sample per
+    """A pymavlink message hook (``conn.message_hooks.append(hook)``) feeding a viewer one flight sample per
     GLOBAL_POSITION_INT of vehicle ``system_id``/``component_id`` (None: the first vehicle heard).
 
-    ATTITUDE gives the roll (and lateral acceleration g tan(roll)), MISSION_CURRENT the current item (mission
-    numbering minus ``seq_offset``, 1 for a vehicle that keeps home at seq 0), MISSION_ITEM_REACHED a waypoint
-    pass whose miss distance is the horizontal distance from the vehicle to the item's planned position at the
-    report (``item_positions_enu`` (T, 2|3) by seq; reports of unknown seqs are logged as events). That is the
-    autopilot's view (a fly-through autopilot reports an acceptance radius early), not the closest approach that
-    ``gcs_planner.flight_metrics`` measures after the flight: pass ``mark_passes=False`` and log those with
-    ``Viewer.log_waypoint_pass`` to show the measured misses instead. Cross-track error
-    is the distance to the planned polyline ``planned_path_enu`` (M, 2) m. Time: the vehicle's
-    ``time_boot_ms`` in seconds (``sim_time``). Positions are converted about ``origin``.
+    ATTITUDE gives the roll (and lateral acceleration g tan(roll), as ``gcs_planner.flight_metrics`` computes
+    it), MISSION_CURRENT the current item (mission numbering minus ``seq_offset``, 1 for a vehicle that keeps home
+    at seq 0), the velocity of GLOBAL_POSITION_INT the course. Cross-track error is the distance to the planned
+    polyline ``planned_path_enu`` (M, 2) m. Time: the vehicle's ``time_boot_ms`` in seconds (``sim_time``).
+    Positions are converted about ``origin``.
+
+    Cheap per message (a tuple appended): raw values are converted (geodesy, cross-track) a batch at a time by
+    the viewer's flusher thread (every ``viewer.flush_interval_s`` of wall time, and at ``viewer.close()``).
+
+    MISSION_ITEM_REACHED marks a pass whose miss distance is the horizontal distance from the vehicle to the
+    item's planned position at the report (``item_positions_enu`` (T, 2|3) by seq; reports of unknown seqs are
+    logged as events). That is the autopilot's view (a fly-through autopilot reports an acceptance radius
+    early), not the closest approach that ``gcs_planner.flight_metrics`` measures after the flight: pass
+    ``mark_passes=False`` and log those with ``Viewer.log_waypoint_pass`` to show the measured misses instead.
     """
 
     def __init__(self, viewer: Viewer, origin: EnuOrigin, planned_path_enu: npt.ArrayLike,
@@ -665,7 +772,7 @@ class TelemetryLogger:
         self.viewer = viewer
         self.origin = origin
         self.path = np.asarray(planned_path_enu, dtype=float).reshape(-1, 2)
-        self.items = {int(k): np.asarray(v, dtype=float) for k, v in (item_positions_enu or {}).items()}
+        self.items = {int(k): as_enu3([v])[0] for k, v in (item_positions_enu or {}).items()}
         self.seq_offset = seq_offset
         self.system_id = system_id
         self.component_id = component_id
@@ -674,7 +781,10 @@ class TelemetryLogger:
         self._t = math.nan
         self._roll = 0.0
         self._seq = -1
-        self._position = np.zeros(3)
+        self._last_raw: tuple[float, ...] | None = None
+        self._raw: list[tuple[float, ...]] = []  # t, lat, lon, alt, v_east, v_north, roll, seq
+        self._lock = threading.Lock()
+        viewer.add_feeder(self)
 
     @classmethod
     def for_plan(cls, viewer: Viewer, plan: "MissionPlan", *, seq_offset: int = 0, system_id: int | None = None,
@@ -700,7 +810,12 @@ class TelemetryLogger:
         if msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != self.component_id:
             return
         if kind == "GLOBAL_POSITION_INT":
-            self._position_sample(msg)
+            self._t = msg.time_boot_ms * 1e-3
+            self._last_raw = (self._t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, msg.vy * 1e-2, msg.vx * 1e-2,
+                              self._roll, self._seq)
+            with self._lock:
+                self._raw.append(self._last_raw)
+            self.samples += 1
         elif kind == "ATTITUDE":
             self._t = msg.time_boot_ms * 1e-3
             self._roll = float(msg.roll)
@@ -709,26 +824,30 @@ class TelemetryLogger:
         elif self.mark_passes:
             self._reached(int(msg.seq) - self.seq_offset)
 
-    def _position_sample(self, msg: Any) -> None:
-        t = msg.time_boot_ms * 1e-3
-        self._t = t
-        lat, lon, alt = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
+    def drain(self) -> None:
+        """Convert the buffered samples and hand them to the viewer (called by ``viewer.flush``)."""
+        with self._lock:
+            pending, self._raw = self._raw, []
+        if not pending:
+            return
+        raw = np.asarray(pending, dtype=float)
+        t, lat, lon, alt, v_east, v_north, roll, seq = raw.T
         e, n, u = geodetic_to_enu(lat, lon, alt, self.origin)
-        self._position = np.array([float(e), float(n), float(u)])
-        course = math.atan2(msg.vx * 1e-2, msg.vy * 1e-2)  # vx north, vy east (cm/s)
-        self.viewer.log_flight_sample(t, self._position, course, self._roll, self._seq,
-                                      float(distances_to_polyline(self._position[:2], self.path)[0]),
-                                      float(accel_from_roll(self._roll)), lat, lon)
-        self.samples += 1
+        position = np.column_stack([e, n, u]).reshape(-1, 3)
+        cross_track = distances_to_polyline(position[:, :2], self.path) if len(self.path) else np.full(len(t), np.nan)
+        self.viewer.log_flight_samples(t, position, np.arctan2(v_north, v_east), roll, seq, cross_track,
+                                       accel_from_roll(roll), lat, lon)
 
     def _reached(self, seq: int) -> None:
         t = self._t if math.isfinite(self._t) else 0.0
         item = self.items.get(seq)
-        if item is None:
+        if item is None or self._last_raw is None:
             self.viewer.log_event(t, f"reached seq {seq}")
             return
-        miss = float(np.hypot(*(self._position[:2] - item[:2])))
-        self.viewer.log_waypoint_pass(t, seq, self._position, miss)
+        _, lat, lon, alt = self._last_raw[:4]
+        e, n, u = geodetic_to_enu(lat, lon, alt, self.origin)
+        position = np.array([float(e), float(n), float(u)])
+        self.viewer.log_waypoint_pass(t, seq, position, float(np.hypot(*(position[:2] - item[:2]))))
 
 
 # --------------------------------------------------------------------------------------------- CLI hooks

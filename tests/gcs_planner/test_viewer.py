@@ -199,11 +199,13 @@ def flight_recording(tmp_path_factory, solution):
     path = tmp_path_factory.mktemp("flight") / "flight.rrd"
     waypoints, timed, drawn = _plan_inputs(solution)
     t, pos, course, roll, seq, xtrack, accel, lat, lon = _synthetic_flight(solution, N_SAMPLES)
-    with vw.open_viewer("save", path, flush_samples=37, flush_interval_s=1e9) as viewer:
+    with vw.open_viewer("save", path, flush_interval_s=1e9) as viewer:  # flushed by hand, in odd batches
         viewer.log_plan(CMAC, waypoints, solution.states, timed, drawn, timed_item_seqs=range(len(timed)))
         for i in range(N_SAMPLES):
             viewer.log_flight_sample(float(t[i]), pos[i], float(course[i]), float(roll[i]), int(seq[i]),
                                      float(xtrack[i]), float(accel[i]), float(lat[i]), float(lon[i]))
+            if i % 37 == 36:
+                viewer.flush()
             if i in (70, 150):
                 viewer.log_waypoint_pass(float(t[i]), 1 if i == 70 else 2, pos[i], 0.25 if i == 70 else 1.5)
     return Recording(path)
