@@ -924,7 +924,7 @@ def view_recording(path: str | os.PathLike, *, out=None, environ: Mapping[str, s
         return 1
     exe = rerun_executable()
     if not has_display(environ):
-        how = f"{exe or 'rerun'} --serve-web {path}"
+        how = f"{'rerun' if shutil.which('rerun') or exe is None else exe} --serve-web {path}"
         print(f"gcs-planner view: error: no display to open a viewer window on; serve it to a browser instead: "
               f"`{how}` and open http://localhost:{DEFAULT_WEB_PORT}", file=out)
         return 1
