@@ -254,15 +254,24 @@ class _Vehicle:
 
 def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
               plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
-              progress: Progress | None) -> FlightRun:
-    """Upload and verify ``items``, fly them, record and measure against ``plan``."""
+              progress: Progress | None, telemetry_hook=None) -> FlightRun:
+    """Upload and verify ``items``, fly them, record and measure against ``plan``.
+
+    ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only."""
     say = progress or (lambda _msg: None)
     say(f"{label}: uploading {len(items)} items")
     link.upload_and_verify(list(items), home=home)
     if restart:
         link.set_current(0)
     say(f"{label}: verified; arming and starting")
-    log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"))
+    hooks = link.connection.message_hooks
+    if telemetry_hook is not None:
+        hooks.append(telemetry_hook)
+    try:
+        log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"))
+    finally:
+        if telemetry_hook is not None:
+            hooks.remove(telemetry_hook)
     return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log))
 
 
@@ -278,7 +287,7 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
                 compare_as_drawn: bool = False, seed: int = 0, tolerance_m: float = 2.0,
                 launch_heading_rad: float = 0.0, anticipate_turns: bool = True, timeout_s: float | None = None,
                 speed_m_s: float | None = None, connect_timeout_s: float = 10.0,
-                progress: Progress | None = None, time_weight: float | None = None) -> FlyResult:
+                progress: Progress | None = None, time_weight: float | None = None, viewer=None) -> FlyResult:
     """Plan, fly and measure the mission at ``mission_path`` (see the module docstring).
 
     ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
@@ -288,6 +297,8 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     ``speed_m_s``: cruise airspeed planned before any DO_CHANGE_SPEED (default: the mission's, else 30 m/s).
     ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
     ``time_weight``: the solver's price of a second of flight (default: the planner's DEFAULT_TIME_WEIGHT).
+    ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
+    telemetry, live (the as-drawn flight is not logged: one flight per recording).
     Raises MissionFileError / PlanningError / LinkError / ValueError for what cannot be done.
     """
     from gcs_planner.mission_files import read_mission
@@ -306,6 +317,8 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
                         vehicle_course_rad=launch_heading_rad if embedded else None,
                         anticipate_turns=anticipate_turns, **weight)
     solve_time = time.perf_counter() - t0
+    if viewer is not None:
+        viewer.log_mission_plan(plan)
     if not plan.runs:
         raise ValueError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
     origin = plan.runs[0].origin
@@ -333,7 +346,13 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     drawn_plan = as_drawn_plan(plan) if compare_as_drawn else None
     with ExitStack() as stack:
         link = vehicle.open(stack)
-        flown = _fly_once(link, "optimized", items, mission.home, optimized, origin, bound, False, say)
+        hook = None
+        if viewer is not None and viewer.enabled:
+            from gcs_planner.viewer import TelemetryLogger
+
+            hook = TelemetryLogger.for_plan(viewer, plan, seq_offset=1 if link.info.home_at_seq0 else 0,
+                                            system_id=link.info.system_id, component_id=link.info.component_id)
+        flown = _fly_once(link, "optimized", items, mission.home, optimized, origin, bound, False, say, hook)
         if drawn_plan is not None and not embedded:
             notes.append("as drawn was flown by re-uploading to the connected vehicle: it starts where the "
                          "optimized flight ended, not from the launch point")
@@ -450,18 +469,26 @@ def run_fly(args) -> int:
     def progress(message: str) -> None:
         print(f"  {message}", file=sys.stderr, flush=True)
 
+    from gcs_planner import viewer as viewer_module
+
+    viewer = None
     try:
         wind = _parse_wind(getattr(args, "wind", None))
         key = _read_key(getattr(args, "signing_key_file", None))
         speedup = float(getattr(args, "speedup", None) or 1.0)
+        viewer = viewer_module.open_viewer_for(getattr(args, "rerun", None))
         result = fly_mission(args.mission, connect_url=getattr(args, "connect", None), speedup=speedup, wind=wind,
                              signing_key=key, compare_as_drawn=bool(getattr(args, "compare_as_drawn", False)),
                              tolerance_m=float(getattr(args, "tolerance", None) or 2.0),
                              speed_m_s=getattr(args, "speed", None), time_weight=getattr(args, "time_weight", None),
-                             connect_timeout_s=float(getattr(args, "timeout", None) or 10.0), progress=progress)
+                             connect_timeout_s=float(getattr(args, "timeout", None) or 10.0), progress=progress,
+                             viewer=viewer)
     except (MissionFileError, LinkError, ValueError, OSError) as error:
         print(f"gcs-planner fly: error: {error}", file=sys.stderr)
+        if viewer is not None:
+            viewer.close()
         return EXIT_ERROR
+    viewer_module.finish(viewer)
     print(format_report(result))
     report_path = getattr(args, "report", None)
     if report_path:
@@ -471,30 +498,4 @@ def run_fly(args) -> int:
             print(f"gcs-planner fly: error: cannot write report {report_path}: {error}", file=sys.stderr)
             return EXIT_ERROR
         print(f"report written to {report_path}")
-    rerun_target = getattr(args, "rerun", None)
-    if rerun_target is not None and getattr(rerun_target, "enabled", bool(rerun_target)):
-        try:
-            _log_rerun(result, rerun_target)
-        except Exception as error:  # noqa: BLE001 - visualization must not fail the flight report
-            print(f"gcs-planner fly: warning: rerun logging failed: {error}", file=sys.stderr)
     return EXIT_OK if result.complete else EXIT_INCOMPLETE
-
-
-def _log_rerun(result: FlyResult, target) -> None:
-    """Plan vs flown tracks (ENU metres) to rerun. ``target``: the CLI's RerunTarget (mode spawn, serve or save
-    with a path), or a string (a path ending .rrd is saved, anything else spawns a viewer)."""
-    import rerun as rr
-
-    mode = getattr(target, "mode", None) or ("save" if str(target).endswith(".rrd") else "spawn")
-    path = getattr(target, "path", None) or (str(target) if mode == "save" else None)
-    rr.init("wayfinder_fly", spawn=mode == "spawn")
-    if mode == "save":
-        rr.save(path)
-    elif mode == "serve":
-        rr.serve_web()
-    for run in [result.optimized] + ([result.as_drawn] if result.as_drawn else []):
-        name = run.label.replace(" ", "_")
-        for k, planned in enumerate(run.plan.runs):
-            rr.log(f"{name}/plan/{k}", rr.LineStrips2D([planned.path_enu_m]), static=True)
-        rr.log(f"{name}/flown", rr.LineStrips2D([run.log.position_enu_m[:, :2]]), static=True)
-        rr.log(f"{name}/waypoints", rr.Points2D(run.plan.waypoints_enu_m, radii=2.0), static=True)

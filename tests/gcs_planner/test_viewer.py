@@ -522,3 +522,18 @@ def test_cli_plan_with_rerun_save_records_the_plan(tmp_path, capsys):
 def test_run_view_is_the_cli_view_handler(tmp_path, monkeypatch):
     monkeypatch.setattr(vw, "view_recording", lambda path: 7 if path == "x.rrd" else 0)
     assert vw.run_view(Namespace(recording="x.rrd")) == 7
+
+
+def test_fly_with_a_viewer_records_the_plan_and_every_telemetry_sample_of_the_flight(tmp_path):
+    from gcs_planner.closed_loop import fly_mission
+
+    rrd = tmp_path / "fly.rrd"
+    viewer = vw.open_viewer("save", str(rrd))
+    result = fly_mission(SCENARIO2, speedup=100.0, viewer=viewer)
+    vw.finish(viewer)
+    assert result.optimized.report.mission_complete
+    rec = Recording(rrd)
+    assert "/" + vw.PLAN_PATH in rec.entities and f"/{vw.SOLVER}/run_0/cost" in rec.entities
+    blocks = sorted(e for e in rec.entities if e.startswith(f"/{vw.TRACK}/"))
+    rows = sum(len(rec.rows(entity, "LineStrips3D:strips", vw.SIM_TIME)[1]) for entity in blocks)
+    assert rows == len(result.optimized.log.position_time_s)
