@@ -145,3 +145,22 @@ def test_the_fake_vehicle_of_the_link_tests_serves_mavsdk_as_ground_station() ->
     assert link.first_difference(items, [MissionItem(b.seq, b.frame, b.command, b.current, b.autocontinue,
                                                      b.param1, b.param2, b.param3, b.param4, b.x, b.y, b.z,
                                                      b.mission_type) for b in back]) is None
+
+
+def test_upload_optimized_mission_command_against_mavsdk(tmp_path) -> None:
+    """``gcs-planner upload-optimized-mission`` end to end against MAVSDK's MissionRawServer: what MAVSDK
+    received, item by item, is the timed mission the command saved."""
+    from pathlib import Path
+
+    from gcs_planner.cli import main
+    from gcs_planner.mission_files import read_mission
+
+    mission = Path(__file__).parents[2] / "missions" / "paper_scenario2.plan"
+    saved = tmp_path / "timed.plan"
+    with MavsdkVehicle() as vehicle:
+        assert main(["upload-optimized-mission", str(mission), "--connect", vehicle.url,
+                     "--save-timed", str(saved)]) == 0
+        received = vehicle.wait_mission()
+    timed = read_mission(saved).items
+    assert len(received) == len(timed) > len(read_mission(mission).items)
+    assert link.first_difference(timed, received) is None
