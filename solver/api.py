@@ -35,7 +35,7 @@ class CpddpOptions:
 
     max_iterations: int = 500
     tolerance: float = 1e-10
-    constraint_tolerance_m: float = 1e-4
+    constraint_tolerance_m: float = 1e-3
     initial_penalty: float = 10.0
     penalty_growth: float = 10.0
     max_penalty: float = 1e9

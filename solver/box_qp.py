@@ -34,39 +34,41 @@ def box_qp1(h: float, g: float, lo: float, hi: float) -> tuple[bool, float, bool
 
 
 @njit(**NUMBA_OPTIONS)
-def _objective2(h: np.ndarray, g: np.ndarray, d0: float, d1: float) -> float:
-    return 0.5 * (h[0, 0] * d0 * d0 + 2.0 * h[0, 1] * d0 * d1 + h[1, 1] * d1 * d1) + g[0] * d0 + g[1] * d1
+def _objective2(h00: float, h01: float, h11: float, g0: float, g1: float, d0: float, d1: float) -> float:
+    return 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1) + g0 * d0 + g1 * d1
 
 
 @njit(**NUMBA_OPTIONS)
-def box_qp2(h: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, d: np.ndarray, free: np.ndarray) -> bool:
-    """Solve the 2-D box QP into ``d`` (2,) and ``free`` (2,) booleans. Returns False if H is not PD."""
-    det = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
-    if not (h[0, 0] > 0.0 and h[1, 1] > 0.0 and det > 0.0):
-        return False
-    u0 = (-h[1, 1] * g[0] + h[0, 1] * g[1]) / det
-    u1 = (h[1, 0] * g[0] - h[0, 0] * g[1]) / det
-    if lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]:
-        d[0] = u0
-        d[1] = u1
-        free[0] = True
-        free[1] = True
-        return True
+def box_qp2(
+    h00: float, h01: float, h11: float, g0: float, g1: float, lo0: float, hi0: float, lo1: float, hi1: float
+) -> tuple[bool, float, float, bool, bool]:
+    """Solve the 2-D box QP with H = [[h00, h01], [h01, h11]], g = (g0, g1), lo_i <= d_i <= hi_i.
+
+    Returns (ok, d0, d1, free0, free1); ok is False if H is not positive definite. Scalars in and out, so
+    that the DDP backward pass calls it without allocating.
+    """
+    det = h00 * h11 - h01 * h01
+    if not (h00 > 0.0 and h11 > 0.0 and det > 0.0):
+        return False, 0.0, 0.0, False, False
+    u0 = (-h11 * g0 + h01 * g1) / det
+    u1 = (h01 * g0 - h00 * g1) / det
+    if lo0 <= u0 <= hi0 and lo1 <= u1 <= hi1:
+        return True, u0, u1, True, True
     best = np.inf
-    for fixed in range(2):
-        other = 1 - fixed
-        for side in range(2):
-            d_fixed = lo[fixed] if side == 0 else hi[fixed]
-            raw = -(g[other] + h[other, fixed] * d_fixed) / h[other, other]
-            d_other = _clamp(raw, lo[other], hi[other])
-            if fixed == 0:
-                value = _objective2(h, g, d_fixed, d_other)
-            else:
-                value = _objective2(h, g, d_other, d_fixed)
-            if value < best:
-                best = value
-                d[fixed] = d_fixed
-                d[other] = d_other
-                free[fixed] = False
-                free[other] = lo[other] < raw < hi[other]
-    return True
+    best_d0 = best_d1 = 0.0
+    best_free0 = best_free1 = False
+    # Edges d0 = bound: the best d1 is the clamped 1-D minimizer.
+    for d0 in (lo0, hi0):
+        raw = -(g1 + h01 * d0) / h11
+        d1 = _clamp(raw, lo1, hi1)
+        value = _objective2(h00, h01, h11, g0, g1, d0, d1)
+        if value < best:
+            best, best_d0, best_d1, best_free0, best_free1 = value, d0, d1, False, lo1 < raw < hi1
+    # Edges d1 = bound.
+    for d1 in (lo1, hi1):
+        raw = -(g0 + h01 * d1) / h00
+        d0 = _clamp(raw, lo0, hi0)
+        value = _objective2(h00, h01, h11, g0, g1, d0, d1)
+        if value < best:
+            best, best_d0, best_d1, best_free0, best_free1 = value, d0, d1, lo0 < raw < hi0, False
+    return True, best_d0, best_d1, best_free0, best_free1

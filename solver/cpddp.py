@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from solver.box_qp import box_qp1, box_qp2
-from solver.model import NUMBA_OPTIONS, terminal_cost, terminal_error_into
+from solver.model import NUMBA_OPTIONS, terminal_cost, wrap_angle
 
 # Floating-point contraction and reassociation for the hot loops; never 'nnan'/'ninf', so the finiteness
 # checks of the line search stay valid.
@@ -133,20 +133,12 @@ def backward_pass(
     zero dense blocks); tests compare this pass with a dense reference built from the model's functions.
     """
     num_steps = controls.shape[0]
-    err = np.empty(3)
-    huu = np.empty((2, 2))
-    gu = np.empty(2)
-    lo = np.empty(2)
-    hi = np.empty(2)
-    du = np.empty(2)
-    free = np.empty(2, dtype=np.bool_)
 
     # Value function at the next node: gradient (v0..v3) and the symmetric Hessian (w00..w33), as scalars
     # so that the recursion stays in registers.
-    terminal_error_into(states[num_steps], target, err)
-    v0 = terminal_weight * err[0]
-    v1 = terminal_weight * err[1]
-    v2 = terminal_weight * err[2]
+    v0 = terminal_weight * (states[num_steps, 0] - target[0])
+    v1 = terminal_weight * (states[num_steps, 1] - target[1])
+    v2 = terminal_weight * wrap_angle(states[num_steps, 2] - target[2])
     v3 = 0.0
     w00 = terminal_weight
     w11 = terminal_weight
@@ -228,25 +220,19 @@ def backward_pass(
         k10 = k11 = k12 = k13 = 0.0  # segment-time feedback
         if switch:
             nxt = seg + 1
-            huu[0, 0] = qaa + rho
-            huu[0, 1] = qaw
-            huu[1, 0] = qaw
-            huu[1, 1] = qww + rho
-            gu[0] = qa
-            gu[1] = qw
-            lo[0] = -accel_limit - a
-            hi[0] = accel_limit - a
-            lo[1] = time_lo[nxt] - times[nxt]
-            hi[1] = time_hi[nxt] - times[nxt]
-            if not box_qp2(huu, gu, lo, hi, du, free):
+            h00 = qaa + rho
+            h11 = qww + rho
+            ok, d0, d1, free0, free1 = box_qp2(
+                h00, qaw, h11, qa, qw, -accel_limit - a, accel_limit - a,
+                time_lo[nxt] - times[nxt], time_hi[nxt] - times[nxt],
+            )
+            if not ok:
                 return False, 0.0, 0.0
-            d0 = du[0]
-            d1 = du[1]
-            if free[0] and free[1]:
-                det = huu[0, 0] * huu[1, 1] - qaw * qaw
-                i00 = huu[1, 1] / det
+            if free0 and free1:
+                det = h00 * h11 - qaw * qaw
+                i00 = h11 / det
                 i01 = -qaw / det
-                i11 = huu[0, 0] / det
+                i11 = h00 / det
                 k00 = -(i00 * qa0 + i01 * qw0)
                 k01 = -(i00 * qa1 + i01 * qw1)
                 k02 = -(i00 * qa2 + i01 * qw2)
@@ -255,11 +241,11 @@ def backward_pass(
                 k11 = -(i01 * qa1 + i11 * qw1)
                 k12 = -(i01 * qa2 + i11 * qw2)
                 k13 = -(i01 * qa3 + i11 * qw3)
-            elif free[0]:
-                inv = 1.0 / huu[0, 0]
+            elif free0:
+                inv = 1.0 / h00
                 k00, k01, k02, k03 = -qa0 * inv, -qa1 * inv, -qa2 * inv, -qa3 * inv
-            elif free[1]:
-                inv = 1.0 / huu[1, 1]
+            elif free1:
+                inv = 1.0 / h11
                 k10, k11, k12, k13 = -qw0 * inv, -qw1 * inv, -qw2 * inv, -qw3 * inv
         else:
             ok, d0, free0 = box_qp1(qaa + rho, qa, -accel_limit - a, accel_limit - a)

@@ -14,9 +14,9 @@ def test_box_qp2_matches_a_bounded_reference(seed):
     g = rng.normal(size=2) * 3
     lo = -rng.uniform(0.1, 2, 2)
     hi = rng.uniform(0.1, 2, 2)
-    d = np.empty(2)
-    free = np.empty(2, dtype=bool)
-    assert box_qp2(h, g, lo, hi, d, free)
+    ok, d0, d1, free0, free1 = box_qp2(h[0, 0], h[0, 1], h[1, 1], g[0], g[1], lo[0], hi[0], lo[1], hi[1])
+    assert ok
+    d, free = np.array([d0, d1]), [free0, free1]
     f = lambda x: 0.5 * x @ h @ x + g @ x  # noqa: E731
     ref = minimize(f, np.zeros(2), jac=lambda x: h @ x + g, bounds=list(zip(lo, hi)), method="L-BFGS-B",
                    options={"ftol": 1e-15, "gtol": 1e-12})
@@ -28,9 +28,7 @@ def test_box_qp2_matches_a_bounded_reference(seed):
 
 
 def test_box_qp2_refuses_an_indefinite_hessian():
-    d = np.empty(2)
-    free = np.empty(2, dtype=bool)
-    assert not box_qp2(np.array([[1.0, 2.0], [2.0, 1.0]]), np.zeros(2), -np.ones(2), np.ones(2), d, free)
+    assert not box_qp2(1.0, 2.0, 1.0, 0.0, 0.0, -1.0, 1.0, -1.0, 1.0)[0]
 
 
 def test_box_qp1_clamps_and_reports_freedom():

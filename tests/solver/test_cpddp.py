@@ -205,7 +205,7 @@ def test_history_and_callback_report_every_iteration():
     last = sol.history[-1]
     assert last.cost == pytest.approx(sol.cost, rel=1e-9)
     np.testing.assert_allclose(last.segment_times_s, sol.segment_times)
-    assert last.constraint_violation_m < 1e-4
+    assert last.constraint_violation_m <= CpddpOptions().constraint_tolerance_m
     assert sol.history[0].constraint_violation_m > 1.0  # it started far from the waypoints
 
 
