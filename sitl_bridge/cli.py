@@ -98,11 +98,30 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
                          launch_altitude=args.launch_altitude)
 
 
+COORDINATE_OPTIONS = ("--home", "--wind")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--home -35.36,149.16,584`` as ``--home=-35.36,149.16,584``: argparse takes a value starting with '-'
+    for an option, and southern latitudes (or western longitudes first) start with one."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if argv[i] in COORDINATE_OPTIONS and len(value) > 1 and value[0] == "-" and (value[1].isdigit() or value[1] == "."):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``sitl-bridge``; returns the exit status."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return int(exc.code or 0)
     try:

@@ -66,3 +66,11 @@ def test_runs_for_duration_and_talks():
         assert result.get("rc") == 0
     finally:
         gcs.close()
+
+
+def test_southern_latitudes_need_no_equals_sign():
+    from sitl_bridge.cli import build_parser, join_negative_values
+
+    argv = join_negative_values(["--connect", "udpout:127.0.0.1:14550", "--home", "-35.363261,149.165230,584"])
+    assert build_parser().parse_args(argv).home == "-35.363261,149.165230,584"
+    assert join_negative_values(["--home", "--speedup", "2"]) == ["--home", "--speedup", "2"]
