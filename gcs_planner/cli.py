@@ -271,7 +271,12 @@ def _solver_progress(out: TextIO):
 
 def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) -> MissionPlan:
     from gcs_planner.planning import plan_mission
+    from solver import warm_up
 
+    seconds = warm_up()
+    if seconds > 2.0:
+        print(f"compiled the solver kernels in {seconds:.0f} s (once after installing; cached from now on)",
+              file=err)
     bar, callback = _solver_progress(err)
     try:
         return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,

@@ -304,12 +304,15 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     from gcs_planner.mission_files import read_mission
     from gcs_planner.planning import plan_mission
     from sitl_bridge.flight_model import wind_from_compass
+    from solver import warm_up
 
     started = time.monotonic()
     say = progress or (lambda _msg: None)
     mission = read_mission(mission_path)
     embedded = connect_url is None
     home = _home_of(mission) if embedded else None
+    say("loading the solver (the first run after installing compiles it, once)")
+    warm_up()
     say("planning")
     t0 = time.perf_counter()
     weight = {} if time_weight is None else {"time_weight": time_weight}

@@ -5,6 +5,6 @@
 """
 from solver.problem import WaypointProblem
 from solver.solution import IterationRecord, Solution
-from solver.api import METHODS, solve
+from solver.api import METHODS, solve, warm_up
 
-__all__ = ["WaypointProblem", "Solution", "IterationRecord", "solve", "METHODS"]
+__all__ = ["WaypointProblem", "Solution", "IterationRecord", "solve", "warm_up", "METHODS"]

@@ -180,6 +180,20 @@ def _solve_cpddp(
     return best
 
 
+def warm_up() -> float:
+    """Load (or, on the first run after installing, compile) every kernel of the default method; seconds taken.
+
+    The kernels are numba-compiled with ``cache=True``: the first call in a fresh installation compiles them
+    (some seconds) and caches the machine code; later processes load it in well under a second. Callers that
+    report solve times call this first so that the times are the solver's, not the compiler's.
+    """
+    started = time.perf_counter()
+    tiny = WaypointProblem(start=(0.0, 0.0, 0.0), target=(200.0, 0.0, 0.0), waypoints=[(100.0, 20.0)],
+                           segment_time_guess_s=4.0, segment_time_bounds_s=(3.0, 10.0), nodes_per_segment=8)
+    solve(tiny)
+    return time.perf_counter() - started
+
+
 def solve(
     problem: WaypointProblem,
     method: str = "cpddp",
