@@ -386,8 +386,8 @@ def format_report(result: FlyResult) -> str:
         f"mission  {result.mission_path}",
         f"home     {result.home.lat_deg:.6f}, {result.home.lon_deg:.6f}, {result.home.alt_m:g} m",
         f"vehicle  {result.vehicle}",
-        f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, solved in "
-        f"{p.solve_time_s:.2f} s; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
+        f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, planned in "
+        f"{p.solve_time_s * 1e3:.1f} ms; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
         f"tolerance {p.tolerance_m:g} m, turn anticipation {p.anticipation_radius_m:g} m)",
         "",
     ]
