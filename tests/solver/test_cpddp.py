@@ -143,10 +143,12 @@ def dense_backward(problem, states, controls, times, lam, mu, rho):
         f[3, 5 if switch else 3] = 1.0
         h2 = np.zeros((6, 6))
         h2[np.ix_(y_to_c, y_to_c)] = hess
+        lg, lh = np.empty(2), np.empty((2, 2))  # over (a, theta)
+        model.running_cost_derivatives_into(a, theta, n, r, problem.time_weight, lg, lh)
         grad_l = np.zeros(6)
-        grad_l[4], grad_l[3] = r * a * theta / n, (0.5 * r * a * a + problem.time_weight) / n
+        grad_l[[4, 3]] = lg
         hess_l = np.zeros((6, 6))
-        hess_l[4, 4], hess_l[3, 4], hess_l[4, 3] = r * theta / n, r * a / n, r * a / n
+        hess_l[np.ix_([4, 3], [4, 3])] = lh
         q = grad_l + f.T @ vz
         qq = hess_l + f.T @ vzz @ f + h2
         u = [4, 5] if switch else [4]
