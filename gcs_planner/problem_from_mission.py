@@ -8,9 +8,13 @@ What a run is
     Every other DO/condition item inside a run is transparent (kept in order by ``timed_mission``).
 
 Start state
-    The position before the run: home, the last positioned navigation item (takeoff/loiter/land position; a
-    TAKEOFF at lat/lon 0 climbs where the vehicle is, RTL returns home), or the previous run's last waypoint
-    when a DO item split the runs. The course there is the one the vehicle is known to have (the previous
+    The position before the run: home, the last positioned navigation item (takeoff/loiter/land position;
+    RTL returns home), the end of a takeoff's climb-out, or the previous run's last waypoint when a DO item
+    split the runs. A TAKEOFF climbs out straight: with a position the run starts there, on the vehicle's known
+    course or the course toward that point; without one the vehicle climbs on its course (its known course,
+    else toward the next positioned item) at its airspeed until it reaches the takeoff altitude, and the run
+    starts V * altitude / ``climb_rate_m_s`` further on, on that course, as ArduPlane and the simulated
+    vehicle fly it (``takeoff_climb_s``; the schedule gives the takeoff that long). The course there is the one the vehicle is known to have (the previous
     run's final course after a split, the vehicle's live course when given), otherwise toward the run's first
     waypoint. ``vehicle_position``/``vehicle_course_rad`` replace home as the state the mission starts from.
 
@@ -56,6 +60,9 @@ MIN_SEPARATION_M = 1.0
 """Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
 EXTENSION_S = 1.0
 """The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
+DEFAULT_CLIMB_RATE_M_S = 5.0
+"""Climb rate assumed for a NAV_TAKEOFF (m/s): the simulated vehicle's limit, and ArduPlane's default
+maximum climb rate (TECS_CLMB_MAX)."""
 TIME_MARGIN_S = 2.0
 """Added to each segment's upper time bound beyond the straight flight plus one full turn (s)."""
 DEFAULT_TIME_WEIGHT = 50.0
@@ -68,6 +75,7 @@ NAV_WAYPOINT = mavlink2.MAV_CMD_NAV_WAYPOINT
 DO_CHANGE_SPEED = mavlink2.MAV_CMD_DO_CHANGE_SPEED
 DO_JUMP = mavlink2.MAV_CMD_DO_JUMP
 RETURN_TO_LAUNCH = mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH
+TAKEOFF = mavlink2.MAV_CMD_NAV_TAKEOFF
 
 POSITIONED_NAV_COMMANDS = frozenset({
     mavlink2.MAV_CMD_NAV_WAYPOINT, mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
@@ -375,6 +383,56 @@ def _make_run(
     )
 
 
+def takeoff_climb_s(item: MissionItem, home: MissionItem | None, climb_rate_m_s: float) -> float:
+    """Seconds a NAV_TAKEOFF ``item`` climbs from the ground: its altitude above home / ``climb_rate_m_s``.
+
+    0 when its altitude above home cannot be known (an AMSL takeoff without a home)."""
+    height = altitude_in_frame((float(item.z), item.frame), mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT, home)
+    if height is None or not math.isfinite(height):
+        return 0.0
+    return max(height, 0.0) / climb_rate_m_s
+
+
+def _next_position(mission: Mission, index: int, origin: EnuOrigin) -> tuple[float, float] | None:
+    """ENU position of the first positioned navigation item after ``index``, if any."""
+    for item in mission.items[index + 1:]:
+        if has_position(item) and is_navigation(item):
+            return item_xy(item, origin)
+    return None
+
+
+def _after_takeoff(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin, climb_rate_m_s: float) -> None:
+    """Move ``cursor`` past a NAV_TAKEOFF: a straight climb-out, which leaves the vehicle on a known course.
+
+    With a position the climb-out ends there (the mission's takeoff point), on the course the vehicle had or,
+    if none is known, the course from the start to that point. Without one it runs V * climb time along the
+    known course, else toward the next positioned item.
+    """
+    item = mission.items[index]
+    cursor.alt = (float(item.z), item.frame)
+    if has_position(item):
+        position = item_xy(item, origin)
+        if cursor.course is None and cursor.xy is not None and math.dist(cursor.xy, position) >= MIN_SEPARATION_M:
+            cursor.course = course_between(cursor.xy, position)
+        cursor.xy = position
+        cursor.item = index
+        cursor.label = f"item {index}"
+        return
+    if cursor.xy is None:
+        return
+    course = cursor.course
+    if course is None:
+        ahead = _next_position(mission, index, origin)
+        if ahead is None or math.dist(ahead, cursor.xy) < MIN_SEPARATION_M:
+            return
+        course = course_between(cursor.xy, ahead)
+    distance = cursor.speed * takeoff_climb_s(item, mission.home, climb_rate_m_s)
+    cursor.xy = (cursor.xy[0] + distance * math.cos(course), cursor.xy[1] + distance * math.sin(course))
+    cursor.course = course
+    cursor.item = index
+    cursor.label = f"item {index} (end of the takeoff climb-out, {distance:.0f} m on)"
+
+
 def _after_nav_item(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin) -> None:
     """Move ``cursor`` past navigation item ``index`` (not a run waypoint)."""
     item = mission.items[index]
@@ -402,6 +460,7 @@ def problems_from_mission(
     accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
     time_step_s: float = 0.1,
     time_weight: float = DEFAULT_TIME_WEIGHT,
+    climb_rate_m_s: float = DEFAULT_CLIMB_RATE_M_S,
 ) -> list[PlannedRun]:
     """One PlannedRun per run of NAV_WAYPOINT items of ``mission`` (see the module docstring), in order.
 
@@ -416,6 +475,7 @@ def problems_from_mission(
         time_step_s: the node spacing aimed at (s).
         time_weight: the solver's W_t, cost per second of flight in (m/s^2)^2: one second of flight costs as
             much as one second of turning at sqrt(2 W_t) m/s^2 (see DEFAULT_TIME_WEIGHT).
+        climb_rate_m_s: climb rate of a takeoff (m/s), which sets the length of its climb-out.
 
     Raises PlanningError naming the items for what cannot be planned; a mission without any NAV_WAYPOINT gives
     an empty list (nothing to optimize).
@@ -424,6 +484,8 @@ def problems_from_mission(
         raise PlanningError(f"lateral acceleration limit must be positive, got {accel_limit_m_s2!r} m/s^2")
     if not (math.isfinite(time_step_s) and time_step_s > 0.0):
         raise PlanningError(f"time step must be positive, got {time_step_s!r} s")
+    if not (math.isfinite(climb_rate_m_s) and climb_rate_m_s > 0.0):
+        raise PlanningError(f"climb rate must be positive, got {climb_rate_m_s!r} m/s")
     origin = origin_of(mission, vehicle_position)
     base_speed, base_source = default_speed(mission, speed_m_s)
     home = mission.home
@@ -466,6 +528,9 @@ def problems_from_mission(
                 close_run()
                 cursor.speed = change
                 cursor.speed_source = f"DO_CHANGE_SPEED item {index}"
+        elif item.command == TAKEOFF:
+            close_run()
+            _after_takeoff(cursor, mission, index, origin, climb_rate_m_s)
         elif is_navigation(item):
             close_run()
             _after_nav_item(cursor, mission, index, origin)

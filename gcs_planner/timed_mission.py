@@ -27,7 +27,8 @@ which belong to the approach from the run's start).
 
 Schedule: planned arrival time of every item, seconds from the mission start. Run items take the solution's
 node times. Between runs the vehicle is assumed to fly straight at the speed in effect to each positioned
-navigation item; climbs (takeoff, loiter-to-altitude) take no extra time; LOITER_TIME adds its param1 seconds
+navigation item; a TAKEOFF lasts its altitude above home over the climb rate (the climb-out the next run
+starts after, see ``problem_from_mission``); loiter-to-altitude climbs take no extra time; LOITER_TIME adds its param1 seconds
 and LOITER_TURNS its turns at radius |param3| (V^2/a if 0). A LOITER_UNLIM never ends, so every later item
 has no planned time (None, an empty CSV cell). Non-navigation items get the time of the preceding navigation
 item (DO items run when it completes). Times follow the mission in order: DO_JUMP loops are not unrolled.
@@ -48,12 +49,15 @@ from gcs_planner.mission import Mission, MissionItem
 from gcs_planner.mission_files import write_mission
 from gcs_planner.problem_from_mission import (
     DEFAULT_ACCEL_LIMIT_M_S2,
+    DEFAULT_CLIMB_RATE_M_S,
     DO_JUMP,
     RETURN_TO_LAUNCH,
+    TAKEOFF,
     PlannedRun,
     PlanningError,
     altitude_in_frame,
     has_position,
+    takeoff_climb_s,
     is_navigation,
     item_xy,
     origin_of,
@@ -305,12 +309,14 @@ def build_timed_mission(
     cruise_speed_m_s: float | None = None,
     accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
     anticipate_turns: bool = True,
+    climb_rate_m_s: float = DEFAULT_CLIMB_RATE_M_S,
 ) -> TimedMission:
     """The timed mission of ``mission`` given its planned ``runs`` and their ``solutions`` (see module docstring).
 
     ``cruise_speed_m_s``/``accel_limit_m_s2``: what the runs were planned with (``problems_from_mission``'s
     ``speed_m_s``), used to time the flight between runs. ``anticipate_turns``: inserted waypoints get the
-    run's turn radius as acceptance radius (module docstring).
+    run's turn radius as acceptance radius (module docstring). ``climb_rate_m_s``: a takeoff lasts its
+    altitude above home over this rate (at least the flight to its position, when it has one).
     """
     _check_inputs(runs, solutions, tolerance_m)
     leg_of: dict[int, tuple[int, int]] = {}
@@ -361,8 +367,11 @@ def build_timed_mission(
                 target = item_xy(item, origin)
             elif item.command == RETURN_TO_LAUNCH:
                 target = home_xy
-            if t is not None and target is not None and xy is not None:
-                t += math.dist(xy, target) / speeds[index]
+            if t is not None:
+                travel = math.dist(xy, target) / speeds[index] if target is not None and xy is not None else 0.0
+                if item.command == TAKEOFF:
+                    travel = max(travel, takeoff_climb_s(item, mission.home, climb_rate_m_s))
+                t += travel
             if target is not None:
                 xy = target
             emit(item, t, index)

@@ -65,17 +65,20 @@ def test_enu_round_trip_is_exact_to_micrometres():
     assert np.max(np.abs(back - np.column_stack([east, north]))) < 1e-5
 
 
-def test_circuit_is_one_run_from_home_with_exact_target():
+def test_circuit_is_one_run_after_the_takeoff_climb_out_with_exact_target():
     mission = real(CIRCUIT)
     (run,) = problems_from_mission(mission)
-    assert run.waypoint_items == (1, 2, 3, 4, 5)  # TAKEOFF (0) has no position: the run starts at home
-    assert run.start_label == "home" and run.start_item is None
+    assert run.waypoint_items == (1, 2, 3, 4, 5)
+    # TAKEOFF (0) to 80 m without a position: climb out from home toward the first waypoint (no course known)
+    # at 30 m/s for 80 m / 5 m/s = 16 s, 480 m; the run starts there, on that course
+    assert mission.items[0].command == m2.MAV_CMD_NAV_TAKEOFF and mission.items[0].z == 80.0
+    assert run.start_item == 0 and "climb-out" in run.start_label
     p = run.problem
     origin = run.origin
     assert (origin.lat_deg, origin.lon_deg) == (mission.home.x / 1e7, mission.home.y / 1e7)
-    assert p.start[:2] == pytest.approx((0.0, 0.0), abs=1e-9)
     first = item_xy(mission.items[1], origin)
-    assert p.start[2] == pytest.approx(math.atan2(first[1], first[0]))  # course toward the first waypoint
+    course = math.atan2(first[1], first[0])
+    assert p.start == pytest.approx((480.0 * math.cos(course), 480.0 * math.sin(course), course), abs=1e-6)
     # the target is the last waypoint, appended as an exact waypoint; the soft target lies beyond it
     target = item_xy(mission.items[5], origin)
     assert p.waypoints[-1] == pytest.approx(target)
@@ -140,6 +143,18 @@ def test_vehicle_position_and_course_replace_home():
     assert run.problem.start == pytest.approx((-200.0, 50.0, math.pi / 2), abs=1e-6)
     assert run.start_alt_m is None  # unknown: the first leg holds the first waypoint's altitude
     assert solve_run(run).waypoint_errors_m.max() < 0.01
+
+
+def test_takeoff_climbs_out_on_the_known_course():
+    """The vehicle's course (nose east on the ground) sets the climb-out direction, not the first waypoint."""
+    takeoff = MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m2.MAV_CMD_NAV_TAKEOFF, z=60.0)
+    mission = mission_of([takeoff, waypoint_at(1, 0, 800), waypoint_at(2, 600, 800)])
+    (run,) = problems_from_mission(mission, vehicle_course_rad=0.0, climb_rate_m_s=4.0)
+    assert run.problem.start == pytest.approx((30.0 * 60.0 / 4.0, 0.0, 0.0), abs=0.01)
+    plan = plan_mission(mission, vehicle_course_rad=0.0, climb_rate_m_s=4.0)
+    first = plan.timed.schedule[plan.timed.new_seq[1]]
+    assert first.planned_time_s > 15.0  # the 15 s climb-out comes first
+    assert plan.timed.schedule[plan.timed.new_seq[0]].planned_time_s == pytest.approx(15.0)
 
 
 def test_takeoff_and_loiter_start_runs_at_their_positions():
