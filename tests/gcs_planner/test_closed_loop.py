@@ -119,3 +119,19 @@ def test_gcs_planner_fly_command_line(tmp_path, capsys):
     assert "max miss" in capsys.readouterr().out
     data = json.loads(out.read_text())
     assert data["optimized"]["mission_complete"] and data["optimized"]["max_miss_m"] <= 10.0
+
+
+def test_a_real_mission_with_a_takeoff_is_flown_to_its_schedule():
+    """ArduPilot's Circuit: TAKEOFF to 80 m (no position), five waypoints, LAND. The plan starts after the
+    takeoff's climb-out, so the flight keeps to the schedule from the first waypoint on."""
+    from gcs_planner.closed_loop import fly_mission
+
+    circuit = Path(__file__).parents[2].parent / "shared" / "missions-real" / \
+        "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
+    if not circuit.exists():
+        pytest.skip("shared/missions-real is not beside the repository")
+    report = fly_mission(circuit, speedup=SPEEDUP).optimized.report
+    assert report.mission_complete
+    assert len(report.waypoints) == 5
+    assert max(w.miss_m for w in report.waypoints) <= 3.0
+    assert max(abs(w.arrival_error_s) for w in report.waypoints) <= 1.5
