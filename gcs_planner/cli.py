@@ -8,16 +8,16 @@
     gcs-planner view RUN.rrd
 
 ``--rerun spawn|serve|save PATH|off`` (plan, upload-optimized-mission, fly; default off) is parsed into a
-:class:`RerunTarget` and handed to ``gcs_planner.viewer`` when that module exists.
+:class:`RerunTarget` and handed to ``gcs_planner.viewer``.
 
-Hooks for modules other engineers own (imported lazily, only when used):
+Modules imported only when their command runs (rerun and the simulated vehicle are large imports):
 
 * ``gcs_planner.closed_loop.run_fly(args) -> int``: the ``fly`` subcommand; ``args`` is the argparse namespace
   with ``mission``, ``connect`` (None = embedded simulated vehicle), ``speedup``, ``wind`` ((speed m/s, from
-  degrees) or None), ``report``, ``compare_as_drawn``, ``signing_key_file``, ``tolerance``, ``speed``, ``timeout``
-  and ``rerun`` (a RerunTarget).
-* ``gcs_planner.viewer.log_plan(plan: MissionPlan, rerun: RerunTarget) -> None`` after planning when ``--rerun``
-  is not off, and ``gcs_planner.viewer.run_view(args) -> int`` for ``view`` (``args.recording``).
+  degrees) or None), ``report``, ``compare_as_drawn``, ``signing_key_file``, ``tolerance``, ``speed``,
+  ``time_weight``, ``timeout`` and ``rerun`` (a RerunTarget).
+* ``gcs_planner.viewer.log_plan(plan: MissionPlan, rerun: RerunTarget)`` after planning when ``--rerun`` is not
+  off, and ``gcs_planner.viewer.run_view(args) -> int`` for ``view`` (``args.recording``).
 
 Exit codes: 0 success, 1 a user's or vehicle's error (one line on stderr, no traceback), 2 bad command line,
 130 interrupted.
@@ -217,25 +217,11 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------------------------- helpers
 
 
-def optional_module(name: str) -> Optional[ModuleType]:
-    """``importlib.import_module(name)``, or None if that module itself does not exist (its own errors raise)."""
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as exc:
-        if exc.name == name:
-            return None
-        raise
-
-
 def _viewer_for(rerun: RerunTarget) -> Optional[ModuleType]:
-    """The viewer module when ``rerun`` asks for logging; CliError if it is not available."""
+    """The viewer module when ``rerun`` asks for logging (imported only then: rerun is a large import)."""
     if not rerun.enabled:
         return None
-    viewer = optional_module("gcs_planner.viewer")
-    if viewer is None or not hasattr(viewer, "log_plan"):
-        raise CliError(f"--rerun {rerun.mode}: rerun logging is not available in this build "
-                       "(gcs_planner.viewer is missing); use --rerun off")
-    return viewer
+    return importlib.import_module("gcs_planner.viewer")
 
 
 def _read(path: str) -> Mission:
@@ -436,22 +422,15 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
 
 
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """``fly``: handed to ``gcs_planner.closed_loop.run_fly(args)`` (another engineer's module)."""
-    closed_loop = optional_module("gcs_planner.closed_loop")
-    if closed_loop is None or not hasattr(closed_loop, "run_fly"):
-        raise CliError("fly is not available in this build yet (gcs_planner.closed_loop.run_fly is missing)")
-    _viewer_for(args.rerun)
-    return int(closed_loop.run_fly(args))
+    """``fly``: ``gcs_planner.closed_loop.run_fly(args)``."""
+    return int(importlib.import_module("gcs_planner.closed_loop").run_fly(args))
 
 
 def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """``view``: handed to ``gcs_planner.viewer.run_view(args)``."""
-    viewer = optional_module("gcs_planner.viewer")
-    if viewer is None or not hasattr(viewer, "run_view"):
-        raise CliError("view is not available in this build yet (gcs_planner.viewer.run_view is missing)")
+    """``view``: ``gcs_planner.viewer.run_view(args)``."""
     if not Path(args.recording).is_file():
         raise CliError(f"{args.recording}: no such file")
-    return int(viewer.run_view(args))
+    return int(importlib.import_module("gcs_planner.viewer").run_view(args))
 
 
 COMMANDS = {"plan": cmd_plan, "upload-optimized-mission": cmd_upload, "fly": cmd_fly, "view": cmd_view}

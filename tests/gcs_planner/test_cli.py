@@ -137,13 +137,9 @@ def test_rerun_option_parsing(circuit, tmp_path, monkeypatch):
     assert cli.build_parser().parse_args(["plan", "m", "-o", "x.plan"]).rerun == RerunTarget("off")
     assert main(["plan", str(circuit), "-o", "x.plan", "--rerun", "save"]) == 2  # no PATH
     assert main(["plan", str(circuit), "-o", "x.plan", "--rerun", "bogus"]) == 2
-    # without gcs_planner.viewer, anything but off is a clear error before any work
-    monkeypatch.setitem(sys.modules, "gcs_planner.viewer", None)
     out = tmp_path / "x.plan"
-    code, _, err = run_cli(["plan", str(circuit), "-o", str(out), "--rerun", "spawn"])
-    assert_one_line_error(code, err, "--rerun spawn", "gcs_planner.viewer is missing")
-    assert not out.exists()
     assert run_cli(["plan", str(circuit), "-o", str(out), "--rerun", "off"])[0] == 0
+    assert out.exists()
 
 
 def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
@@ -155,12 +151,6 @@ def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
     assert code == 0
     (plan, rerun), = calls
     assert rerun == RerunTarget("save", "p.rrd") and len(plan.runs) == 1
-
-
-def test_fly_without_closed_loop_is_one_clear_line(circuit, monkeypatch):
-    monkeypatch.setitem(sys.modules, "gcs_planner.closed_loop", None)
-    code, _, err = run_cli(["fly", str(circuit)])
-    assert_one_line_error(code, err, "fly is not available", "gcs_planner.closed_loop")
 
 
 def test_fly_hands_parsed_arguments_to_closed_loop(circuit, monkeypatch):
@@ -178,12 +168,6 @@ def test_fly_hands_parsed_arguments_to_closed_loop(circuit, monkeypatch):
     assert main(["fly", str(circuit), "--wind", "east"]) == 2
     with pytest.raises(Exception):
         parse_wind("5")
-
-
-def test_view_without_viewer(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "gcs_planner.viewer", None)
-    code, _, err = run_cli(["view", str(tmp_path / "x.rrd")])
-    assert_one_line_error(code, err, "view is not available")
 
 
 def test_upload_needs_connect_or_dry_run(circuit, tmp_path):
