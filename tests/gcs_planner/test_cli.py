@@ -128,7 +128,7 @@ def test_bad_command_line_exits_2(circuit, capsys):
     assert "Traceback" not in err and "--tolerance must be positive" in err
 
 
-def test_rerun_option_parsing(circuit, tmp_path, monkeypatch):
+def test_rerun_option_parsing(circuit, tmp_path):
     assert join_rerun_save(["plan", "--rerun", "save", "a.rrd", "m.plan"]) == ["plan", "--rerun", "save=a.rrd", "m.plan"]
     args = cli.build_parser().parse_args(join_rerun_save(["fly", "m.plan", "--rerun", "save", "r.rrd"]))
     assert args.rerun == RerunTarget("save", "r.rrd")
