@@ -20,7 +20,7 @@ Start state
 
 Target
     The target must be *met*, not approached by the soft terminal cost. The run's last waypoint is therefore
-    appended to the problem's waypoints (an exact constraint of C-PDDP, met to the solver's 1e-4 m) and the
+    appended to the problem's waypoints (an exact constraint of C-PDDP, met to the solver's 1 mm tolerance) and the
     problem's soft terminal target is put ``EXTENSION_S`` seconds of flight beyond it along the last leg's
     course. The short extension segment makes the path arrive at the last waypoint nearly along the last leg's
     course (what the issue asks for), without the ill-conditioning of a huge terminal weight and without
