@@ -135,3 +135,26 @@ def test_a_real_mission_with_a_takeoff_is_flown_to_its_schedule():
     assert len(report.waypoints) == 5
     assert max(w.miss_m for w in report.waypoints) <= 3.0
     assert max(abs(w.arrival_error_s) for w in report.waypoints) <= 1.5
+
+
+def test_fly_a_vehicle_that_is_already_running():
+    """``fly --connect URL``: a vehicle started elsewhere (here: a SimulatedVehicle sending to a loopback port),
+    flown optimized, then as drawn by re-uploading to it."""
+    import socket
+
+    from gcs_planner.closed_loop import fly_mission
+    from gcs_planner.mission_files import read_mission
+    from sitl_bridge.local_frame import Home
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    home = read_mission(SCENARIO2).home
+    config = VehicleConfig(home=Home(home.x / 1e7, home.y / 1e7, float(home.z)),
+                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=SPEEDUP)
+    with SimulatedVehicle(config):
+        result = fly_mission(SCENARIO2, connect_url=f"udpin:127.0.0.1:{port}", compare_as_drawn=True)
+    assert result.optimized.report.mission_complete and result.as_drawn.report.mission_complete
+    assert max(w.miss_m for w in result.optimized.report.waypoints) <= 3.0
+    assert any("re-uploading" in note for note in result.notes)
