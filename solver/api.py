@@ -155,28 +155,40 @@ def _better(a: Solution, b: Solution) -> Solution:
     return a if a.cost <= b.cost else b
 
 
+def _fallback_starts(problem: WaypointProblem, warm) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Starts tried, in order, only when the first attempts did not converge.
+
+    Straight flight at the time guess, straight flight at the upper time bounds, and the warm start's controls
+    at the upper bounds: the longest segments leave room for the loops that waypoints behind the vehicle or
+    inside its turn circle need, where the first attempts can stall at a locally infeasible point.
+    """
+    zeros = np.zeros(problem.num_steps)
+    upper = np.ascontiguousarray(problem.time_bounds[:, 1])
+    return [(zeros, problem.time_guess), (zeros, upper), (warm.controls, upper)]
+
+
 def _solve_cpddp(
     problem: WaypointProblem, controls: Optional[np.ndarray], callback: Optional[ProgressCallback], **options
 ) -> Solution:
     """Globalized C-PDDP.
 
     With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
-    better. Without one: start from the geometric warm start (the default initialization) and, if that
-    attempt fails and ``globalize`` is on, from zero controls at the problem's time guess.
+    better. Without one: start from the geometric warm start (the default initialization). If ``globalize``
+    is on and nothing has converged yet, the fallback starts are tried in turn until one converges; the best
+    attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
     """
     opts = CpddpOptions(**options)
-    zeros = np.zeros(problem.num_steps)
-    if controls is None and not opts.globalize:
-        return _cpddp_attempt(problem, zeros, problem.time_guess, opts, callback)
-    warm = geometric_warm_start(problem) if opts.globalize or controls is None else None
-    if controls is None:
-        best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
-        if not best.converged:
-            best = _better(best, _cpddp_attempt(problem, zeros, problem.time_guess, opts, callback))
-        return best
-    best = _cpddp_attempt(problem, controls, problem.time_guess, opts, callback)
-    if warm is not None:
-        best = _better(best, _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback))
+    if not opts.globalize:
+        start = np.zeros(problem.num_steps) if controls is None else controls
+        return _cpddp_attempt(problem, start, problem.time_guess, opts, callback)
+    warm = geometric_warm_start(problem)
+    best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
+    if controls is not None:
+        best = _better(_cpddp_attempt(problem, controls, problem.time_guess, opts, callback), best)
+    for start_controls, start_times in _fallback_starts(problem, warm):
+        if best.converged:
+            break
+        best = _better(best, _cpddp_attempt(problem, start_controls, start_times, opts, callback))
     return best
 
 

@@ -82,3 +82,31 @@ def random_problem(
         segment_time_bounds_s=bounds, nodes_per_segment=nodes_per_segment, speed_m_s=speed_m_s,
         accel_limit_m_s2=accel_limit_m_s2, terminal_weight=15.0, control_weight=1.0,
     )
+
+
+def random_turning_problem(rng, max_waypoints: int = 7, *, time_weight: float = 50.0) -> WaypointProblem:
+    """A seeded random problem with harsh geometry, for robustness tests and benchmarks.
+
+    1 to ``max_waypoints`` waypoints; legs 40-400 m that turn by up to 170 degrees, so that waypoints often lie
+    behind the vehicle or inside its 30 m turn circle; a random start course; bounds from the straight-line
+    time to that plus a full turn plus 2 s (as the ground station sets them); 60 steps per segment.
+    """
+    count = int(rng.integers(1, max_waypoints + 1))
+    points = [(0.0, 0.0)]
+    heading = rng.uniform(-math.pi, math.pi)
+    for _ in range(count + 1):
+        heading += rng.uniform(-math.radians(170.0), math.radians(170.0))
+        length = rng.uniform(40.0, 400.0)
+        points.append((points[-1][0] + length * math.cos(heading), points[-1][1] + length * math.sin(heading)))
+    speed, accel = 30.0, 30.0
+    full_turn_s = 2.0 * math.pi * speed / accel
+    bounds, guesses = [], []
+    for p, q in zip(points[:-1], points[1:]):
+        straight_s = math.dist(p, q) / speed
+        bounds.append((straight_s, straight_s + full_turn_s + 2.0))
+        guesses.append(straight_s + 1.0)
+    return WaypointProblem(
+        start=(0.0, 0.0, rng.uniform(-3.0, 3.0)), target=(*points[-1], heading), waypoints=points[1:-1],
+        segment_time_guess_s=guesses, segment_time_bounds_s=bounds, nodes_per_segment=60, speed_m_s=speed,
+        accel_limit_m_s2=accel, time_weight=time_weight,
+    )

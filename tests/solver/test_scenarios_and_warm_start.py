@@ -46,3 +46,13 @@ def test_warm_start_flies_close_to_the_waypoints_within_limits(seed):
     states = rollout(p.start_array, warm.controls, warm.segment_times, p.nodes_per_segment, p.speed_m_s)
     # Within a few turn radii (30 m) of each waypoint: a guess, not a solution.
     assert np.max(waypoint_errors(states, p.waypoint_array, p.nodes_per_segment)) < 60.0
+
+
+def test_default_method_converges_on_harsh_random_geometry():
+    """Waypoints behind the vehicle or inside its turn circle: the fallback starts rescue what the warm start
+    alone leaves at a locally infeasible point (two of these 300 did before them)."""
+    rng = np.random.default_rng(3)
+    for index in range(300):
+        problem = scenarios.random_turning_problem(rng)
+        solution = solve(problem)
+        assert solution.converged and solution.max_waypoint_error_m < 0.01, (index, solution.status)
