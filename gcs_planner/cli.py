@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Callable, Optional, Sequence, TextIO
 
 from gcs_planner.file_errors import MissionFileError
 from gcs_planner.mission import Mission
-from gcs_planner.problem_from_mission import DEFAULT_TIME_WEIGHT, PlanningError
+from gcs_planner.problem_from_mission import DEFAULT_CLIMB_RATE_M_S, DEFAULT_TIME_WEIGHT, PlanningError
 from gcs_planner.timed_mission import DEFAULT_TOLERANCE_M, TimedMission, write_timed_mission
 
 if TYPE_CHECKING:
@@ -146,6 +146,9 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
                         help="price of one second of flight against lateral-acceleration energy, (m/s^2)^2: a "
                              "second of flight costs as much as a second of turning at sqrt(2 W) m/s^2; 0 is the "
                              f"paper's energy-only cost (default {DEFAULT_TIME_WEIGHT:g})")
+    parser.add_argument("--climb-rate", type=_positive(float, "--climb-rate"), default=DEFAULT_CLIMB_RATE_M_S,
+                        metavar="M_S", help="the vehicle's takeoff climb rate, which sets the length and duration "
+                                            f"of a takeoff's climb-out (default {DEFAULT_CLIMB_RATE_M_S:g} m/s)")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -266,7 +269,7 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) ->
     bar, callback = _solver_progress(err)
     try:
         return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
-                            callback=callback, **vehicle)
+                            climb_rate_m_s=args.climb_rate, callback=callback, **vehicle)
     finally:
         bar.close()
 

@@ -301,3 +301,12 @@ def test_empty_signing_key_file_is_one_line(circuit, tmp_path):
     code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", "udpin:127.0.0.1:1",
                             "--signing-key-file", str(key_file)])
     assert_one_line_error(code, err, "signing key file is empty")
+
+
+def test_climb_rate_sets_the_takeoff_climb_out(circuit, tmp_path, capsys):
+    # Circuit's TAKEOFF climbs to 80 m: at 2 m/s that is 40 s, 1200 m of flight at 30 m/s before the first leg
+    code, stdout, err = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--climb-rate", "2"])
+    assert code == 0, err
+    assert "climb-out, 1200 m on" in stdout
+    code, _, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--climb-rate", "0"])
+    assert code == 2 and "--climb-rate must be positive" in capsys.readouterr().err  # argparse's own stderr
