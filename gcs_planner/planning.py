@@ -19,6 +19,7 @@ import numpy as np
 from gcs_planner.mission import Mission
 from gcs_planner.problem_from_mission import (
     DEFAULT_ACCEL_LIMIT_M_S2,
+    DEFAULT_AIRSPEED_RANGE_M_S,
     DEFAULT_CLIMB_RATE_M_S,
     DEFAULT_TIME_WEIGHT,
     PlannedRun,
@@ -98,6 +99,7 @@ def plan_mission(
     time_weight: float = DEFAULT_TIME_WEIGHT,
     anticipate_turns: bool = True,
     climb_rate_m_s: float = DEFAULT_CLIMB_RATE_M_S,
+    airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S,
 ) -> MissionPlan:
     """Problems from ``mission``, each solved and checked, and the timed mission (tolerance in metres).
 
@@ -106,18 +108,19 @@ def plan_mission(
     ``time_weight``: the solver's price of a second of flight, (m/s^2)^2 (0: the paper's energy-only cost).
     ``anticipate_turns``: inserted waypoints accept at the turn radius (see ``gcs_planner.timed_mission``).
     ``climb_rate_m_s``: the vehicle's takeoff climb rate (sets the climb-out and its duration).
+    ``airspeed_range_m_s``: (min, max) airspeed the vehicle holds; mission speeds are planned inside it.
     Raises PlanningError (a ValueError) for anything that cannot be planned.
     """
     runs = problems_from_mission(mission, vehicle_position=vehicle_position, vehicle_course_rad=vehicle_course_rad,
                                  speed_m_s=speed_m_s, accel_limit_m_s2=accel_limit_m_s2, time_weight=time_weight,
-                                 climb_rate_m_s=climb_rate_m_s)
+                                 climb_rate_m_s=climb_rate_m_s, airspeed_range_m_s=airspeed_range_m_s)
     solutions = []
     for index, run in enumerate(runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
         solutions.append(solve_run(run, per_iteration))
     timed = build_timed_mission(mission, runs, solutions, tolerance_m=tolerance_m, cruise_speed_m_s=speed_m_s,
                                 accel_limit_m_s2=accel_limit_m_s2, anticipate_turns=anticipate_turns,
-                                climb_rate_m_s=climb_rate_m_s)
+                                climb_rate_m_s=climb_rate_m_s, airspeed_range_m_s=airspeed_range_m_s)
     return MissionPlan(mission=mission, runs=runs, solutions=solutions, timed=timed)
 
 

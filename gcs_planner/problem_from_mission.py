@@ -57,9 +57,15 @@ DEFAULT_SPEED_M_S = 30.0
 DEFAULT_ACCEL_LIMIT_M_S2 = 30.0
 """Lateral acceleration limit of the vehicle (m/s^2)."""
 MIN_SEPARATION_M = 1.0
+TAKEOFF_AT_START_M = 10.0
+"""A TAKEOFF positioned closer than this (m) to where the vehicle starts it is treated as positionless."""
 """Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
 EXTENSION_S = 1.0
 """The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
+DEFAULT_AIRSPEED_RANGE_M_S = (15.0, 45.0)
+"""Airspeeds the vehicle can hold (m/s): a SwitchBlade-class airframe (and the simulated vehicle). A speed the
+mission asks for outside them is planned at the nearest one, and the run says so (its ``speed_source``): an
+autopilot clamps the same request the same way (ArduPlane to ARSPD_FBW_MIN/MAX)."""
 DEFAULT_CLIMB_RATE_M_S = 5.0
 """Climb rate assumed for a NAV_TAKEOFF (m/s): the simulated vehicle's limit, and ArduPlane's default
 maximum climb rate (TECS_CLMB_MAX)."""
@@ -264,19 +270,32 @@ def default_speed(mission: Mission, speed_m_s: float | None) -> tuple[float, str
     return DEFAULT_SPEED_M_S, "vehicle default"
 
 
-def speeds_in_effect(mission: Mission, speed_m_s: float | None = None) -> list[float]:
+def flyable_speed(speed_m_s: float, source: str,
+                  airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S) -> tuple[float, str]:
+    """``speed_m_s`` clamped into the vehicle's ``airspeed_range_m_s``, with ``source`` saying so if it was."""
+    low, high = airspeed_range_m_s
+    if speed_m_s < low:
+        return low, f"{source} asks {speed_m_s:g} m/s, raised to the vehicle's minimum airspeed"
+    if speed_m_s > high:
+        return high, f"{source} asks {speed_m_s:g} m/s, lowered to the vehicle's maximum airspeed"
+    return speed_m_s, source
+
+
+def speeds_in_effect(mission: Mission, speed_m_s: float | None = None,
+                     airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S) -> list[float]:
     """Airspeed (m/s) in effect while flying towards each item (index as Mission.items), in mission order.
 
-    DO jumps are not followed: the speed after a DO_CHANGE_SPEED holds for every later item.
+    DO jumps are not followed: the speed after a DO_CHANGE_SPEED holds for every later item. Speeds are those
+    the vehicle flies (clamped into ``airspeed_range_m_s``).
     """
-    speed, _ = default_speed(mission, speed_m_s)
-    base = speed
+    base, _ = default_speed(mission, speed_m_s)
+    speed, _ = flyable_speed(base, "", airspeed_range_m_s)
     speeds = []
     for item in mission.items:
         speeds.append(speed)
         change = speed_change(item, base)
         if change is not None:
-            speed = change
+            speed, _ = flyable_speed(change, "", airspeed_range_m_s)
     return speeds
 
 
@@ -294,6 +313,7 @@ class _Cursor:
     label: str
     speed: float
     speed_source: str
+    vehicle_speed: float  # what the vehicle flies here: the mission's DO_CHANGE_SPEEDs and ours, else its own cruise
 
 
 def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionItem | None) -> float | None:
@@ -410,8 +430,10 @@ def _after_takeoff(cursor: _Cursor, mission: Mission, index: int, origin: EnuOri
     """
     item = mission.items[index]
     cursor.alt = (float(item.z), item.frame)
-    if has_position(item):
-        position = item_xy(item, origin)
+    position = item_xy(item, origin) if has_position(item) else None
+    if position is not None and cursor.xy is not None and math.dist(cursor.xy, position) < TAKEOFF_AT_START_M:
+        position = None  # a takeoff placed where the vehicle stands (QGC's default) says nothing of the climb-out
+    if position is not None:
         if cursor.course is None and cursor.xy is not None and math.dist(cursor.xy, position) >= MIN_SEPARATION_M:
             cursor.course = course_between(cursor.xy, position)
         cursor.xy = position
@@ -426,7 +448,7 @@ def _after_takeoff(cursor: _Cursor, mission: Mission, index: int, origin: EnuOri
         if ahead is None or math.dist(ahead, cursor.xy) < MIN_SEPARATION_M:
             return
         course = course_between(cursor.xy, ahead)
-    distance = cursor.speed * takeoff_climb_s(item, mission.home, climb_rate_m_s)
+    distance = cursor.vehicle_speed * takeoff_climb_s(item, mission.home, climb_rate_m_s)
     cursor.xy = (cursor.xy[0] + distance * math.cos(course), cursor.xy[1] + distance * math.sin(course))
     cursor.course = course
     cursor.item = index
@@ -461,6 +483,7 @@ def problems_from_mission(
     time_step_s: float = 0.1,
     time_weight: float = DEFAULT_TIME_WEIGHT,
     climb_rate_m_s: float = DEFAULT_CLIMB_RATE_M_S,
+    airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S,
 ) -> list[PlannedRun]:
     """One PlannedRun per run of NAV_WAYPOINT items of ``mission`` (see the module docstring), in order.
 
@@ -476,6 +499,8 @@ def problems_from_mission(
         time_weight: the solver's W_t, cost per second of flight in (m/s^2)^2: one second of flight costs as
             much as one second of turning at sqrt(2 W_t) m/s^2 (see DEFAULT_TIME_WEIGHT).
         climb_rate_m_s: climb rate of a takeoff (m/s), which sets the length of its climb-out.
+        airspeed_range_m_s: (min, max) airspeed the vehicle holds; mission speeds outside are planned at the
+            nearest bound, and the run's ``speed_source`` says so.
 
     Raises PlanningError naming the items for what cannot be planned; a mission without any NAV_WAYPOINT gives
     an empty list (nothing to optimize).
@@ -486,6 +511,9 @@ def problems_from_mission(
         raise PlanningError(f"time step must be positive, got {time_step_s!r} s")
     if not (math.isfinite(climb_rate_m_s) and climb_rate_m_s > 0.0):
         raise PlanningError(f"climb rate must be positive, got {climb_rate_m_s!r} m/s")
+    low, high = airspeed_range_m_s
+    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
+        raise PlanningError(f"airspeed range must be 0 < min <= max, got {low!r}, {high!r} m/s")
     origin = origin_of(mission, vehicle_position)
     base_speed, base_source = default_speed(mission, speed_m_s)
     home = mission.home
@@ -497,8 +525,12 @@ def problems_from_mission(
         alt = (0.0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT)
     else:
         start_xy, label, alt = None, "start", None
+    flown_speed, flown_source = flyable_speed(base_speed, base_source, airspeed_range_m_s)
+    # Until a speed item reaches it (the mission's, or the one each run starts with), the vehicle flies its own
+    # cruise speed: the given one, else the default; a .plan's cruiseSpeed is QGroundControl's, not the vehicle's.
+    own_cruise, _ = flyable_speed(speed_m_s if speed_m_s is not None else DEFAULT_SPEED_M_S, "", airspeed_range_m_s)
     cursor = _Cursor(xy=start_xy, course=vehicle_course_rad, alt=alt, item=None, label=label,
-                     speed=base_speed, speed_source=base_source)
+                     speed=flown_speed, speed_source=flown_source, vehicle_speed=own_cruise)
     runs: list[PlannedRun] = []
     pending: list[int] = []
 
@@ -514,6 +546,7 @@ def problems_from_mission(
         cursor.item = last
         cursor.label = f"item {last}"
         cursor.alt = (float(mission.items[last].z), mission.items[last].frame)
+        cursor.vehicle_speed = run.speed_m_s  # the timed mission starts each run with a speed item
         pending.clear()
 
     for index, item in enumerate(mission.items):
@@ -526,8 +559,9 @@ def problems_from_mission(
             change = speed_change(item, base_speed)
             if change is not None:
                 close_run()
-                cursor.speed = change
-                cursor.speed_source = f"DO_CHANGE_SPEED item {index}"
+                cursor.speed, cursor.speed_source = flyable_speed(change, f"DO_CHANGE_SPEED item {index}",
+                                                                  airspeed_range_m_s)
+                cursor.vehicle_speed = cursor.speed
         elif item.command == TAKEOFF:
             close_run()
             _after_takeoff(cursor, mission, index, origin, climb_rate_m_s)

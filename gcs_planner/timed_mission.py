@@ -49,6 +49,7 @@ from gcs_planner.mission import Mission, MissionItem
 from gcs_planner.mission_files import write_mission
 from gcs_planner.problem_from_mission import (
     DEFAULT_ACCEL_LIMIT_M_S2,
+    DEFAULT_AIRSPEED_RANGE_M_S,
     DEFAULT_CLIMB_RATE_M_S,
     DO_JUMP,
     RETURN_TO_LAUNCH,
@@ -310,6 +311,7 @@ def build_timed_mission(
     accel_limit_m_s2: float = DEFAULT_ACCEL_LIMIT_M_S2,
     anticipate_turns: bool = True,
     climb_rate_m_s: float = DEFAULT_CLIMB_RATE_M_S,
+    airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S,
 ) -> TimedMission:
     """The timed mission of ``mission`` given its planned ``runs`` and their ``solutions`` (see module docstring).
 
@@ -317,13 +319,14 @@ def build_timed_mission(
     ``speed_m_s``), used to time the flight between runs. ``anticipate_turns``: inserted waypoints get the
     run's turn radius as acceptance radius (module docstring). ``climb_rate_m_s``: a takeoff lasts its
     altitude above home over this rate (at least the flight to its position, when it has one).
+    ``airspeed_range_m_s``: the vehicle's airspeeds, as the runs were planned with.
     """
     _check_inputs(runs, solutions, tolerance_m)
     leg_of: dict[int, tuple[int, int]] = {}
     for r, run in enumerate(runs):
         for j, index in enumerate(run.waypoint_items):
             leg_of[index] = (r, j)
-    speeds = speeds_in_effect(mission, cruise_speed_m_s)
+    speeds = speeds_in_effect(mission, cruise_speed_m_s, airspeed_range_m_s)
     origin = runs[0].origin if runs else _origin_or_none(mission)
     items: list[MissionItem] = []
     times: list[float | None] = []

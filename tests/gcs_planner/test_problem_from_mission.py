@@ -16,6 +16,7 @@ from gcs_planner.problem_from_mission import (
     geodetic_to_xy,
     item_xy,
     problems_from_mission,
+    speeds_in_effect,
     xy_to_geodetic,
 )
 from gcs_planner.planning import plan_mission, solve_run
@@ -116,18 +117,34 @@ def test_do_jump_and_land_start_split_runs():
 
 def test_speeds_from_do_change_speed_items():
     mission = real(SPEEDS)
-    runs = problems_from_mission(mission)
+    # the vehicle's airspeed range is given wide here: every speed the mission asks for is planned as asked
+    runs = problems_from_mission(mission, airspeed_range_m_s=(5.0, 50.0))
     assert [(r.waypoint_items, r.speed_m_s) for r in runs] == [
         ((0,), 30.0), ((2,), 10.0), ((4,), 20.0), ((6, 7), 15.0)]
     assert runs[1].speed_source == "DO_CHANGE_SPEED item 1"
     assert all(r.problem.speed_m_s == r.speed_m_s for r in runs)
 
 
+def test_speeds_the_vehicle_cannot_hold_are_planned_at_its_limit_and_said_so():
+    runs = problems_from_mission(real(SPEEDS))  # the SwitchBlade-class default: 15-45 m/s
+    assert [r.speed_m_s for r in runs] == [30.0, 15.0, 20.0, 15.0]
+    assert runs[1].speed_source == "DO_CHANGE_SPEED item 1 asks 10 m/s, raised to the vehicle's minimum airspeed"
+    assert runs[2].speed_source == "DO_CHANGE_SPEED item 3"
+    assert speeds_in_effect(real(SPEEDS))[2] == 15.0  # toward item 2, after the 10 m/s request
+    fast = problems_from_mission(real(SPEEDS), speed_m_s=60.0)[0]
+    assert fast.speed_m_s == 45.0 and "lowered to the vehicle's maximum airspeed" in fast.speed_source
+    with pytest.raises(PlanningError, match="airspeed range"):
+        problems_from_mission(real(SPEEDS), airspeed_range_m_s=(20.0, 10.0))
+
+
 def test_speed_from_cruise_speed_and_override():
     mission = real(PX4_FW)
     assert mission.cruise_speed == 12
-    (run,) = problems_from_mission(mission)
+    (run,) = problems_from_mission(mission, airspeed_range_m_s=(10.0, 45.0))
     assert run.speed_m_s == 12.0 and run.speed_source == "mission cruise speed"
+    (run,) = problems_from_mission(mission)  # 12 m/s is below a SwitchBlade-class minimum
+    assert run.speed_m_s == 15.0 and run.speed_source == "mission cruise speed asks 12 m/s, raised to the " \
+        "vehicle's minimum airspeed"
     (run,) = problems_from_mission(mission, speed_m_s=22.0)
     assert run.speed_m_s == 22.0
     plain = mission_of([waypoint_at(0, 300, 0), waypoint_at(0, 600, 200)])
@@ -213,3 +230,14 @@ def test_waypoint_inside_the_turn_circle_is_refused_clearly():
     with pytest.raises(PlanningError, match="no feasible turn-limited path") as info:
         plan_mission(mission, vehicle_course_rad=0.0)
     assert info.value.items == (0, 1)
+
+
+def test_a_takeoff_placed_at_home_climbs_out_at_the_vehicles_own_cruise_speed():
+    """QGroundControl puts the takeoff where the vehicle stands; the vehicle flies its own cruise speed (30 m/s)
+    until the run's speed item, whatever the .plan's cruiseSpeed (15 m/s here) says."""
+    mission = mission_of([waypoint_at(0, 0, 0, alt=50.0, command=m2.MAV_CMD_NAV_TAKEOFF),
+                          waypoint_at(1, 0, 800), waypoint_at(2, 600, 800)])
+    mission.cruise_speed = 15.0
+    (run,) = problems_from_mission(mission, vehicle_course_rad=0.0)
+    assert run.speed_m_s == 15.0
+    assert run.problem.start == pytest.approx((30.0 * 50.0 / 5.0, 0.0, 0.0), abs=0.05)
