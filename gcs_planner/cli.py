@@ -35,7 +35,12 @@ from typing import TYPE_CHECKING, Callable, Optional, Sequence, TextIO
 
 from gcs_planner.file_errors import MissionFileError
 from gcs_planner.mission import Mission
-from gcs_planner.problem_from_mission import DEFAULT_CLIMB_RATE_M_S, DEFAULT_TIME_WEIGHT, PlanningError
+from gcs_planner.problem_from_mission import (
+    DEFAULT_AIRSPEED_RANGE_M_S,
+    DEFAULT_CLIMB_RATE_M_S,
+    DEFAULT_TIME_WEIGHT,
+    PlanningError,
+)
 from gcs_planner.timed_mission import DEFAULT_TOLERANCE_M, TimedMission, write_timed_mission
 
 if TYPE_CHECKING:
@@ -111,6 +116,17 @@ def parse_wind(text: str) -> tuple[float, float]:
     return speed, from_deg % 360.0
 
 
+def parse_airspeed_range(text: str) -> tuple[float, float]:
+    """``MIN,MAX`` airspeeds (m/s) the vehicle holds -> (min, max)."""
+    try:
+        low, high = (float(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MIN,MAX in m/s such as 15,45; got {text!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
+        raise argparse.ArgumentTypeError(f"airspeed range must be 0 < MIN <= MAX; got {text!r}")
+    return low, high
+
+
 def _positive(kind: type, what: str, *, allow_zero: bool = False) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
@@ -149,6 +165,10 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--climb-rate", type=_positive(float, "--climb-rate"), default=DEFAULT_CLIMB_RATE_M_S,
                         metavar="M_S", help="the vehicle's takeoff climb rate, which sets the length and duration "
                                             f"of a takeoff's climb-out (default {DEFAULT_CLIMB_RATE_M_S:g} m/s)")
+    parser.add_argument("--airspeed-range", type=parse_airspeed_range, default=DEFAULT_AIRSPEED_RANGE_M_S,
+                        metavar="MIN,MAX", help="airspeeds the vehicle holds, m/s; mission speeds outside are "
+                                                "planned at the nearest one, and the plan says so (default "
+                                                f"{DEFAULT_AIRSPEED_RANGE_M_S[0]:g},{DEFAULT_AIRSPEED_RANGE_M_S[1]:g})")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -269,7 +289,8 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) ->
     bar, callback = _solver_progress(err)
     try:
         return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
-                            climb_rate_m_s=args.climb_rate, callback=callback, **vehicle)
+                            climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
+                            callback=callback, **vehicle)
     finally:
         bar.close()
 

@@ -288,7 +288,8 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
                 launch_heading_rad: float = 0.0, anticipate_turns: bool = True, timeout_s: float | None = None,
                 speed_m_s: float | None = None, connect_timeout_s: float = 10.0,
                 progress: Progress | None = None, time_weight: float | None = None, viewer=None,
-                climb_rate_m_s: float | None = None) -> FlyResult:
+                climb_rate_m_s: float | None = None,
+                airspeed_range_m_s: tuple[float, float] | None = None) -> FlyResult:
     """Plan, fly and measure the mission at ``mission_path`` (see the module docstring).
 
     ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
@@ -299,6 +300,7 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
     ``time_weight``: the solver's price of a second of flight (default: the planner's DEFAULT_TIME_WEIGHT).
     ``climb_rate_m_s``: the takeoff climb rate the plan assumes (default: the planner's DEFAULT_CLIMB_RATE_M_S).
+    ``airspeed_range_m_s``: the vehicle's (min, max) airspeed (default: the planner's DEFAULT_AIRSPEED_RANGE_M_S).
     ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
     telemetry, live (the as-drawn flight is not logged: one flight per recording).
     Raises MissionFileError / PlanningError / LinkError / ValueError for what cannot be done.
@@ -320,6 +322,8 @@ def fly_mission(mission_path: str | Path, *, connect_url: str | None = None, spe
     planner_options = {} if time_weight is None else {"time_weight": time_weight}
     if climb_rate_m_s is not None:
         planner_options["climb_rate_m_s"] = climb_rate_m_s
+    if airspeed_range_m_s is not None:
+        planner_options["airspeed_range_m_s"] = airspeed_range_m_s
     plan = plan_mission(mission, tolerance_m=tolerance_m, speed_m_s=speed_m_s,
                         vehicle_course_rad=launch_heading_rad if embedded else None,
                         anticipate_turns=anticipate_turns, **planner_options)
@@ -489,6 +493,7 @@ def run_fly(args) -> int:
                              tolerance_m=float(getattr(args, "tolerance", None) or 2.0),
                              speed_m_s=getattr(args, "speed", None), time_weight=getattr(args, "time_weight", None),
                              climb_rate_m_s=getattr(args, "climb_rate", None),
+                             airspeed_range_m_s=getattr(args, "airspeed_range", None),
                              connect_timeout_s=float(getattr(args, "timeout", None) or 10.0), progress=progress,
                              viewer=viewer)
     except (MissionFileError, LinkError, ValueError, OSError) as error:

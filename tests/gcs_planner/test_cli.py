@@ -310,3 +310,15 @@ def test_climb_rate_sets_the_takeoff_climb_out(circuit, tmp_path, capsys):
     assert "climb-out, 1200 m on" in stdout
     code, _, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--climb-rate", "0"])
     assert code == 2 and "--climb-rate must be positive" in capsys.readouterr().err  # argparse's own stderr
+
+
+def test_airspeed_range_decides_what_a_speed_request_plans_at(tmp_path, capsys):
+    speeds = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
+    code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan")])
+    assert code == 0, err
+    assert "asks 10 m/s, raised to the vehicle's minimum airspeed" in stdout  # 15-45 m/s by default
+    code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan"), "--airspeed-range", "8,40"])
+    assert code == 0, err
+    assert "raised" not in stdout and " 10 m/s (DO_CHANGE_SPEED item 1)" in stdout
+    assert run_cli(["plan", str(speeds), "-o", "x.plan", "--airspeed-range", "40,8"])[0] == 2
+    assert "0 < MIN <= MAX" in capsys.readouterr().err
