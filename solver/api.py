@@ -1,7 +1,6 @@
 """``solve(problem, method=...)``: one entry point for every method, one Solution type out."""
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Callable, Optional
@@ -239,4 +238,6 @@ def solve(
 
         guess = np.zeros(problem.num_steps) if controls is None else controls
         solution = solve_ipopt(problem, guess, **options)
-    return dataclasses.replace(solution, solve_time_s=time.perf_counter() - started, method=method)
+    solution.solve_time_s = time.perf_counter() - started
+    solution.method = method
+    return solution

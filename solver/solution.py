@@ -72,7 +72,7 @@ class SolverHistory(Sequence):
                    step_size[:stop].copy(), penalty[:stop].copy())
 
 
-@dataclass(frozen=True)
+@dataclass
 class Solution:
     """A solved (or attempted) waypoint problem.
 

@@ -156,7 +156,7 @@ def follow_path(
     return controls, times
 
 
-def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.05) -> WarmStart:
+def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.08) -> WarmStart:
     """Spline-following initial guess for ``problem`` (see the module docstring)."""
     bounds = problem.time_bounds
     turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
