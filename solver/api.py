@@ -101,10 +101,10 @@ def _cpddp_attempt(
     n = problem.nodes_per_segment
     num_wp = len(problem.waypoints)
     num_segments = problem.num_segments
-    bounds = problem.time_bounds
+    lower, upper = problem.time_lower_s, problem.time_upper_s
     states = np.empty((problem.num_steps + 1, 3))
-    controls = controls.astype(float).copy()
-    times = np.clip(segment_times.astype(float), bounds[:, 0], bounds[:, 1])
+    controls = controls.astype(float)  # a copy: the kernel works in place
+    times = np.minimum(np.maximum(segment_times, lower), upper)
     lam = np.zeros((num_wp, 2))
     mu = np.full(num_wp, float(opts.initial_penalty))
     prev_err = np.full(num_wp, np.inf)
@@ -121,7 +121,7 @@ def _cpddp_attempt(
     wp = problem.waypoint_array
     args = (
         problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
-        float(problem.accel_limit_m_s2), np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
+        float(problem.accel_limit_m_s2), lower, upper,
         float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
@@ -162,7 +162,7 @@ def _fallback_starts(problem: WaypointProblem, warm) -> list[tuple[np.ndarray, n
     inside its turn circle need, where the first attempts can stall at a locally infeasible point.
     """
     zeros = np.zeros(problem.num_steps)
-    upper = np.ascontiguousarray(problem.time_bounds[:, 1])
+    upper = problem.time_upper_s
     return [(zeros, problem.time_guess), (zeros, upper), (warm.controls, upper)]
 
 

@@ -113,6 +113,16 @@ class WaypointProblem:
         return _frozen(_per_segment_bounds(self.segment_time_bounds_s, self.num_segments).copy())
 
     @cached_property
+    def time_lower_s(self) -> np.ndarray:
+        """Per-segment lower time bounds, shape (S,), seconds (contiguous, for the kernels)."""
+        return _frozen(np.ascontiguousarray(self.time_bounds[:, 0]))
+
+    @cached_property
+    def time_upper_s(self) -> np.ndarray:
+        """Per-segment upper time bounds, shape (S,), seconds (contiguous, for the kernels)."""
+        return _frozen(np.ascontiguousarray(self.time_bounds[:, 1]))
+
+    @cached_property
     def segment_endpoints(self) -> np.ndarray:
         """Positions the segments join: start, waypoints..., target; shape (S+1, 2), metres."""
         return _frozen(np.vstack([self.start_array[:2], self.waypoint_array, self.target_array[:2]]))

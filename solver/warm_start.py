@@ -158,12 +158,11 @@ def follow_path(
 
 def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.08) -> WarmStart:
     """Spline-following initial guess for ``problem`` (see the module docstring)."""
-    bounds = problem.time_bounds
     turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
     controls, times = follow_path(
         problem.start_array, spline_path(problem), SAMPLES_PER_SEGMENT, problem.nodes_per_segment,
         float(problem.speed_m_s), float(problem.accel_limit_m_s2),
-        np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
+        problem.time_lower_s, problem.time_upper_s,
         float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s)), float(dt_s),
     )
     return WarmStart(controls=controls, segment_times=times)
