@@ -147,10 +147,11 @@ def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
     fake = types.ModuleType("gcs_planner.viewer")
     fake.log_plan = lambda plan, rerun: calls.append((plan, rerun))
     monkeypatch.setitem(sys.modules, "gcs_planner.viewer", fake)
-    code, _, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "x.plan"), "--rerun", "save", "p.rrd"])
+    rrd = str(tmp_path / "p.rrd")
+    code, _, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "x.plan"), "--rerun", "save", rrd])
     assert code == 0
     (plan, rerun), = calls
-    assert rerun == RerunTarget("save", "p.rrd") and len(plan.runs) == 1
+    assert rerun == RerunTarget("save", rrd) and len(plan.runs) == 1
 
 
 def test_fly_hands_parsed_arguments_to_closed_loop(circuit, monkeypatch):
