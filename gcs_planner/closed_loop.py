@@ -442,22 +442,6 @@ def format_report(result: FlyResult) -> str:
     return "\n".join(lines)
 
 
-def _parse_wind(value) -> tuple[float, float] | None:
-    """--wind SPEED,FROM_DEG (string or an already parsed pair) -> (m/s, deg), None if absent."""
-    if value is None:
-        return None
-    if isinstance(value, (tuple, list)):
-        speed, from_deg = (float(v) for v in value)
-    else:
-        parts = str(value).split(",")
-        if len(parts) != 2:
-            raise ValueError(f"--wind must be SPEED,FROM_DEG (e.g. 5,270), got {value!r}")
-        speed, from_deg = float(parts[0]), float(parts[1])
-    if not (math.isfinite(speed) and speed >= 0.0 and math.isfinite(from_deg)):
-        raise ValueError(f"--wind must be a non-negative speed and a direction in degrees, got {value!r}")
-    return speed, from_deg
-
-
 def _read_key(path) -> bytes | None:
     """A MAVLink 2 signing key file (64 hex digits, 32 raw bytes, or a passphrase hashed with SHA-256)."""
     if path is None:
@@ -470,10 +454,13 @@ def _read_key(path) -> bytes | None:
 def run_fly(args) -> int:
     """``gcs-planner fly`` handler; returns the exit code.
 
-    ``args``: mission, connect (None: embedded vehicle), speedup, wind ((m/s, from deg), or "SPEED,FROM_DEG"),
+    ``args``: mission, connect (None: embedded vehicle), speedup, wind ((m/s, from deg), "SPEED,FROM_DEG" or None),
     report (JSON path), compare_as_drawn, signing_key_file, and when present tolerance (m), speed (m/s),
     timeout (s to wait for the vehicle's heartbeat), rerun (the CLI's RerunTarget).
     """
+    from argparse import ArgumentTypeError
+
+    from gcs_planner.cli import parse_wind
     from gcs_planner.file_errors import MissionFileError
     from gcs_planner.link_errors import LinkError
 
@@ -484,7 +471,9 @@ def run_fly(args) -> int:
 
     viewer = None
     try:
-        wind = _parse_wind(getattr(args, "wind", None))
+        wind = getattr(args, "wind", None)
+        if isinstance(wind, str):  # not parsed yet by the CLI: the same parser
+            wind = parse_wind(wind)
         key = _read_key(getattr(args, "signing_key_file", None))
         speedup = float(getattr(args, "speedup", None) or 1.0)
         viewer = viewer_module.open_viewer_for(getattr(args, "rerun", None))
@@ -496,7 +485,7 @@ def run_fly(args) -> int:
                              airspeed_range_m_s=getattr(args, "airspeed_range", None),
                              connect_timeout_s=float(getattr(args, "timeout", None) or 10.0), progress=progress,
                              viewer=viewer)
-    except (MissionFileError, LinkError, ValueError, OSError) as error:
+    except (MissionFileError, LinkError, ValueError, OSError, ArgumentTypeError) as error:
         print(f"gcs-planner fly: error: {error}", file=sys.stderr)
         if viewer is not None:
             viewer.close()

@@ -213,7 +213,7 @@ def plan_geometry(plan: "MissionPlan") -> PlanGeometry:
     Path altitudes: linear in node index between the run's start altitude (the first waypoint's if unknown) and
     its waypoints' altitudes, held after the last waypoint.
     """
-    from gcs_planner.problem_from_mission import has_position
+    from gcs_planner.problem_from_mission import has_position, item_xy
 
     runs = plan.runs
     if runs:
@@ -233,17 +233,12 @@ def plan_geometry(plan: "MissionPlan") -> PlanGeometry:
         for j, index in enumerate(run.waypoint_items):
             waypoints.append((*run.problem.waypoints[j], ups[j]))
             labels.append(f"WP {index}")
-    timed_pts, timed_seqs = [], []
-    for seq, item in enumerate(plan.timed.mission.items):
-        if has_position(item):
-            e, n, _ = geodetic_to_enu(item.x / 1e7, item.y / 1e7, origin.alt_m, origin)
-            timed_pts.append((float(e), float(n), item_up_m(item.z, item.frame, origin)))
-            timed_seqs.append(seq)
-    drawn = [(0.0, 0.0, 0.0)]
-    for item in plan.mission.items:
-        if has_position(item):
-            e, n, _ = geodetic_to_enu(item.x / 1e7, item.y / 1e7, origin.alt_m, origin)
-            drawn.append((float(e), float(n), item_up_m(item.z, item.frame, origin)))
+    def enu(item) -> tuple[float, float, float]:
+        return (*item_xy(item, origin), item_up_m(item.z, item.frame, origin))
+
+    timed_seqs = [seq for seq, item in enumerate(plan.timed.mission.items) if has_position(item)]
+    timed_pts = [enu(plan.timed.mission.items[seq]) for seq in timed_seqs]
+    drawn = [(0.0, 0.0, 0.0)] + [enu(item) for item in plan.mission.items if has_position(item)]
     return PlanGeometry(
         origin=origin, waypoints_enu=np.asarray(waypoints, dtype=float).reshape(-1, 3), waypoint_labels=tuple(labels),
         paths_enu=tuple(paths), timed_items_enu=np.asarray(timed_pts, dtype=float).reshape(-1, 3),
