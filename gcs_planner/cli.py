@@ -283,7 +283,7 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) ->
     from solver import warm_up
 
     seconds = warm_up()
-    if seconds > 2.0:
+    if seconds > 2.0 and err.isatty():  # a progress notice, shown like the bars: on a terminal only
         print(f"compiled the solver kernels in {seconds:.0f} s (once after installing; cached from now on)",
               file=err)
     bar, callback = _solver_progress(err)

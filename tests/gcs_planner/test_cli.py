@@ -315,6 +315,8 @@ def test_climb_rate_sets_the_takeoff_climb_out(circuit, tmp_path, capsys):
 
 def test_airspeed_range_decides_what_a_speed_request_plans_at(tmp_path, capsys):
     speeds = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
+    if not speeds.is_file():
+        pytest.skip("real missions not present")
     code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan")])
     assert code == 0, err
     assert "asks 10 m/s, raised to the vehicle's minimum airspeed" in stdout  # 15-45 m/s by default
