@@ -208,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     upload.add_argument("--save-timed", metavar="OUT", default=None,
                         help="also write the timed mission (and OUT.schedule.csv)")
     upload.add_argument("--dry-run", action="store_true", help="plan (and save) but do not upload")
+    upload.add_argument("--clear", action="store_true",
+                        help="erase the vehicle's mission (MISSION_CLEAR_ALL) and upload nothing; the only way "
+                             "this command empties a vehicle")
     upload.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
                         help=f"seconds to wait for the vehicle's heartbeat and position (default "
                              f"{DEFAULT_TIMEOUT_S:g})")
@@ -353,6 +356,7 @@ def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
     viewer = _viewer_for(args.rerun)
     mission = _read(args.mission)
+    _require_something_to_fly(mission)
     plan = _plan(mission, args, err)
     _save(plan.timed, args.output, out)
     print(format_plan_report(plan), file=out)
@@ -374,8 +378,38 @@ def _upload_progress(err: TextIO):
     return bar, progress
 
 
+def _require_something_to_fly(mission: Mission) -> None:
+    """CliError unless ``mission`` has a navigation item: an empty upload would erase the vehicle's mission."""
+    from gcs_planner.problem_from_mission import is_navigation
+
+    if not any(is_navigation(item) for item in mission.items):
+        name = Path(mission.source).name if mission.source else "the mission"
+        what = "no items" if not mission.items else "no navigation item"
+        raise CliError(f"{name} has nothing to fly ({what}); nothing was sent. To erase the vehicle's mission, "
+                       "use --clear")
+
+
+def _clear(args: argparse.Namespace, out: TextIO) -> int:
+    """``upload-optimized-mission --connect URL --clear``: MISSION_CLEAR_ALL, then a read-back of 0 items."""
+    if args.mission is not None or args.from_vehicle or args.dry_run:
+        raise CliError("--clear uploads nothing: give it no MISSION, --from-vehicle or --dry-run")
+    if args.connect is None:
+        raise CliError("--clear needs --connect URL")
+    from gcs_planner.link import connect
+
+    with connect(args.connect, signing_key=_signing_key(args.signing_key_file), timeout_s=args.timeout) as link:
+        link.clear_mission()
+        left = len(link.download().items)
+    if left:
+        raise CliError(f"the vehicle acknowledged the clear but still holds {left} items")
+    print(f"cleared the mission of system {link.info.system_id} at {args.connect} (read back: 0 items)", file=out)
+    return 0
+
+
 def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``upload-optimized-mission``: plan (from the vehicle if asked), upload, verify, report."""
+    if args.clear:
+        return _clear(args, out)
     if args.connect is None and not args.dry_run:
         raise CliError("--connect URL is required (or --dry-run to plan only)")
     if args.mission is None and not args.from_vehicle:
@@ -384,6 +418,8 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise CliError("--from-vehicle needs --connect URL")
     viewer = _viewer_for(args.rerun)
     mission = _read(args.mission) if args.mission is not None else None
+    if mission is not None:
+        _require_something_to_fly(mission)
     key = _signing_key(args.signing_key_file)
     if args.connect is None:  # dry run from a file: no vehicle needed
         plan = _plan(mission, args, err)
@@ -420,8 +456,7 @@ def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO) 
         mission = Mission(items=list(downloaded.items), home=home)
     course = "unknown course" if state.course_rad is None else f"course {math.degrees(state.course_rad):.1f} deg"
     print(f"vehicle at {state.lat_deg:.7f}, {state.lon_deg:.7f} ({course} CCW from east)", file=out)
-    if not mission.items:
-        raise CliError("the vehicle holds no mission to optimize")
+    _require_something_to_fly(mission)
     return mission, {"vehicle_position": (state.lat_deg, state.lon_deg), "vehicle_course_rad": state.course_rad}
 
 

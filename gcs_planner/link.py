@@ -438,8 +438,13 @@ class VehicleLink:
 
         On ArduPilot (flight plans) ``home`` (default: a zero placeholder) is sent as seq 0 first.
         ``progress(sent, total)`` is called each time the vehicle requests an item it had not requested
-        before. Raises MissionRejected, MissionProtocolError, LinkTimeout or InvalidMissionInput.
+        before. An empty ``items`` is refused (InvalidMissionInput) before anything is sent: a count of 0
+        erases the vehicle's mission, which only :meth:`clear_mission` may do.
+        Raises MissionRejected, MissionProtocolError, LinkTimeout or InvalidMissionInput.
         """
+        if not items:
+            raise InvalidMissionInput("refusing to upload an empty mission: the vehicle would lose the one it "
+                                      "holds; erase it explicitly with clear_mission()")
         wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0, home=home)
         started = time.monotonic()
         try:

@@ -325,3 +325,37 @@ def test_airspeed_range_decides_what_a_speed_request_plans_at(tmp_path, capsys):
     assert "raised" not in stdout and " 10 m/s (DO_CHANGE_SPEED item 1)" in stdout
     assert run_cli(["plan", str(speeds), "-o", "x.plan", "--airspeed-range", "40,8"])[0] == 2
     assert "0 < MIN <= MAX" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("kind", ["plan-without-items", "wpl-with-only-home"])
+def test_a_mission_with_nothing_to_fly_is_refused_and_the_vehicle_keeps_its_own(kind, circuit, vehicle, tmp_path):
+    url, _ = vehicle
+    original = read_mission(circuit)
+    with connect(url, timeout_s=5.0) as link:
+        link.upload_and_verify(original.items)
+    empty = Mission(items=[], home=original.home)
+    path = tmp_path / ("zero.plan" if kind == "plan-without-items" else "zero.waypoints")
+    write_mission(empty, path)
+    code, stdout, err = run_cli(["upload-optimized-mission", str(path), "--connect", url, "--timeout", "5"])
+    assert_one_line_error(code, err, path.name, "nothing to fly", "nothing was sent", "--clear")
+    assert "kept as it is" not in stdout
+    held = _vehicle_items(url)
+    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in original.items]
+    code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "out.plan")])
+    assert_one_line_error(code, err, "nothing to fly")
+    assert not (tmp_path / "out.plan").exists()
+
+
+@pytest.mark.timeout(60)
+def test_clear_is_explicit_and_read_back(circuit, vehicle):
+    url, _ = vehicle
+    with connect(url, timeout_s=5.0) as link:
+        link.upload_and_verify(read_mission(circuit).items)
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", url, "--clear"])
+    assert_one_line_error(code, err, "--clear uploads nothing")
+    assert len(_vehicle_items(url)) == len(read_mission(circuit).items)
+    code, stdout, err = run_cli(["upload-optimized-mission", "--connect", url, "--clear", "--timeout", "5"])
+    assert code == 0, err
+    assert "cleared the mission" in stdout and "0 items" in stdout
+    assert _vehicle_items(url) == []

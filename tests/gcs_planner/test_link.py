@@ -158,15 +158,22 @@ def test_upload_and_verify_round_trip_with_progress() -> None:
     assert _same(result.downloaded.items, items)
 
 
-def test_empty_upload_and_fence_upload() -> None:
+def test_empty_upload_is_refused_before_anything_is_sent_and_fence_upload() -> None:
     fence = [replace(i, mission_type=mavlink.MAV_MISSION_TYPE_FENCE,
                      command=mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1=3.0)
              for i in waypoints(3)]
+    items = waypoints(4)
     with FakeVehicle() as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
+        gcs.upload_and_verify(items)
         gcs.upload_and_verify(fence, mission_type=mavlink.MAV_MISSION_TYPE_FENCE)
-        report = gcs.upload_mission([])
-        assert report.sent_count == 0 and vehicle.missions[0] == []
+        counts_before = vehicle.received_types.count("MISSION_COUNT")
+        with pytest.raises(InvalidMissionInput, match="empty mission"):
+            gcs.upload_mission([])
+        assert vehicle.received_types.count("MISSION_COUNT") == counts_before  # nothing went on the wire
+        assert _same(gcs.download_mission(), items)  # the vehicle keeps its mission
         assert _same(gcs.download_mission(mavlink.MAV_MISSION_TYPE_FENCE), fence)
+        gcs.clear_mission()  # erasing is explicit
+        assert gcs.download_mission() == []
 
 
 def test_legacy_mission_request_is_answered_with_mission_item_int() -> None:
