@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gcs_planner.closed_loop import fly_mission
+from gcs_planner.flight import fly_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as m2
 
-from gcs_planner.geodesy import EnuOrigin
-from gcs_planner.mission import Mission, MissionItem
-from gcs_planner.mission_files import read_mission, write_mission
+from mavlink_mission.geodesy import EnuOrigin
+from gcs_planner.missions import Mission
+from mavlink_mission.item import MissionItem
+from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning import plan_mission
-from gcs_planner.problem_from_mission import xy_to_geodetic
-from gcs_planner.timed_mission import write_timed_mission
+from gcs_planner.planning.geodesy import xy_to_geodetic
+from gcs_planner.planning.timed_mission import write_timed_mission
 
 CMAC_HOME = EnuOrigin(-35.363262, 149.165237, 584.09)
 

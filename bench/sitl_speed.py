@@ -14,11 +14,11 @@ import time
 
 from pymavlink.dialects.v20 import common as m2
 
-from sitl_bridge.local_frame import Home, enu_to_geodetic
+from mavlink_mission.geodesy import EnuOrigin
 from sitl_bridge.mission_server import Peer
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
-HOME = Home(47.397742, 8.545594, 488.0)
+HOME = EnuOrigin(47.397742, 8.545594, 488.0)
 SQUARE = [(600.0, 0.0), (600.0, 600.0), (0.0, 600.0), (0.0, 0.0)]
 
 
@@ -26,17 +26,11 @@ def load_and_start(vehicle: SimulatedVehicle) -> None:
     peer = Peer(255, 190, 0)
     vehicle.handle_message(m2.MAVLink_mission_count_message(1, 1, len(SQUARE), 0), peer)
     for i, (e, n) in enumerate(SQUARE):
-        lat, lon, _ = enu_to_geodetic(e, n, 100.0, HOME)
+        lat, lon, _ = HOME.point_to_geodetic(e, n, 100.0)
         vehicle.handle_message(m2.MAVLink_mission_item_int_message(
             1, 1, i, 6, 16, 0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 100.0, 0), peer)
     vehicle.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
     vehicle.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def synchronous(sim_seconds: float = 120.0) -> float:
@@ -48,9 +42,9 @@ def synchronous(sim_seconds: float = 120.0) -> float:
 
 
 def threaded(speedup: float, wall_seconds: float = 3.0) -> float:
-    port = free_port()
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sink.bind(("127.0.0.1", port))
+    sink.bind(("127.0.0.1", 0))  # the telemetry sink holds its port; the vehicle sends to it
+    port = sink.getsockname()[1]
     v = SimulatedVehicle(VehicleConfig(home=HOME, endpoints=(f"udpout:127.0.0.1:{port}",), speedup=speedup))
     load_and_start(v)
     with v:

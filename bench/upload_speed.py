@@ -10,7 +10,6 @@ Prints one line per run and exits 1 if the best run of a peer misses the target.
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
 import sys
 import time
@@ -20,18 +19,20 @@ from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "gcs_planner"))  # the fake vehicle lives with the tests
+sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "gcs_planner" / "link")]  # the fake vehicle and
+# the loopback-port helper live with the tests
 
 from gcs_planner import link  # noqa: E402
-from gcs_planner.mission import MissionItem  # noqa: E402
+from mavlink_mission.item import MissionItem
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 TARGET_S = 2.0
 
 
 def mission(n: int) -> list[MissionItem]:
     """``n`` distinct NAV_WAYPOINT items."""
-    rel = link.mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-    return [MissionItem(seq=i, frame=rel, command=link.mavlink.MAV_CMD_NAV_WAYPOINT, current=int(i == 0),
+    rel = mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    return [MissionItem(seq=i, frame=rel, command=mavlink2.MAV_CMD_NAV_WAYPOINT, current=int(i == 0),
                         param2=2.0, x=473977418 + 97 * i, y=85455939 - 53 * i, z=50.0 + 0.1 * (i % 100))
             for i in range(n)]
 
@@ -51,9 +52,9 @@ def mavsdk_peer() -> Iterator[str]:
     import mavsdk
     from mavsdk.plugins.mission_raw_server import MissionRawServer
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    from loopback import free_port
+
+    port = free_port()  # MAVSDK takes a port number, not a bound socket
     sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.AUTOPILOT))
     try:
         if sdk.add_any_connection(f"udpin://127.0.0.1:{port}") != mavsdk.ConnectionResult.SUCCESS:

@@ -2,7 +2,7 @@
 
 Part 1, the closed loop: a mission (default missions/survey_lawnmower.plan, ~170 s of flight, ~1700 samples)
 planned once, then flown repeatedly by the embedded simulated vehicle
-(in this process, as ``gcs-planner fly`` does) and recorded by ``gcs_planner.flight_recording.record_flight``,
+(in this process, as ``gcs-planner fly`` does) and recorded by ``gcs_planner.flight.recording.record_flight``,
 alternately with the viewer off and saving to an .rrd through ``gcs_planner.viewer.TelemetryLogger`` (one
 sample per GLOBAL_POSITION_INT, 10 Hz of simulated time). The figure is the median wall time of
 ``record_flight`` with the viewer over without it. Two speedups: ``--speedup`` (paced; the fly default is 100,
@@ -18,7 +18,6 @@ re-logged every sample (O(n^2)), one ``rr.log`` call per entity per sample, and 
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
 import sys
 import tempfile
@@ -27,36 +26,30 @@ import uuid
 from pathlib import Path
 
 import numpy as np
+from gcs_planner.planning import VehicleStart
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def fly_once(plan, mission, speedup: float, rrd: Path | None) -> tuple[float, int, bool]:
     """One flight; returns (wall s of record_flight, position samples, complete). ``rrd`` None: viewer off."""
     from gcs_planner import viewer as vw
-    from gcs_planner.flight_recording import record_flight
+    from gcs_planner.flight.recording import record_flight
     from gcs_planner.link import connect
-    from sitl_bridge.local_frame import Home
+    from mavlink_mission.geodesy import EnuOrigin
     from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
     origin = plan.runs[0].origin
-    port = _free_udp_port()
-    config = VehicleConfig(home=Home(origin.lat_deg, origin.lon_deg, origin.alt_m),
-                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=speedup, launch_heading=0.0)
+    config = VehicleConfig(home=EnuOrigin(origin.lat_deg, origin.lon_deg, origin.alt_m),
+                           endpoints=("udpin:127.0.0.1:0",), speedup=speedup, launch_heading=0.0)
     viewer = vw.open_viewer("off") if rrd is None else vw.open_viewer("save", rrd)
-    with viewer, SimulatedVehicle(config), connect(f"udpin:127.0.0.1:{port}") as link:
+    with viewer, SimulatedVehicle(config) as sim, connect(f"udpout:127.0.0.1:{sim.local_ports[0]}") as link:
         hook = None
         if viewer.enabled:
             viewer.log_mission_plan(plan)
-            hook = vw.TelemetryLogger.for_plan(viewer, plan, seq_offset=1 if link.info.home_at_seq0 else 0,
-                                               system_id=link.info.system_id, component_id=link.info.component_id)
+            hook = viewer.telemetry_hook(plan, seq_offset=1 if link.info.home_at_seq0 else 0,
+                                         system_id=link.info.system_id, component_id=link.info.component_id)
             link.connection.message_hooks.append(hook)
         link.upload_and_verify(list(plan.timed.mission.items), home=mission.home)
         started = time.perf_counter()
@@ -68,11 +61,11 @@ def fly_once(plan, mission, speedup: float, rrd: Path | None) -> tuple[float, in
 
 
 def closed_loop(mission_name: str, repeats: int, speedup: float, workdir: Path) -> float:
-    from gcs_planner.mission_files import read_mission
+    from gcs_planner.missions import read_mission
     from gcs_planner.planning import plan_mission
 
     mission = read_mission(MISSIONS / f"{mission_name}.plan")
-    plan = plan_mission(mission, vehicle_course_rad=0.0)
+    plan = plan_mission(mission, start=VehicleStart(course_rad=0.0))
     fly_once(plan, mission, speedup, None)  # warm up (imports, numba, sockets)
     fly_once(plan, mission, speedup, workdir / "warm.rrd")
     off, on, samples = [], [], []

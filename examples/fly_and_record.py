@@ -5,15 +5,16 @@
 import sys
 from pathlib import Path
 
-from gcs_planner.closed_loop import fly_mission, format_report
+from gcs_planner.flight import fly_mission, format_report
 from gcs_planner.viewer import finish, open_viewer
+from mavlink_mission.wind import Wind
 
 MISSION = Path(__file__).resolve().parents[1] / "missions" / "paper_scenario2.plan"
 
 
 def main(out: str) -> None:
     viewer = open_viewer("save", out)
-    result = fly_mission(MISSION, speedup=50.0, wind=(5.0, 270.0), viewer=viewer)
+    result = fly_mission(MISSION, speedup=50.0, wind=Wind(5.0, 270.0), viewer=viewer)
     finish(viewer)
     print(format_report(result))
 

@@ -1,58 +1,60 @@
 """``gcs-planner``: plan timed missions, upload them (verified), fly them, look at them.
 
-    gcs-planner plan MISSION -o OUT [--tolerance M] [--speed M_S] [--rerun MODE]
+    gcs-planner plan MISSION -o OUT [planning options]
     gcs-planner upload-optimized-mission [MISSION] --connect URL [--from-vehicle] [--save-timed OUT] [--dry-run]
-                                         [--signing-key-file PATH] [--timeout S] [--tolerance M] [--speed M_S]
+                                         [--clear] [--signing-key-file PATH] [--timeout S] [planning options]
     gcs-planner fly MISSION [--connect URL] [--speedup N] [--wind SPEED,FROM_DEG] [--report PATH]
-                            [--compare-as-drawn] [--signing-key-file PATH]
+                            [--compare-as-drawn] [--signing-key-file PATH] [planning options]
     gcs-planner view RUN.rrd
 
-``--rerun spawn|serve|save PATH|off`` (plan, upload-optimized-mission, fly; default off) is parsed into a
-:class:`RerunTarget` and handed to ``gcs_planner.viewer``.
+Planning options (``--tolerance``, ``--speed``, ``--time-weight``, ``--climb-rate``, ``--airspeed-range``) become
+one :class:`gcs_planner.planning.PlanningOptions`; ``--rerun spawn|serve|save PATH|off`` a :class:`RerunTarget`
+handed to ``gcs_planner.viewer``. The planner, the simulated vehicle and rerun are imported only by the
+commands that use them (they are large imports).
 
-Modules imported only when their command runs (rerun and the simulated vehicle are large imports):
-
-* ``gcs_planner.closed_loop.run_fly(args) -> int``: the ``fly`` subcommand; ``args`` is the argparse namespace
-  with ``mission``, ``connect`` (None = embedded simulated vehicle), ``speedup``, ``wind`` ((speed m/s, from
-  degrees) or None), ``report``, ``compare_as_drawn``, ``signing_key_file``, ``tolerance``, ``speed``,
-  ``time_weight``, ``timeout`` and ``rerun`` (a RerunTarget).
-* ``gcs_planner.viewer.log_plan(plan: MissionPlan, rerun: RerunTarget)`` after planning when ``--rerun`` is not
-  off, and ``gcs_planner.viewer.run_view(args) -> int`` for ``view`` (``args.recording``).
-
-Exit codes: 0 success, 1 a user's or vehicle's error (one line on stderr, no traceback), 2 bad command line,
-130 interrupted.
+Errors: every user's mistake and every vehicle's refusal is a ``gcs_planner.errors.WayfinderError``, printed as
+one line on stderr; anything else is a bug and keeps its traceback. Exit codes: 0 success, 1 a user's or
+vehicle's error, 2 bad command line, 3 a flight that did not complete in time, 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 from typing import TYPE_CHECKING, Callable, Optional, Sequence, TextIO
 
-from gcs_planner.file_errors import MissionFileError
-from gcs_planner.mission import Mission
-from gcs_planner.problem_from_mission import (
+from gcs_planner.errors import WayfinderError
+from gcs_planner.planning.options import (
     DEFAULT_AIRSPEED_RANGE_M_S,
     DEFAULT_CLIMB_RATE_M_S,
     DEFAULT_TIME_WEIGHT,
-    PlanningError,
+    DEFAULT_TOLERANCE_M,
+    PlanningOptions,
 )
-from gcs_planner.timed_mission import DEFAULT_TOLERANCE_M, TimedMission, write_timed_mission
+from mavlink_mission.wind import CALM, Wind, WindError
+from mavlink_mission.wind import parse_wind as _parse_wind_text
 
 if TYPE_CHECKING:
-    from gcs_planner.planning import MissionPlan
+    from gcs_planner.missions import Mission
+    from gcs_planner.planning import MissionPlan, TimedMission
+    from gcs_planner.viewer import Viewer
 
 PROG = "gcs-planner"
 RERUN_MODES = ("spawn", "serve", "save", "off")
 DEFAULT_TIMEOUT_S = 10.0
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+EXIT_INCOMPLETE = 3
+EXIT_INTERRUPTED = 130
 
 
-class CliError(Exception):
-    """A user's mistake or a refused operation: printed as one line, exit code 1."""
+class CliError(WayfinderError):
+    """A command line that asks for something impossible: printed as one line, exit code 1."""
 
 
 @dataclass(frozen=True)
@@ -104,16 +106,12 @@ def join_rerun_save(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def parse_wind(text: str) -> tuple[float, float]:
-    """``SPEED,FROM_DEG`` (m/s, compass degrees the wind blows from) -> (speed, from_deg)."""
-    parts = text.split(",")
+def parse_wind(text: str) -> Wind:
+    """``SPEED,FROM_DEG`` (m/s, compass degrees the wind blows from) -> Wind, for argparse."""
     try:
-        speed, from_deg = (float(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected SPEED,FROM_DEG such as 5,270; got {text!r}") from None
-    if not (math.isfinite(speed) and speed >= 0.0 and math.isfinite(from_deg)):
-        raise argparse.ArgumentTypeError(f"wind speed must be >= 0 and the direction finite; got {text!r}")
-    return speed, from_deg % 360.0
+        return _parse_wind_text(text)
+    except WindError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_airspeed_range(text: str) -> tuple[float, float]:
@@ -225,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fly a vehicle already running at URL (default: start the embedded simulated vehicle)")
     fly.add_argument("--speedup", type=_positive(float, "--speedup"), default=1.0, metavar="N",
                      help="simulated vehicle: run N times faster than real time (default 1)")
-    fly.add_argument("--wind", type=parse_wind, default=None, metavar="SPEED,FROM_DEG",
+    fly.add_argument("--wind", type=parse_wind, default=CALM, metavar="SPEED,FROM_DEG",
                      help="simulated vehicle: steady wind, m/s and the compass direction it blows from")
     fly.add_argument("--report", metavar="PATH", default=None, help="write the flight report as JSON")
     fly.add_argument("--compare-as-drawn", action="store_true",
@@ -243,7 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------------------------- helpers
 
 
-def _viewer_for(rerun: RerunTarget) -> Optional[ModuleType]:
+def planning_options(args: argparse.Namespace) -> PlanningOptions:
+    """The PlanningOptions of a parsed command line."""
+    return PlanningOptions(tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
+                           climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range)
+
+
+def _viewer_for(rerun: RerunTarget):
     """The viewer module when ``rerun`` asks for logging (imported only then: rerun is a large import)."""
     if not rerun.enabled:
         return None
@@ -251,16 +255,16 @@ def _viewer_for(rerun: RerunTarget) -> Optional[ModuleType]:
 
 
 def _read(path: str) -> Mission:
-    from gcs_planner.mission_files import read_mission
+    from gcs_planner.missions import read_mission
 
     return read_mission(path)
 
 
 def _signing_key(path: str | None) -> bytes | None:
-    """The 32-byte key of ``--signing-key-file`` (the key-file format sitl-bridge reads), None without one."""
+    """The 32-byte key of ``--signing-key-file`` (the key-file format sitl-bridge and MAVProxy read), or None."""
     if path is None:
         return None
-    from sitl_bridge.signing import SigningKeyError, load_signing_key
+    from mavlink_mission.signing import SigningKeyError, load_signing_key
 
     try:
         return load_signing_key(path)
@@ -281,19 +285,22 @@ def _solver_progress(out: TextIO):
     return bar, (None if bar.disable else callback)
 
 
-def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, **vehicle) -> MissionPlan:
-    from gcs_planner.planning import plan_mission
+def _warm_up(err: TextIO) -> None:
     from solver import warm_up
 
     seconds = warm_up()
     if seconds > 2.0 and err.isatty():  # a progress notice, shown like the bars: on a terminal only
         print(f"compiled the solver kernels in {seconds:.0f} s (once after installing; cached from now on)",
               file=err)
+
+
+def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -> MissionPlan:
+    from gcs_planner.planning import VehicleStart, plan_mission
+
+    _warm_up(err)
     bar, callback = _solver_progress(err)
     try:
-        return plan_mission(mission, tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
-                            climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
-                            callback=callback, **vehicle)
+        return plan_mission(mission, planning_options(args), start=start or VehicleStart(), callback=callback)
     finally:
         bar.close()
 
@@ -345,6 +352,8 @@ def format_plan_report(plan: MissionPlan) -> str:
 
 
 def _save(timed: TimedMission, output: str, out: TextIO) -> None:
+    from gcs_planner.planning import write_timed_mission
+
     csv_path = write_timed_mission(timed, output)
     print(f"wrote {output} and {csv_path}", file=out)
 
@@ -362,7 +371,7 @@ def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     print(format_plan_report(plan), file=out)
     if viewer is not None:
         viewer.log_plan(plan, args.rerun)
-    return 0
+    return EXIT_OK
 
 
 def _upload_progress(err: TextIO):
@@ -380,7 +389,7 @@ def _upload_progress(err: TextIO):
 
 def _require_something_to_fly(mission: Mission) -> None:
     """CliError unless ``mission`` has a navigation item: an empty upload would erase the vehicle's mission."""
-    from gcs_planner.problem_from_mission import is_navigation
+    from gcs_planner.planning.runs import is_navigation
 
     if not any(is_navigation(item) for item in mission.items):
         name = Path(mission.source).name if mission.source else "the mission"
@@ -403,7 +412,7 @@ def _clear(args: argparse.Namespace, out: TextIO) -> int:
     if left:
         raise CliError(f"the vehicle acknowledged the clear but still holds {left} items")
     print(f"cleared the mission of system {link.info.system_id} at {args.connect} (read back: 0 items)", file=out)
-    return 0
+    return EXIT_OK
 
 
 def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -427,21 +436,20 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     from gcs_planner.link import connect
 
-    link = connect(args.connect, signing_key=key, timeout_s=args.timeout)
-    try:
+    with connect(args.connect, signing_key=key, timeout_s=args.timeout) as link:
         print(f"connected to system {link.info.system_id} ({link.info.autopilot_name}) at {args.connect}", file=out)
-        vehicle = {}
+        start = None
         if args.from_vehicle:
-            mission, vehicle = _from_vehicle(link, mission, args.timeout, out)
-        plan = _plan(mission, args, err, **vehicle)
+            mission, start = _from_vehicle(link, mission, args.timeout, out)
+        plan = _plan(mission, args, err, start)
         return _finish_upload(plan, args, out, viewer, link=link, err=err)
-    finally:
-        link.close()
 
 
-def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO) -> tuple[Mission, dict]:
-    """The mission to plan (downloaded if not given) and the vehicle's state as plan_mission keywords."""
-    from gcs_planner.vehicle_state import read_vehicle_state
+def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO):
+    """The mission to plan (downloaded if not given) and the vehicle's live state as a VehicleStart."""
+    from gcs_planner.link.vehicle_state import read_vehicle_state
+    from gcs_planner.missions import Mission
+    from gcs_planner.planning import VehicleStart
 
     downloaded = None
     if mission is None:
@@ -457,7 +465,7 @@ def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO) 
     course = "unknown course" if state.course_rad is None else f"course {math.degrees(state.course_rad):.1f} deg"
     print(f"vehicle at {state.lat_deg:.7f}, {state.lon_deg:.7f} ({course} CCW from east)", file=out)
     _require_something_to_fly(mission)
-    return mission, {"vehicle_position": (state.lat_deg, state.lon_deg), "vehicle_course_rad": state.course_rad}
+    return mission, VehicleStart(position_deg=(state.lat_deg, state.lon_deg), course_rad=state.course_rad)
 
 
 def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link, err: TextIO) -> int:
@@ -469,7 +477,7 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
     items = plan.timed.mission.items
     if args.dry_run:
         print(f"dry run: {len(items)} items planned, nothing uploaded", file=out)
-        return 0
+        return EXIT_OK
     bar, progress = _upload_progress(err)
     try:
         verified = link.upload_and_verify(items, progress=progress, home=plan.timed.mission.home)
@@ -477,12 +485,35 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
         bar.close()
     print(f"uploaded {verified.upload.items} items ({verified.upload.sent_count} on the wire) and verified them by "
           f"read-back in {verified.duration_s:.2f} s", file=out)
-    return 0
+    return EXIT_OK
 
 
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """``fly``: ``gcs_planner.closed_loop.run_fly(args)``."""
-    return int(importlib.import_module("gcs_planner.closed_loop").run_fly(args))
+    """``fly``: plan, fly on the embedded simulated vehicle (or ``--connect``), print the table, write the report."""
+    from gcs_planner.flight import fly_mission, format_report
+    from gcs_planner.viewer import finish, open_viewer_for
+
+    def progress(message: str) -> None:
+        print(f"  {message}", file=err, flush=True)
+
+    key = _signing_key(args.signing_key_file)
+    viewer = open_viewer_for(args.rerun)
+    try:
+        result = fly_mission(args.mission, planning_options(args), connect_url=args.connect, speedup=args.speedup,
+                             wind=args.wind, signing_key=key, compare_as_drawn=args.compare_as_drawn,
+                             connect_timeout_s=args.timeout, progress=progress, viewer=viewer)
+    except BaseException:
+        viewer.close()
+        raise
+    finish(viewer)
+    print(format_report(result), file=out)
+    if args.report:
+        try:
+            Path(args.report).write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise CliError(f"cannot write report {args.report}: {exc.strerror or exc}") from None
+        print(f"report written to {args.report}", file=out)
+    return EXIT_OK if result.complete else EXIT_INCOMPLETE
 
 
 def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -502,8 +533,6 @@ def _one_line(exc: BaseException) -> str:
 
 def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err: TextIO | None = None) -> int:
     """Run gcs-planner with ``argv`` (default sys.argv[1:]); returns the exit code."""
-    from gcs_planner.link_errors import LinkError
-
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
     argv = join_rerun_save(sys.argv[1:] if argv is None else argv)
@@ -515,14 +544,10 @@ def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err
         return COMMANDS[args.command](args, out, err)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=err)
-        return 130
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=err)
-        return 1
-    except (CliError, MissionFileError, PlanningError, LinkError, ValueError) as exc:
+        return EXIT_INTERRUPTED
+    except WayfinderError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=err)
-        return 1
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":

@@ -4,13 +4,13 @@
 
 Every mission is geo-referenced at the same real open field: the ArduPilot SITL default home, the Canberra
 Model Aircraft Club (CMAC) flying field, -35.363261, 149.165230, 584 m AMSL. Positions are laid out in the
-local ENU frame of that home (x east, y north, metres; ``gcs_planner.geodesy``, pymap3d WGS-84) and written as
+local ENU frame of that home (x east, y north, metres; ``mavlink_mission.geodesy``, pymap3d WGS-84) and written as
 latitude/longitude. Waypoint altitudes are relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT).
 
 The paper's scenarios (Zheng et al., Aerospace 2024, 11, 420; ``solver.scenarios``) map onto missions as:
 the start (0, 0) is home, the vehicle launches from there heading east (psi = 0, the paper's start course),
 the waypoints are NAV_WAYPOINT items, the target (450, 450) is the last NAV_WAYPOINT. A mission has no place
-for the paper's 45 deg target heading; ``gcs_planner.problem_from_mission`` plans the arrival along the last
+for the paper's 45 deg target heading; ``gcs_planner.planning.runs`` plans the arrival along the last
 leg instead.
 """
 from __future__ import annotations
@@ -19,9 +19,10 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs_planner.geodesy import EnuOrigin, enu_to_geodetic
-from gcs_planner.mission import Mission, MissionItem, PlanInfo
-from gcs_planner.mission_files import write_mission
+from gcs_planner.missions import Mission, PlanInfo, write_mission
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.item import MissionItem
+from solver.scenarios import SCENARIO1_WAYPOINTS, SCENARIO2_WAYPOINTS, TARGET
 
 HOME = EnuOrigin(-35.363261, 149.165230, 584.0)
 """CMAC, Canberra: ArduPilot SITL's default home location (lat deg, lon deg, alt m AMSL)."""
@@ -31,14 +32,12 @@ OUT_DIR = Path(__file__).resolve().parent
 
 REL = mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT
 MISSION_FRAME = mavlink2.MAV_FRAME_MISSION
-SCENARIO_TARGET = (450.0, 450.0)
-SCENARIO1_WAYPOINTS = ((80.0, 250.0), (150.0, 250.0), (250.0, 250.0), (350.0, 250.0), (420.0, 250.0))
-SCENARIO2_WAYPOINTS = ((90.0, 180.0), (360.0, 270.0))
+SCENARIO_TARGET = TARGET[:2]
 
 
 def _degE7(east_m: float, north_m: float) -> tuple[int, int]:
-    lat, lon, _ = enu_to_geodetic(east_m, north_m, 0.0, HOME)
-    return int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
+    lat, lon, _ = HOME.point_to_geodetic(east_m, north_m, 0.0)
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
 
 
 def nav(command: int, east_m: float, north_m: float, alt_m: float = ALTITUDE_M,

@@ -13,9 +13,10 @@ import signal
 import sys
 import threading
 
-from sitl_bridge.flight_model import FlightParams, wind_from_compass
-from sitl_bridge.local_frame import Home
-from sitl_bridge.signing import SigningKeyError, load_signing_key
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.signing import SigningKeyError, load_signing_key
+from mavlink_mission.wind import WindError, parse_wind
+from sitl_bridge.flight_model import FlightParams
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
 _SCHEMES = ("udpout:", "udpin:", "udp:", "tcp:", "tcpin:")
@@ -36,20 +37,12 @@ def _floats(text: str, n: int, what: str) -> list[float]:
     return values
 
 
-def parse_home(text: str) -> Home:
-    """LAT,LON,ALT (deg, deg, m AMSL) -> Home."""
+def parse_home(text: str) -> EnuOrigin:
+    """LAT,LON,ALT (deg, deg, m AMSL) -> the home the vehicle's local frame is centred on."""
     lat, lon, alt = _floats(text, 3, "--home")
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
         raise UsageError(f"--home latitude/longitude out of range: {text!r}")
-    return Home(lat, lon, alt)
-
-
-def parse_wind(text: str) -> tuple[float, float]:
-    """SPEED,FROM_DEG (m/s, compass degrees the wind blows from) -> (east, north) m/s."""
-    speed, from_deg = _floats(text, 2, "--wind")
-    if speed < 0:
-        raise UsageError(f"--wind speed must not be negative: {text!r}")
-    return wind_from_compass(speed, from_deg)
+    return EnuOrigin(lat, lon, alt)
 
 
 def _endpoint(text: str) -> str:
@@ -78,7 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
 def config_from_args(args: argparse.Namespace) -> VehicleConfig:
     """A VehicleConfig from parsed arguments (raises UsageError)."""
     home = parse_home(args.home)
-    wind_e, wind_n = parse_wind(args.wind)
+    try:
+        wind_e, wind_n = parse_wind(args.wind).east_north_m_s
+    except WindError as exc:
+        raise UsageError(f"--wind: {exc}") from None
     if math.isnan(args.speedup) or args.speedup < 0:
         raise UsageError(f"--speedup must be >= 0, got {args.speedup}")
     if args.gust < 0:
@@ -136,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: vehicle.request_stop())
-    print(f"sitl-bridge: vehicle at {config.home.lat:.7f},{config.home.lon:.7f},{config.home.alt:.1f} on "
+    print(f"sitl-bridge: vehicle at {config.home.lat_deg:.7f},{config.home.lon_deg:.7f},{config.home.alt_m:.1f} on "
           f"{', '.join(config.endpoints)} (speedup {config.speedup:g})", file=sys.stderr)
     try:
         vehicle.run_until_stopped(args.duration)

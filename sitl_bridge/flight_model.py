@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from mavlink_mission.geodesy import wrap_angle
+
 GRAVITY = 9.80665  # m/s^2
 
 
@@ -79,11 +81,6 @@ class FlightCommand:
 def clamp(value: float, low: float, high: float) -> float:
     """``value`` limited to the closed interval [low, high]."""
     return max(low, min(high, value))
-
-
-def wrap_pi(angle: float) -> float:
-    """``angle`` (rad) wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def bank_angle(lateral_accel: float) -> float:
@@ -155,7 +152,7 @@ def step(
         x=state.x + ax + we * dt,
         y=state.y + ay + wn * dt,
         z=state.z + climb * dt,
-        psi=wrap_pi(state.psi + turn_rate * dt),
+        psi=wrap_angle(state.psi + turn_rate * dt),
         airspeed=v,
         lateral_accel=a,
         climb_rate=climb,
@@ -163,12 +160,3 @@ def step(
         gust_north=_gust_update(state.gust_north, params.gust_sigma, params.gust_tau, dt, noise[1]),
         time=state.time + dt,
     )
-
-
-def wind_from_compass(speed: float, from_deg: float) -> tuple[float, float]:
-    """Wind velocity (east, north) in m/s for a wind of ``speed`` m/s blowing *from* compass ``from_deg``.
-
-    The MAVLink/aviation convention (0 deg = from the north, clockwise) is converted here, at the edge.
-    """
-    b = math.radians(from_deg)
-    return -speed * math.sin(b), -speed * math.cos(b)

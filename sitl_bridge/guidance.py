@@ -30,11 +30,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, clamp, ground_velocity, wrap_pi
-from sitl_bridge.local_frame import Home, item_altitude_enu, item_position_enu
-from sitl_bridge.mission_item import VehicleMissionItem
+from mavlink_mission.frames import GLOBAL_FRAMES, height_above_home_m
+from mavlink_mission.geodesy import EnuOrigin, wrap_angle
+from mavlink_mission.item import MissionItem
+from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, clamp, ground_velocity
 
 Vec2 = tuple[float, float]
 
@@ -55,6 +56,30 @@ class GuidanceParams:
     loiter_field_gain: float = 2.0  # convergence gain of the circle vector field
     altitude_tolerance: float = 2.0  # m, takeoff / loiter-to-alt / landing altitude reached
     rtl_altitude: float = 100.0  # m above home, when returning home
+
+
+# --------------------------------------------------------------------------------------- item positions
+def item_altitude_enu(item: MissionItem, home: EnuOrigin) -> float:
+    """Local z (m above home) of an item's altitude, whatever its position (used when lat = lon = 0)."""
+    return float(height_above_home_m(float(item.z), item.frame, home.alt_m))
+
+
+def item_position_enu(item: MissionItem, home: EnuOrigin) -> tuple[float, float, float] | None:
+    """Local ENU position (m) of a navigation item, or None if it has no usable position.
+
+    Global frames: x/y degE7, altitude above home by frame (terrain frames as if the ground were flat at home).
+    Local frames (LOCAL_ENU, LOCAL_NED): x/y metres * 1e4 from home. Global items at lat = lon = 0 mean "here".
+    """
+    if item.frame in GLOBAL_FRAMES:
+        if item.x == 0 and item.y == 0:
+            return None
+        east, north, _ = home.point_to_enu(item.x * 1e-7, item.y * 1e-7, home.alt_m)
+        return east, north, item_altitude_enu(item, home)
+    if item.frame == mavlink2.MAV_FRAME_LOCAL_NED:
+        return item.y * 1e-4, item.x * 1e-4, -item.z
+    if item.frame == mavlink2.MAV_FRAME_LOCAL_ENU:
+        return item.x * 1e-4, item.y * 1e-4, item.z
+    return None
 
 
 # --------------------------------------------------------------------------------------- vector helpers
@@ -139,7 +164,7 @@ def loiter_accel(pos: Vec2, vel: Vec2, center: Vec2, radius: float, direction: i
     course_des = gamma + direction * (math.pi / 2 + math.atan(params.loiter_field_gain * (dist - radius) / radius))
     course = math.atan2(vel[1], vel[0])
     feed_forward = direction * gs ** 2 / radius * clamp(1.0 - abs(dist - radius) / radius, 0.0, 1.0)
-    return feed_forward + params.loiter_course_gain * gs * wrap_pi(course_des - course)
+    return feed_forward + params.loiter_course_gain * gs * wrap_angle(course_des - course)
 
 
 def leg_complete(pos: Vec2, a: Vec2, b: Vec2, acceptance_radius: float) -> bool:
@@ -203,8 +228,8 @@ class MissionFollower:
     ``first_item`` 1 skips ArduPilot's home row at seq 0.
     """
 
-    items: tuple[VehicleMissionItem, ...]
-    home: Home
+    items: tuple[MissionItem, ...]
+    home: EnuOrigin
     params: GuidanceParams = field(default_factory=GuidanceParams)
     flight: FlightParams = field(default_factory=FlightParams)
     current: int = 0
@@ -306,7 +331,7 @@ class MissionFollower:
         self._advance(self.current)
         return None
 
-    def _jump(self, item: VehicleMissionItem) -> FlightCommand | None:
+    def _jump(self, item: MissionItem) -> FlightCommand | None:
         target_seq, repeats = int(item.param1), int(item.param2)
         done = self._jumps.get(self.current, 0)
         if self.first_item <= target_seq < len(self.items) and (repeats < 0 or done < repeats):
@@ -335,7 +360,7 @@ class MissionFollower:
         if not loiter.captured and abs(dist - loiter.radius) <= max(5.0, 0.1 * loiter.radius):
             loiter.captured, loiter.last_gamma, loiter.since = True, gamma, state.time
         elif loiter.captured:
-            loiter.angle += loiter.direction * wrap_pi(gamma - loiter.last_gamma)
+            loiter.angle += loiter.direction * wrap_angle(gamma - loiter.last_gamma)
             loiter.last_gamma = gamma
         accel = loiter_accel(pos, vel, loiter.center, loiter.radius, loiter.direction, self.params)
         return FlightCommand(accel, loiter.altitude, self.airspeed)

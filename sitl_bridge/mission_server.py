@@ -24,9 +24,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sitl_bridge.mission_item import VehicleMissionItem, item_from_message, item_to_message
+from mavlink_mission.item import MissionItem, item_from_message, item_to_message
 
 MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink2.MAV_MISSION_TYPE_FENCE
@@ -58,7 +58,7 @@ class _Upload:
     peer: Peer
     mission_type: int
     count: int
-    items: list[VehicleMissionItem] = field(default_factory=list)
+    items: list[MissionItem] = field(default_factory=list)
     last_activity: float = 0.0
     retries: int = 0
 
@@ -88,7 +88,7 @@ class MissionServer:
         self.max_retries = max_retries
         self.system_id = system_id
         self.component_id = component_id
-        self._store: dict[int, tuple[VehicleMissionItem, ...]] = {MISSION: (), FENCE: (), RALLY: ()}
+        self._store: dict[int, tuple[MissionItem, ...]] = {MISSION: (), FENCE: (), RALLY: ()}
         self._upload: _Upload | None = None
         self._completed: _Completed | None = None
         self.current_seq = 0
@@ -96,7 +96,7 @@ class MissionServer:
         self.current_revision = 0
 
     # ----------------------------------------------------------------------------------------- queries
-    def items(self, mission_type: int = MISSION) -> tuple[VehicleMissionItem, ...]:
+    def items(self, mission_type: int = MISSION) -> tuple[MissionItem, ...]:
         """The stored plan of ``mission_type`` (never the staging buffer)."""
         return self._store.get(mission_type, ())
 
@@ -200,7 +200,7 @@ class MissionServer:
         self._completed = _Completed(peer, mtype, up.count)
         return [self._ack(peer, mavlink2.MAV_MISSION_ACCEPTED, mtype)]
 
-    def _commit(self, mission_type: int, items: tuple[VehicleMissionItem, ...]) -> None:
+    def _commit(self, mission_type: int, items: tuple[MissionItem, ...]) -> None:
         """Swap a complete plan in."""
         self._store[mission_type] = items
         if mission_type == MISSION:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import enum
 
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 
 class Mode(enum.Enum):

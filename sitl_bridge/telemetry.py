@@ -8,10 +8,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sitl_bridge.flight_model import FlightParams, FlightState, bank_angle, ground_velocity, wrap_pi
-from sitl_bridge.local_frame import Home, compass_deg, enu_to_geodetic
+from mavlink_mission.geodesy import EnuOrigin, psi_to_heading_deg, wrap_angle
+from sitl_bridge.flight_model import FlightParams, FlightState, bank_angle, ground_velocity
 
 CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
@@ -27,7 +27,7 @@ class Snapshot:
 
     state: FlightState
     params: FlightParams
-    home: Home
+    home: EnuOrigin
     flying: bool
 
 
@@ -43,13 +43,13 @@ def _ground_vel(snap: Snapshot) -> tuple[float, float]:
 def global_position_int(snap: Snapshot, sim_time: float) -> mavlink2.MAVLink_global_position_int_message:
     """GLOBAL_POSITION_INT: position (degE7, mm AMSL and above home), NED velocity (cm/s), heading (cdeg)."""
     s = snap.state
-    lat, lon, alt = enu_to_geodetic(s.x, s.y, s.z, snap.home)
+    lat, lon, alt = snap.home.point_to_geodetic(s.x, s.y, s.z)
     ve, vn = _ground_vel(snap)
     vz = s.climb_rate if snap.flying else 0.0
     return mavlink2.MAVLink_global_position_int_message(
         time_boot_ms(sim_time), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
         int(round(s.z * 1000.0)), int(round(vn * 100.0)), int(round(ve * 100.0)), int(round(-vz * 100.0)),
-        int(round(compass_deg(s.psi) * 100.0)) % 36000)
+        int(round(psi_to_heading_deg(s.psi) * 100.0)) % 36000)
 
 
 def attitude(snap: Snapshot, sim_time: float) -> mavlink2.MAVLink_attitude_message:
@@ -58,7 +58,7 @@ def attitude(snap: Snapshot, sim_time: float) -> mavlink2.MAVLink_attitude_messa
     accel = s.lateral_accel if snap.flying else 0.0
     roll = -bank_angle(accel)
     pitch = math.atan2(s.climb_rate, max(s.airspeed, 1e-3)) if snap.flying else 0.0
-    yaw = wrap_pi(math.pi / 2.0 - s.psi)
+    yaw = wrap_angle(math.pi / 2.0 - s.psi)
     yaw_rate = -accel / max(s.airspeed, 1e-3) if snap.flying else 0.0
     return mavlink2.MAVLink_attitude_message(time_boot_ms(sim_time), roll, pitch, yaw, 0.0, 0.0, yaw_rate)
 
@@ -68,14 +68,14 @@ def vfr_hud(snap: Snapshot) -> mavlink2.MAVLink_vfr_hud_message:
     s = snap.state
     ve, vn = _ground_vel(snap)
     return mavlink2.MAVLink_vfr_hud_message(
-        s.airspeed if snap.flying else 0.0, math.hypot(ve, vn), int(round(compass_deg(s.psi))) % 360,
-        50 if snap.flying else 0, snap.home.alt + s.z, s.climb_rate if snap.flying else 0.0)
+        s.airspeed if snap.flying else 0.0, math.hypot(ve, vn), int(round(psi_to_heading_deg(s.psi))) % 360,
+        50 if snap.flying else 0, snap.home.alt_m + s.z, s.climb_rate if snap.flying else 0.0)
 
 
-def home_position(home: Home, sim_time: float) -> mavlink2.MAVLink_home_position_message:
+def home_position(home: EnuOrigin, sim_time: float) -> mavlink2.MAVLink_home_position_message:
     """HOME_POSITION of ``home`` (degE7, mm); local position 0 (home is the local origin)."""
     return mavlink2.MAVLink_home_position_message(
-        int(round(home.lat * 1e7)), int(round(home.lon * 1e7)), int(round(home.alt * 1000.0)),
+        int(round(home.lat_deg * 1e7)), int(round(home.lon_deg * 1e7)), int(round(home.alt_m * 1000.0)),
         0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(sim_time * 1e6))
 
 

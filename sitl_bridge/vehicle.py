@@ -3,9 +3,9 @@
 Embedding (what ``gcs-planner fly`` does)::
 
     from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
-    from sitl_bridge.local_frame import Home
+    from mavlink_mission.geodesy import EnuOrigin
 
-    config = VehicleConfig(home=Home(47.3977, 8.5456, 488.0), endpoints=("udpout:127.0.0.1:14550",),
+    config = VehicleConfig(home=EnuOrigin(47.3977, 8.5456, 488.0), endpoints=("udpout:127.0.0.1:14550",),
                            speedup=100.0)
     with SimulatedVehicle(config) as vehicle:   # start() ... stop(): a background thread
         ...  # talk MAVLink to it on 127.0.0.1:14550
@@ -34,17 +34,17 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from pymavlink import mavutil
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mavlink_mission.connection import local_port, open_connection
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.item import MissionItem
+from mavlink_mission.signing import require_signing
 from sitl_bridge import telemetry
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
 from sitl_bridge.guidance import CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower
-from sitl_bridge.local_frame import Home
-from sitl_bridge.mission_item import VehicleMissionItem
 from sitl_bridge.mission_server import MissionServer, Outgoing, Peer
 from sitl_bridge.modes import Mode, base_mode, custom_mode, mode_from_set_mode
-from sitl_bridge.signing import require_signing
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +73,7 @@ class VehicleConfig:
     ``signing_key``: 32-byte MAVLink 2 secret key; when set only messages signed with it are accepted.
     """
 
-    home: Home
+    home: EnuOrigin
     endpoints: tuple[str, ...] = ()
     speedup: float = 1.0
     seed: int = 0
@@ -119,13 +119,10 @@ class _Link:
 def open_link(url: str, system_id: int, component_id: int, signing_key: bytes | None):
     """A pymavlink connection for ``url`` speaking MAVLink 2 as (system_id, component_id), signed if a key is given.
 
-    The connection gets its own MAVLink 2 codec, whatever dialect pymavlink was globally set to.
+    The connection gets its own MAVLink 2 codec (``mavlink_mission.connection``), whatever dialect pymavlink
+    was globally set to.
     """
-    conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=component_id)
-    conn.mav = mavlink2.MAVLink(conn, srcSystem=system_id, srcComponent=component_id)
-    conn.mav.robust_parsing = True
-    conn.WIRE_PROTOCOL_VERSION = "2.0"
-    conn.first_byte = False
+    conn = open_connection(url, system_id=system_id, component_id=component_id)
     if signing_key is not None:
         require_signing(conn, signing_key)
     return conn
@@ -204,7 +201,12 @@ class SimulatedVehicle:
             return list(self._track)
 
     @property
-    def mission_items(self) -> tuple[VehicleMissionItem, ...]:
+    def local_ports(self) -> tuple[int, ...]:
+        """The local port of each open endpoint, in order (an ``udpin:127.0.0.1:0`` endpoint gets a free one)."""
+        return tuple(local_port(link.conn) for link in self._links)
+
+    @property
+    def mission_items(self) -> tuple[MissionItem, ...]:
         return self.server.items()
 
     # ------------------------------------------------------------------------------------------ lifecycle
@@ -342,7 +344,7 @@ class SimulatedVehicle:
         self._state = FlightState(x=self._state.x, y=self._state.y, z=self._state.z, psi=self._state.psi,
                                   airspeed=self._state.airspeed, time=self._state.time)
 
-    def _new_follower(self, items: tuple[VehicleMissionItem, ...]) -> MissionFollower:
+    def _new_follower(self, items: tuple[MissionItem, ...]) -> MissionFollower:
         """A follower for ``items``; an ArduPilot-type vehicle keeps home at seq 0 and flies from seq 1."""
         first = 1 if self.config.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA else 0
         return MissionFollower(items, self.config.home, self.config.guidance, self.config.flight, first_item=first)
@@ -381,7 +383,7 @@ class SimulatedVehicle:
         if mode in (Mode.LOITER, Mode.RTL):
             command = (mavlink2.MAV_CMD_NAV_LOITER_UNLIM if mode == Mode.LOITER
                        else mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            item = VehicleMissionItem(0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command)
+            item = MissionItem(0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command)
             self._override = MissionFollower((item,), self.config.home, self.config.guidance, self.config.flight)
             self._override.start(self._state)
         elif mode == Mode.AUTO and previous != Mode.AUTO and self._flying:

@@ -2,9 +2,31 @@
 
     from solver import WaypointProblem, solve
     sol = solve(WaypointProblem(start=(0, 0, 0), target=(450, 450, 0.785), waypoints=[(90, 180)]))
-"""
-from solver.problem import WaypointProblem
-from solver.solution import IterationRecord, Solution
-from solver.api import METHODS, solve, warm_up
 
-__all__ = ["WaypointProblem", "Solution", "IterationRecord", "solve", "warm_up", "METHODS"]
+Importing the package is cheap: the problem type loads at once; the solvers and their numba kernels load
+on first use of ``solve``, ``warm_up`` or the result types (PEP 562 module ``__getattr__``), so a program that
+only builds problems never imports numba.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from solver.problem import WaypointProblem
+
+_LAZY = {
+    "solve": "solver.api", "warm_up": "solver.api", "METHODS": "solver.api", "CpddpOptions": "solver.api",
+    "SolverInputError": "solver.api",
+    "PaperOptions": "solver.paper_cpddp", "IpoptOptions": "solver.ipopt_reference",
+    "Solution": "solver.solution", "IterationRecord": "solver.solution", "SolverHistory": "solver.solution",
+}
+
+__all__ = ["WaypointProblem", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'solver' has no attribute {name!r}")

@@ -8,9 +8,11 @@ from typing import Callable, Optional
 import numpy as np
 
 from solver import cpddp
-from solver.model import evaluate_trajectory
+from solver.ipopt_reference import IpoptOptions, solve_ipopt
+from solver.options import SolverInputError, check_positive, check_positive_int, options_from
+from solver.paper_cpddp import PaperOptions, solve_paper
 from solver.problem import WaypointProblem
-from solver.solution import IterationRecord, Solution, SolverHistory
+from solver.solution import IterationRecord, Solution, SolverHistory, build_solution
 from solver.warm_start import geometric_warm_start
 
 ProgressCallback = Callable[[IterationRecord], None]
@@ -40,54 +42,25 @@ class CpddpOptions:
     max_penalty: float = 1e9
     globalize: bool = True
 
+    def __post_init__(self) -> None:
+        check_positive_int(self, "max_iterations")
+        for name in ("tolerance", "constraint_tolerance_m", "initial_penalty"):
+            check_positive(self, name)
+        if not self.penalty_growth > 1.0:
+            raise SolverInputError(f"penalty_growth must be greater than 1, got {self.penalty_growth!r}")
+        if not self.max_penalty >= self.initial_penalty:
+            raise SolverInputError(f"max_penalty {self.max_penalty!r} is below initial_penalty {self.initial_penalty!r}")
+
 
 def _checked_controls(problem: WaypointProblem, initial_controls: Optional[np.ndarray]) -> Optional[np.ndarray]:
     if initial_controls is None:
         return None
     controls = np.asarray(initial_controls, dtype=float)
     if controls.shape != (problem.num_steps,):
-        raise ValueError(f"initial_controls must have shape ({problem.num_steps},), got {controls.shape}")
+        raise SolverInputError(f"initial_controls must have shape ({problem.num_steps},), got {controls.shape}")
     if not np.all(np.isfinite(controls)):
-        raise ValueError("initial_controls must be finite")
+        raise SolverInputError("initial_controls must be finite")
     return np.clip(controls, -problem.accel_limit_m_s2, problem.accel_limit_m_s2)
-
-
-def build_solution(
-    problem: WaypointProblem,
-    controls: np.ndarray,
-    segment_times: np.ndarray,
-    *,
-    iterations: int,
-    converged: bool,
-    status: str,
-    history: SolverHistory,
-    method: str,
-    solve_time_s: float = 0.0,
-) -> Solution:
-    """A Solution whose states are the rollout of ``controls`` and ``segment_times`` (never a solver copy)."""
-    n = problem.nodes_per_segment
-    controls = np.ascontiguousarray(controls, dtype=float)
-    segment_times = np.ascontiguousarray(segment_times, dtype=float)
-    states, times, cost, errors = evaluate_trajectory(
-        problem.start_array, controls, segment_times, n, float(problem.speed_m_s), problem.target_array,
-        float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
-        problem.waypoint_array,
-    )
-    return Solution(
-        states=states,
-        controls=controls,
-        times=times,
-        segment_times=segment_times,
-        waypoint_nodes=problem.waypoint_nodes,
-        cost=float(cost),
-        iterations=int(iterations),
-        converged=bool(converged and np.isfinite(cost)),
-        status=status,
-        history=history,
-        method=method,
-        waypoint_errors_m=errors,
-        solve_time_s=solve_time_s,
-    )
 
 
 def _cpddp_attempt(
@@ -176,7 +149,7 @@ def _solve_cpddp(
     is on and nothing has converged yet, the fallback starts are tried in turn until one converges; the best
     attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
     """
-    opts = CpddpOptions(**options)
+    opts = options_from(CpddpOptions, options, "cpddp")
     if not opts.globalize:
         start = np.zeros(problem.num_steps) if controls is None else controls
         return _cpddp_attempt(problem, start, problem.time_guess, opts, callback)
@@ -217,27 +190,31 @@ def solve(
     Without ``initial_controls`` the default method starts from its geometric warm start; the others start
     from zero controls (the paper's uncontrolled initial guess) at the problem's segment time guess.
 
-    Methods: ``"cpddp"`` (default, exact waypoints), ``"cpddp-paper"`` (the paper's Algorithm 1, stabilized),
-    ``"cddp"`` (fixed-time baseline), ``"ipopt"`` (CasADi + IPOPT reference; needs the ``reference`` extra).
+    Methods and their ``options`` (keyword arguments, each a field of the method's options dataclass):
+
+    * ``"cpddp"`` (default, exact waypoints): :class:`CpddpOptions`;
+    * ``"cpddp-paper"`` (the paper's Algorithm 1, stabilized) and ``"cddp"`` (its fixed-time baseline):
+      :class:`solver.paper_cpddp.PaperOptions`;
+    * ``"ipopt"`` (CasADi + IPOPT reference; needs the ``reference`` extra): :class:`IpoptOptions`.
+
     ``callback`` receives an IterationRecord per iteration (DDP methods). Numerical failure never raises:
-    the Solution has ``converged=False`` and a ``status`` saying why. Bad arguments raise ValueError.
+    the Solution has ``converged=False`` and a ``status`` saying why. Bad arguments (an unknown method or
+    option, an option out of range, ``initial_controls`` of the wrong shape) raise SolverInputError, a
+    ValueError naming the argument.
     """
     if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise SolverInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     controls = _checked_controls(problem, initial_controls)
     started = time.perf_counter()
     if method == "cpddp":
         solution = _solve_cpddp(problem, controls, callback, **options)
     elif method in ("cpddp-paper", "cddp"):
-        from solver.paper_cpddp import solve_paper
-
         guess = np.zeros(problem.num_steps) if controls is None else controls
-        solution = solve_paper(problem, guess, free_time=method == "cpddp-paper", callback=callback, **options)
+        solution = solve_paper(problem, guess, options_from(PaperOptions, options, method),
+                               free_time=method == "cpddp-paper", callback=callback)
     else:
-        from solver.ipopt_reference import solve_ipopt
-
         guess = np.zeros(problem.num_steps) if controls is None else controls
-        solution = solve_ipopt(problem, guess, **options)
+        solution = solve_ipopt(problem, guess, options_from(IpoptOptions, options, method))
     solution.solve_time_s = time.perf_counter() - started
     solution.method = method
     return solution

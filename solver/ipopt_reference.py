@@ -10,13 +10,38 @@ CasADi is an optional dependency: ``pip install .[reference]``.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
 from solver.model import rollout
+from solver.options import SolverInputError, check_positive, check_positive_int
 from solver.problem import WaypointProblem
-from solver.solution import Solution, SolverHistory
+from solver.solution import Solution, SolverHistory, build_solution
+
+
+@dataclass(frozen=True)
+class IpoptOptions:
+    """Options of ``method="ipopt"``.
+
+    Attributes:
+        tol: IPOPT's convergence tolerance.
+        max_iter: IPOPT's iteration limit.
+        initial_times: segment times (S,) to start from, seconds; None: the problem's guess.
+    """
+
+    tol: float = 1e-10
+    max_iter: int = 3000
+    initial_times: Optional[tuple[float, ...]] = None
+
+    def __post_init__(self) -> None:
+        check_positive(self, "tol")
+        check_positive_int(self, "max_iter")
+        if self.initial_times is not None:
+            times = np.asarray(self.initial_times, dtype=float)
+            if times.ndim != 1 or not np.all(np.isfinite(times)) or np.any(times <= 0):
+                raise SolverInputError(f"initial_times must be positive segment times, got {self.initial_times!r}")
 
 
 def _import_casadi():
@@ -78,8 +103,6 @@ class IpoptReference:
 
     def solve(self, initial_controls: np.ndarray, initial_times: Optional[np.ndarray] = None) -> Solution:
         """Solve from ``initial_controls`` (K,) and ``initial_times`` (S,) (default: the problem's guess)."""
-        from solver.api import build_solution  # noqa: PLC0415 (avoid an import cycle)
-
         p = self.problem
         times = p.time_guess if initial_times is None else np.asarray(initial_times, dtype=float)
         controls = np.clip(np.asarray(initial_controls, dtype=float), -p.accel_limit_m_s2, p.accel_limit_m_s2)
@@ -105,7 +128,8 @@ class IpoptReference:
         )
 
 
-def solve_ipopt(problem: WaypointProblem, initial_controls: np.ndarray, **options) -> Solution:
-    """Build and solve the reference NLP (options: ``tol``, ``max_iter``, ``initial_times``)."""
-    initial_times = options.pop("initial_times", None)
-    return IpoptReference(problem, **options).solve(initial_controls, initial_times)
+def solve_ipopt(problem: WaypointProblem, initial_controls: np.ndarray,
+                opts: IpoptOptions = IpoptOptions()) -> Solution:
+    """Build and solve the reference NLP from ``initial_controls`` (K,) with ``opts``."""
+    times = None if opts.initial_times is None else np.asarray(opts.initial_times, dtype=float)
+    return IpoptReference(problem, tol=opts.tol, max_iter=opts.max_iter).solve(initial_controls, times)

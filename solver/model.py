@@ -22,7 +22,11 @@ NUMBA_OPTIONS = dict(cache=True, fastmath=False, nogil=True)
 
 @njit(**NUMBA_OPTIONS)
 def wrap_angle(angle: float) -> float:
-    """Wrap an angle in radians to (-pi, pi]."""
+    """Wrap an angle in radians to (-pi, pi].
+
+    The kernels' jitted twin of ``mavlink_mission.geodesy.wrap_angle`` (same interval, compared in the tests):
+    numba kernels need a jitted function, and the solver imports nothing of the MAVLink side.
+    """
     wrapped = math.atan2(math.sin(angle), math.cos(angle))
     return math.pi if wrapped <= -math.pi else wrapped
 

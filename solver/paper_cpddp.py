@@ -44,8 +44,9 @@ from solver.model import (
     terminal_error_into,
     trajectory_cost,
 )
+from solver.options import SolverInputError, check_positive, check_positive_int
 from solver.problem import WaypointProblem
-from solver.solution import IterationRecord, Solution, SolverHistory
+from solver.solution import IterationRecord, Solution, SolverHistory, build_solution
 
 CONVERGED = 1
 MAX_ITERATIONS = 2
@@ -87,6 +88,17 @@ class PaperOptions:
     tolerance: float = 1e-4
     max_iterations: int = 3000
     stabilized: bool = True
+
+    def __post_init__(self) -> None:
+        check_positive_int(self, "max_iterations")
+        for name in ("penalty", "tolerance", "time_step_damping"):
+            check_positive(self, name)
+        if not self.regularization >= 0.0:
+            raise SolverInputError(f"regularization must be non-negative, got {self.regularization!r}")
+        if not self.penalty_growth >= 1.0:
+            raise SolverInputError(f"penalty_growth must be at least 1, got {self.penalty_growth!r}")
+        if not self.max_penalty >= self.penalty:
+            raise SolverInputError(f"max_penalty {self.max_penalty!r} is below penalty {self.penalty!r}")
 
 
 @njit(**NUMBA_OPTIONS)
@@ -346,15 +358,12 @@ def paper_run(
 def solve_paper(
     problem: WaypointProblem,
     initial_controls: np.ndarray,
+    opts: PaperOptions = PaperOptions(),
     *,
     free_time: bool,
     callback: Optional[Callable[[IterationRecord], None]] = None,
-    **options,
 ) -> Solution:
     """Run Algorithm 1 (``free_time=True``: C-PDDP) or its fixed-time variant (C-DDP) on ``problem``."""
-    from solver.api import build_solution  # noqa: PLC0415 (avoid an import cycle)
-
-    opts = PaperOptions(**options)
     if not opts.stabilized:
         opts = PaperOptions(**{**opts.__dict__, "max_penalty": np.inf, "time_step_damping": 1.0, "line_search": False})
     bounds = problem.time_bounds

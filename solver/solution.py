@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from solver.model import evaluate_trajectory
+from solver.problem import WaypointProblem
+
 
 @dataclass(frozen=True)
 class IterationRecord:
@@ -84,7 +87,9 @@ class Solution:
         times: (K+1,) time of each node, seconds from the start.
         segment_times: (S,) flight time of each segment, seconds.
         waypoint_nodes: (S-1,) node index of each waypoint.
-        cost: J of the returned trajectory (terminal cost + control energy, no penalty terms).
+        cost: J of the returned trajectory, exactly the problem's objective: terminal cost + R-weighted control
+            energy + the time term W_t * total time (``time_cost``; 0 when the problem's ``time_weight`` is 0).
+            No penalty or multiplier terms.
         iterations: iterations used (over all attempts of a globalized solve, the winning attempt's).
         converged: whether the method's convergence test was met.
         status: the reason the solve ended, in words.
@@ -93,6 +98,7 @@ class Solution:
         method: the method that produced this solution.
         waypoint_errors_m: (S-1,) distance from each waypoint to its node, metres.
         solve_time_s: wall time of the solve, seconds.
+        time_weight: the problem's W_t, (m/s^2)^2 per second of flight.
     """
 
     states: np.ndarray
@@ -108,6 +114,12 @@ class Solution:
     method: str = ""
     waypoint_errors_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solve_time_s: float = 0.0
+    time_weight: float = 0.0
+
+    @property
+    def time_cost(self) -> float:
+        """W_t * total time: the part of ``cost`` that prices flight time."""
+        return self.time_weight * self.total_time_s
 
     @property
     def max_waypoint_error_m(self) -> float:
@@ -124,3 +136,33 @@ class Solution:
         """sum_k 1/2 a_k^2 dt_k (m^2/s^3): the lateral-acceleration energy without the weight R."""
         dt = np.diff(self.times)
         return float(0.5 * np.sum(self.controls**2 * dt))
+
+
+def build_solution(
+    problem: WaypointProblem,
+    controls: np.ndarray,
+    segment_times: np.ndarray,
+    *,
+    iterations: int,
+    converged: bool,
+    status: str,
+    history: SolverHistory,
+    method: str,
+    solve_time_s: float = 0.0,
+) -> Solution:
+    """A Solution whose states are the rollout of ``controls`` (K,) and ``segment_times`` (S,), never a solver's
+    copy, and whose cost is the problem's objective evaluated on that rollout."""
+    n = problem.nodes_per_segment
+    controls = np.ascontiguousarray(controls, dtype=float)
+    segment_times = np.ascontiguousarray(segment_times, dtype=float)
+    states, times, cost, errors = evaluate_trajectory(
+        problem.start_array, controls, segment_times, n, float(problem.speed_m_s), problem.target_array,
+        float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
+        problem.waypoint_array,
+    )
+    return Solution(
+        states=states, controls=controls, times=times, segment_times=segment_times,
+        waypoint_nodes=problem.waypoint_nodes, cost=float(cost), iterations=int(iterations),
+        converged=bool(converged and np.isfinite(cost)), status=status, history=history, method=method,
+        waypoint_errors_m=errors, solve_time_s=solve_time_s, time_weight=float(problem.time_weight),
+    )

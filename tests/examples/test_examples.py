@@ -4,8 +4,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from locations import EXAMPLES
 
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def run(name: str, *args: str) -> str:

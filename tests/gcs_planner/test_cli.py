@@ -1,6 +1,6 @@
 """gcs-planner: plan end to end on real files, one-line errors, hooks, upload to the simulated vehicle."""
+import argparse
 import io
-import socket
 import sys
 import types
 from dataclasses import replace
@@ -12,13 +12,18 @@ from pymavlink.dialects.v20 import ardupilotmega as m2
 
 from gcs_planner import cli
 from gcs_planner.cli import RerunTarget, join_rerun_save, main, parse_wind
+from mavlink_mission.wind import Wind
 from gcs_planner.link import connect
-from gcs_planner.mission import Mission, MissionItem
-from gcs_planner.mission_files import read_mission, write_mission
-from gcs_planner.problem_from_mission import xy_to_geodetic
-from gcs_planner.geodesy import EnuOrigin
+from gcs_planner.missions import Mission
+from mavlink_mission.item import MissionItem
+from gcs_planner.missions import read_mission, write_mission
+from gcs_planner.planning.geodesy import xy_to_geodetic
+from mavlink_mission.geodesy import EnuOrigin
+from locations import REAL_MISSIONS
+from loopback import free_port
+from gcs_planner.planning import PlanningOptions
 
-REAL = Path(__file__).parents[2].parent / "shared" / "missions-real"
+REAL = REAL_MISSIONS
 CIRCUIT = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
 REAL_FILES = sorted(p for p in REAL.glob("*") if p.suffix in (".txt", ".plan", ".waypoints")) if REAL.is_dir() else []
 # Every real file reads and plans; none needs a PlanningError (asserted per file below).
@@ -154,20 +159,25 @@ def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
     assert rerun == RerunTarget("save", rrd) and len(plan.runs) == 1
 
 
-def test_fly_hands_parsed_arguments_to_closed_loop(circuit, monkeypatch):
+def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp_path):
     seen = []
-    fake = types.ModuleType("gcs_planner.closed_loop")
-    fake.run_fly = lambda args: seen.append(args) or 7
-    monkeypatch.setitem(sys.modules, "gcs_planner.closed_loop", fake)
-    code, _, _ = run_cli(["fly", str(circuit), "--speedup", "50", "--wind", "5,-90", "--report", "r.json",
-                          "--compare-as-drawn"])
-    assert code == 7
-    (args,) = seen
-    assert args.mission == str(circuit) and args.connect is None and args.speedup == 50.0
-    assert args.wind == (5.0, 270.0) and args.report == "r.json" and args.compare_as_drawn
-    assert args.rerun == RerunTarget("off") and args.signing_key_file is None
+
+    def fake_fly(path, options, **kwargs):
+        seen.append((path, options, kwargs))
+        raise cli.CliError("stopped by the test")
+
+    monkeypatch.setattr("gcs_planner.flight.fly_mission", fake_fly)
+    report = str(tmp_path / "r.json")
+    code, _, err = run_cli(["fly", str(circuit), "--speedup", "50", "--wind", "5,-90", "--report", report,
+                            "--compare-as-drawn", "--tolerance", "1.5", "--time-weight", "20"])
+    assert code == 1 and "stopped by the test" in err
+    ((path, options, kwargs),) = seen
+    assert path == str(circuit) and kwargs["connect_url"] is None and kwargs["speedup"] == 50.0
+    assert kwargs["wind"] == Wind(5.0, 270.0) and kwargs["compare_as_drawn"] is True
+    assert options == PlanningOptions(tolerance_m=1.5, time_weight=20.0)
+    assert kwargs["signing_key"] is None and not Path(report).exists()
     assert main(["fly", str(circuit), "--wind", "east"]) == 2
-    with pytest.raises(Exception):
+    with pytest.raises(argparse.ArgumentTypeError, match="SPEED,FROM_DEG"):
         parse_wind("5")
 
 
@@ -188,27 +198,21 @@ def test_dry_run_plans_and_saves_without_a_vehicle(circuit, tmp_path):
 
 
 def test_no_vehicle_is_a_link_error(circuit):
-    port = _free_port()
+    port = free_port()
     code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", f"udpin:127.0.0.1:{port}",
                             "--timeout", "0.5"])
     assert_one_line_error(code, err, "no vehicle heartbeat")
 
 
-def _free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def vehicle(circuit):
     """The simulated vehicle at the circuit's home, sending to a free loopback port; yields the GCS URL."""
-    from sitl_bridge.local_frame import Home
+    from mavlink_mission.geodesy import EnuOrigin
     from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
     home = read_mission(circuit).home
-    port = _free_port()
-    config = VehicleConfig(home=Home(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
+    port = free_port()
+    config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
                            speedup=50.0)
     with SimulatedVehicle(config) as sim:
         yield f"udpin:127.0.0.1:{port}", sim
@@ -266,7 +270,7 @@ def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tm
 def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(tmp_path):
     """ArduPilot-type vehicle (home at seq 0, DO_JUMP shifted on the wire) that accepts only signed messages."""
     from gcs_planner.link import first_difference
-    from sitl_bridge.local_frame import Home
+    from mavlink_mission.geodesy import EnuOrigin
     from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
     source = REAL / "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
@@ -274,12 +278,12 @@ def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(tmp_path):
         pytest.skip("real missions not present")
     key_file = tmp_path / "key.txt"
     key_file.write_text("wayfinder test passphrase\n")
-    from sitl_bridge.signing import load_signing_key
+    from mavlink_mission.signing import load_signing_key
 
     key = load_signing_key(key_file)
     home = read_mission(source).home
-    port = _free_port()
-    config = VehicleConfig(home=Home(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
+    port = free_port()
+    config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
                            speedup=50.0, autopilot=m2.MAV_AUTOPILOT_ARDUPILOTMEGA, signing_key=key)
     saved = tmp_path / "timed.waypoints"
     url = f"udpin:127.0.0.1:{port}"

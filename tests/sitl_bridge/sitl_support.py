@@ -1,20 +1,13 @@
 """Helpers for sitl_bridge tests: free loopback ports, a minimal ground-station client, mission items."""
-import socket
 import time
 
 from pymavlink.dialects.v20 import common as m2
 
-from sitl_bridge.local_frame import Home, enu_to_geodetic
+from mavlink_mission.geodesy import enu_to_geodetic, EnuOrigin
 from sitl_bridge.vehicle import open_link
+from loopback import free_port  # noqa: F401 - re-exported for the vehicle tests
 
-HOME = Home(47.397742, 8.545594, 488.0)
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    """A loopback port nobody is bound to right now."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+HOME = EnuOrigin(47.397742, 8.545594, 488.0)
 
 
 def mission_items(points, alt=50.0, target=(1, 1)):

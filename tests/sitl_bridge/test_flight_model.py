@@ -4,8 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from sitl_bridge.flight_model import (GRAVITY, FlightCommand, FlightParams, FlightState, bank_angle,
-                                      ground_velocity, step, wind_from_compass)
+from sitl_bridge.flight_model import (
+    bank_angle,
+    FlightCommand,
+    FlightParams,
+    FlightState,
+    GRAVITY,
+    ground_velocity,
+    step,
+)
+from mavlink_mission.wind import wind_from_compass
 
 
 def fly(state, command, seconds, params, dt=0.02, rng=None):

@@ -7,22 +7,22 @@ from pymavlink.dialects.v20 import common as m2
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
 from sitl_bridge.guidance import (CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower,
                                   l1_distance, l1_track_accel, leg_complete)
-from sitl_bridge.local_frame import Home, enu_to_geodetic
-from sitl_bridge.mission_item import VehicleMissionItem
+from mavlink_mission.geodesy import enu_to_geodetic, EnuOrigin
+from mavlink_mission.item import MissionItem
 
-HOME = Home(47.397742, 8.545594, 488.0)
+HOME = EnuOrigin(47.397742, 8.545594, 488.0)
 SQUARE = [(600.0, 0.0), (600.0, 600.0), (0.0, 600.0), (0.0, 0.0)]
 DT = 0.02
 
 
 def wp(seq, e, n, alt=100.0, command=m2.MAV_CMD_NAV_WAYPOINT, **params):
     lat, lon, _ = enu_to_geodetic(e, n, alt, HOME)
-    return VehicleMissionItem(seq, m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, x=round(lat * 1e7),
+    return MissionItem(seq, m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, x=round(lat * 1e7),
                               y=round(lon * 1e7), z=alt, **params)
 
 
 def do(seq, command, **params):
-    return VehicleMissionItem(seq, m2.MAV_FRAME_MISSION, command, **params)
+    return MissionItem(seq, m2.MAV_FRAME_MISSION, command, **params)
 
 
 def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams()):

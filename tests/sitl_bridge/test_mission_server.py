@@ -2,7 +2,7 @@
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from sitl_bridge.mission_item import VehicleMissionItem
+from mavlink_mission.item import MissionItem
 from sitl_bridge.mission_server import MissionServer, Peer
 
 GCS = Peer(255, 190, 0)
@@ -42,7 +42,7 @@ def test_upload_swaps_in_on_completion_and_acks():
     outs = srv.handle(item_int(2), 0.0, GCS)
     assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_ACCEPTED
     assert [it.seq for it in srv.items()] == [0, 1, 2]
-    assert srv.items()[1] == VehicleMissionItem(1, 6, 16, 0, 1, 0.0, 5.0, 0.0, 0.0, LAT + 1000, LON + 1000, 51.0, 0)
+    assert srv.items()[1] == MissionItem(1, 6, 16, 0, 1, 0.0, 5.0, 0.0, 0.0, LAT + 1000, LON + 1000, 51.0, 0)
     assert srv.revision == 1 and srv.current_seq == 0
 
 

@@ -5,7 +5,7 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from sitl_support import HOME, command, free_port, mission_items, recv, upload
-from sitl_bridge.signing import SigningKeyError, key_from_text, load_signing_key
+from mavlink_mission.signing import key_from_text, load_signing_key, SigningKeyError
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig, open_link
 
 KEY = hashlib.sha256(b"wayfinder test key").digest()

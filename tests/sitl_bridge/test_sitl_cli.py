@@ -4,20 +4,21 @@ import math
 import pytest
 
 from sitl_support import free_port, recv
-from sitl_bridge.cli import UsageError, build_parser, config_from_args, main, parse_home, parse_wind
+from mavlink_mission.wind import WindError, parse_wind
+from sitl_bridge.cli import UsageError, build_parser, config_from_args, main, parse_home
 from sitl_bridge.vehicle import open_link
 
 
 def test_parse_home_and_wind():
     home = parse_home("47.397742,8.545594,488")
-    assert (home.lat, home.lon, home.alt) == (47.397742, 8.545594, 488.0)
-    east, north = parse_wind("5,270")  # from the west: blows east
+    assert (home.lat_deg, home.lon_deg, home.alt_m) == (47.397742, 8.545594, 488.0)
+    east, north = parse_wind("5,270").east_north_m_s  # from the west: blows east
     assert east == pytest.approx(5.0) and north == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(UsageError):
         parse_home("47,8")
     with pytest.raises(UsageError):
         parse_home("147,8,0")
-    with pytest.raises(UsageError):
+    with pytest.raises(WindError):
         parse_wind("fast,90")
 
 

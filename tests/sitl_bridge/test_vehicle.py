@@ -78,8 +78,8 @@ def test_telemetry_streams_and_rates(gcs_udp):
         assert seen["AUTOPILOT_VERSION"][0].capabilities & m2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
         assert seen["AUTOPILOT_VERSION"][0].capabilities & m2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         home = seen["HOME_POSITION"][0]
-        assert (home.latitude, home.longitude) == (round(HOME.lat * 1e7), round(HOME.lon * 1e7))
-        assert gpi[0].lat == round(HOME.lat * 1e7) and gpi[0].relative_alt == 0
+        assert (home.latitude, home.longitude) == (round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7))
+        assert gpi[0].lat == round(HOME.lat_deg * 1e7) and gpi[0].relative_alt == 0
         assert all(m.get_header().srcSystem == 1 for m in gpi)
 
 

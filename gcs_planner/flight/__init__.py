@@ -1,0 +1,13 @@
+"""Flying a plan: one closed loop (plan, upload, fly, record, measure), the flight recording and its metrics.
+
+    result = fly_mission("missions/paper_scenario2.plan", PlanningOptions(), speedup=50)
+    print(format_report(result))
+"""
+from gcs_planner.flight.errors import FlightError
+from gcs_planner.flight.closed_loop import FlightRun, FlyResult, PlanSummary, as_drawn_plan, fly_mission, optimized_plan
+from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath, flight_metrics
+from gcs_planner.flight.recording import FlightLog, record_flight
+from gcs_planner.flight.report import format_report
+
+__all__ = ["FlightError", "FlightLog", "FlightReport", "FlightRun", "FlyResult", "PlanSummary", "PlannedFlight", "PlannedPath",
+           "as_drawn_plan", "flight_metrics", "fly_mission", "format_report", "optimized_plan", "record_flight"]

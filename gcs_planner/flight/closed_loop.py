@@ -1,0 +1,343 @@
+"""Closed loop: plan a mission, fly it on a vehicle, record the flight and measure it against the plan.
+
+``fly_mission(path)`` is what ``gcs-planner fly`` does:
+
+1. plan: ``gcs_planner.planning.plan_mission`` (route -> C-PDDP solutions -> timed mission). With the embedded
+   vehicle the first run starts from its launch state (home, course ``launch_heading_rad``, east by default:
+   the paper's start state), so plan and flight start alike;
+2. turn anticipation (``anticipate_turns``, on by default, done by the timed mission): the waypoints it
+   inserts accept at the vehicle's minimum turn radius, so an L1 autopilot does not overshoot each corner of
+   the decimated path (see ``gcs_planner.planning.timed_mission``);
+3. fly: start the embedded simulated vehicle at the mission's home (no ``connect_url``) or connect to a
+   running one, upload and verify, arm, AUTO, start, record telemetry until the mission is complete
+   (``gcs_planner.flight.recording``);
+4. measure: ``gcs_planner.flight.metrics`` against the plan;
+5. with ``compare_as_drawn``: the original mission flown the same way (a fresh embedded vehicle, or a
+   re-upload and restart on a connected one) and measured against its straight legs flown at the same speed.
+
+``gcs_planner.flight.report.format_report(result)`` is the terminal table ``gcs-planner fly`` prints.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath, flight_metrics
+from gcs_planner.flight.recording import FlightLog, record_flight
+from gcs_planner.missions import Mission, MissionItem, read_mission
+from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.wind import CALM, Wind
+
+__all__ = ["FlightRun", "FlyResult", "PlanSummary", "as_drawn_plan", "fly_mission", "optimized_plan"]
+
+Progress = Callable[[str], None]
+
+
+# ------------------------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class PlanSummary:
+    """How the optimized mission was planned. Times s, energy m^2/s^3, distances m."""
+
+    runs: int
+    converged: bool
+    solve_time_s: float
+    planned_time_s: float
+    planned_energy: float
+    timed_items: int
+    inserted_waypoints: int
+    tolerance_m: float
+    anticipation_radius_m: float
+    launch_heading_rad: float | None
+
+
+@dataclass(frozen=True)
+class FlightRun:
+    """One flight: the mission uploaded, its plan, the recorded log and the measured report."""
+
+    label: str
+    items: tuple[MissionItem, ...]
+    plan: PlannedFlight
+    log: FlightLog
+    report: FlightReport
+
+
+@dataclass(frozen=True)
+class FlyResult:
+    """Everything ``fly_mission`` did (SI units)."""
+
+    mission_path: str
+    home: EnuOrigin
+    vehicle: str
+    planning: PlanSummary
+    optimized: FlightRun
+    as_drawn: FlightRun | None
+    wall_time_s: float
+    notes: tuple[str, ...] = ()
+
+    @property
+    def complete(self) -> bool:
+        return self.optimized.log.complete and (self.as_drawn is None or self.as_drawn.log.complete)
+
+    def to_dict(self) -> dict:
+        """The JSON report."""
+        out = {
+            "mission": self.mission_path,
+            "home": {"lat_deg": self.home.lat_deg, "lon_deg": self.home.lon_deg, "alt_m": self.home.alt_m},
+            "vehicle": self.vehicle,
+            "planning": self.planning.__dict__,
+            "optimized": self.optimized.report.to_dict(),
+            "as_drawn": None if self.as_drawn is None else self.as_drawn.report.to_dict(),
+            "wall_time_s": self.wall_time_s,
+            "notes": list(self.notes),
+        }
+        out["optimized"]["uploaded_items"] = len(self.optimized.items)
+        if self.as_drawn is not None:
+            out["as_drawn"]["uploaded_items"] = len(self.as_drawn.items)
+        return json.loads(json.dumps(out, default=_json_default, allow_nan=True).replace("NaN", "null"))
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+# ------------------------------------------------------------------------------------------- plans
+
+
+def optimized_plan(plan, label: str = "optimized") -> PlannedFlight:
+    """The PlannedFlight of a ``gcs_planner.planning.MissionPlan``: every run waypoint, timed by the schedule.
+
+    Each run's dense path (solution nodes up to its last waypoint; the soft-target extension is dropped) is
+    shifted to schedule time: the schedule's planned time of the run's first waypoint minus that node's time.
+    """
+    seqs, item_seqs, points, times, paths = [], [], [], [], []
+    schedule = plan.timed.schedule
+    for run, solution in zip(plan.runs, plan.solutions):
+        nodes = run.problem.waypoint_nodes[:run.num_legs]
+        first_row = schedule[plan.timed.new_seq[run.waypoint_items[0]]]
+        offset = (first_row.planned_time_s if first_row.planned_time_s is not None else math.nan) \
+            - float(solution.times[nodes[0]])
+        indices = []
+        for j, index in enumerate(run.waypoint_items):
+            row = schedule[plan.timed.new_seq[index]]
+            indices.append(len(seqs))
+            seqs.append(index)
+            item_seqs.append(row.seq)
+            points.append(run.problem.waypoints[j])
+            times.append(math.nan if row.planned_time_s is None else row.planned_time_s)
+        last = run.last_waypoint_node
+        paths.append(PlannedPath(path_enu_m=np.asarray(solution.states[:last + 1, :2], dtype=float),
+                                 path_time_s=np.asarray(solution.times[:last + 1], dtype=float) + offset,
+                                 waypoint_indices=tuple(indices),
+                                 first_item_seq=_run_first_seq(schedule, plan.timed.new_seq[run.waypoint_items[0]])))
+    energy = float(sum(_energy_to(run, sol) for run, sol in zip(plan.runs, plan.solutions)))
+    return PlannedFlight(label=label, waypoint_seqs=tuple(seqs), item_seqs=tuple(item_seqs),
+                         waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
+                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths), planned_energy=energy)
+
+
+def _run_first_seq(schedule, first_waypoint_seq: int) -> int:
+    """Seq of a run's first item in the timed mission: its first waypoint, preceded by the items inserted for it."""
+    seq = first_waypoint_seq
+    while seq > 0 and schedule[seq - 1].original_seq is None:
+        seq -= 1
+    return seq
+
+
+def _energy_to(run, solution) -> float:
+    """Planned 1/2 sum a^2 dt up to the run's last waypoint (m^2/s^3), the extension excluded."""
+    last = run.last_waypoint_node
+    dt = np.diff(solution.times[:last + 1])
+    return float(0.5 * np.sum(solution.controls[:last] ** 2 * dt))
+
+
+def as_drawn_plan(plan, label: str = "as drawn") -> PlannedFlight:
+    """The original mission's straight legs (run start -> waypoints) flown at each run's speed.
+
+    The first run starts at t = 0; a later run at the time the optimized schedule gives its start (flight
+    between runs as the timed mission times it). No planned energy (a polyline's corners have none defined).
+    """
+    seqs, points, times, paths = [], [], [], []
+    schedule = plan.timed.schedule
+    for r, run in enumerate(plan.runs):
+        corners = np.asarray(run.problem.segment_endpoints[:run.num_legs + 1], dtype=float)
+        if r == 0:
+            t0 = 0.0
+        else:
+            first = schedule[plan.timed.new_seq[run.waypoint_items[0]]].planned_time_s
+            t0 = math.nan if first is None else first - float(np.hypot(*(corners[1] - corners[0]))) / run.speed_m_s
+        cumulative = t0 + np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(corners, axis=0).T))]) / run.speed_m_s
+        indices = []
+        for j, index in enumerate(run.waypoint_items):
+            indices.append(len(seqs))
+            seqs.append(index)
+            points.append(corners[j + 1])
+            times.append(cumulative[j + 1])
+        paths.append(PlannedPath(path_enu_m=corners, path_time_s=cumulative, waypoint_indices=tuple(indices),
+                                 first_item_seq=run.waypoint_items[0]))
+    return PlannedFlight(label=label, waypoint_seqs=tuple(seqs), item_seqs=tuple(seqs),
+                         waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
+                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths))
+
+
+# ------------------------------------------------------------------------------------------- flying
+
+
+def _home_of(mission: Mission) -> EnuOrigin:
+    home = mission.home
+    if home is None or not home.is_global or (home.x, home.y) == (0, 0):
+        raise PlanningError("the mission has no home position; the embedded vehicle needs one (or use --connect)")
+    alt = float(home.z) if math.isfinite(home.z) else 0.0
+    return EnuOrigin(home.x / 1e7, home.y / 1e7, alt)
+
+
+@dataclass
+class _Vehicle:
+    """How to reach a vehicle: an embedded one (made fresh per flight) or a URL."""
+
+    url: str | None
+    home: EnuOrigin
+    speedup: float
+    wind: Wind
+    seed: int
+    launch_heading_rad: float
+    signing_key: bytes | None
+    connect_timeout_s: float = 10.0
+
+    def open(self, stack: ExitStack):
+        """A connected VehicleLink (starting an embedded vehicle first when there is no URL), closed by ``stack``.
+
+        The embedded vehicle listens on a loopback port the system picks (``udpin:127.0.0.1:0``), so no two
+        vehicles ever race for a port; the ground station then sends to that port.
+        """
+        from gcs_planner.link import connect
+
+        if self.url is not None:
+            return stack.enter_context(connect(self.url, signing_key=self.signing_key,
+                                               timeout_s=self.connect_timeout_s))
+        from sitl_bridge.flight_model import FlightParams
+        from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+        east, north = self.wind.east_north_m_s
+        config = VehicleConfig(
+            home=self.home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
+            flight=FlightParams(wind_east=east, wind_north=north),
+            launch_heading=self.launch_heading_rad, signing_key=self.signing_key,
+        )
+        vehicle = stack.enter_context(SimulatedVehicle(config))
+        return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",
+                                           signing_key=self.signing_key, timeout_s=self.connect_timeout_s))
+
+
+def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
+              plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
+              progress: Progress | None, telemetry_hook=None) -> FlightRun:
+    """Upload and verify ``items``, fly them, record and measure against ``plan``.
+
+    ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only."""
+    say = progress or (lambda _msg: None)
+    say(f"{label}: uploading {len(items)} items")
+    link.upload_and_verify(list(items), home=home)
+    if restart:
+        link.set_current(0)
+    say(f"{label}: verified; arming and starting")
+    hooks = link.connection.message_hooks
+    if telemetry_hook is not None:
+        hooks.append(telemetry_hook)
+    try:
+        log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"))
+    finally:
+        if telemetry_hook is not None:
+            hooks.remove(telemetry_hook)
+    return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log))
+
+
+def _timeout_s(planned_s: float, speedup: float) -> float:
+    """Wall-clock bound (s) of one flight planned to last ``planned_s`` simulated seconds."""
+    budget = 2.0 * (planned_s if math.isfinite(planned_s) else 300.0) + 60.0
+    rate = speedup if speedup and math.isfinite(speedup) and speedup > 0 else 1000.0
+    return budget / rate + 10.0
+
+
+def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
+                connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
+                signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
+                launch_heading_rad: float = 0.0, timeout_s: float | None = None, connect_timeout_s: float = 10.0,
+                progress: Progress | None = None, viewer=None) -> FlyResult:
+    """Plan ``mission_path`` with ``options``, fly it and measure it (see the module docstring).
+
+    ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
+    mission's home with ``speedup``, ``wind``, ``seed`` and ``launch_heading_rad`` (CCW from east).
+    ``timeout_s``: wall-clock bound of each flight (default from the planned duration and the speedup).
+    ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
+    ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
+    telemetry, live (the as-drawn flight is not logged: one flight per recording).
+    Raises a WayfinderError (MissionFileError, PlanningError, LinkError) for what cannot be done.
+    """
+    from solver import warm_up
+
+    started = time.monotonic()
+    say = progress or (lambda _msg: None)
+    mission = read_mission(mission_path)
+    embedded = connect_url is None
+    home = _home_of(mission) if embedded else None
+    say("loading the solver (the first run after installing compiles it, once)")
+    warm_up()
+    say("planning")
+    t0 = time.perf_counter()
+    plan = plan_mission(mission, options, start=VehicleStart(course_rad=launch_heading_rad if embedded else None))
+    solve_time = time.perf_counter() - t0
+    if viewer is not None:
+        viewer.log_mission_plan(plan)
+    if not plan.runs:
+        raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
+    origin = plan.runs[0].origin
+    radius = max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0
+    items = list(plan.timed.mission.items)
+    optimized = optimized_plan(plan)
+    summary = PlanSummary(
+        runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,
+        planned_time_s=optimized.planned_total_time_s, planned_energy=optimized.planned_energy,
+        timed_items=len(items), inserted_waypoints=plan.timed.inserted_waypoints, tolerance_m=options.tolerance_m,
+        anticipation_radius_m=radius, launch_heading_rad=launch_heading_rad if embedded else None,
+    )
+    vehicle = _Vehicle(url=connect_url, home=home or origin, speedup=speedup, wind=wind, seed=seed,
+                       launch_heading_rad=launch_heading_rad, signing_key=signing_key,
+                       connect_timeout_s=connect_timeout_s)
+    bound = timeout_s if timeout_s is not None else _timeout_s(optimized.planned_total_time_s, speedup)
+    notes = []
+    if embedded:
+        description = f"embedded simulated vehicle, speedup {speedup:g}x, {wind.describe()}, seed {seed}"
+    else:
+        description = f"vehicle at {connect_url}"
+    drawn = None
+    drawn_plan = as_drawn_plan(plan) if compare_as_drawn else None
+    with ExitStack() as stack:
+        link = vehicle.open(stack)
+        hook = None if viewer is None else viewer.telemetry_hook(
+            plan, seq_offset=1 if link.info.home_at_seq0 else 0, system_id=link.info.system_id,
+            component_id=link.info.component_id)
+        flown = _fly_once(link, "optimized", items, mission.home, optimized, origin, bound, False, say, hook)
+        if drawn_plan is not None and not embedded:
+            notes.append("as drawn was flown by re-uploading to the connected vehicle: it starts where the "
+                         "optimized flight ended, not from the launch point")
+            drawn = _fly_once(link, "as drawn", list(mission.items), mission.home, drawn_plan, origin, bound, True,
+                              say)
+    if drawn_plan is not None and embedded:
+        with ExitStack() as stack:  # a fresh vehicle in its launch tube at home
+            link = vehicle.open(stack)
+            drawn = _fly_once(link, "as drawn", list(mission.items), mission.home, drawn_plan, origin, bound, False,
+                              say)
+    return FlyResult(mission_path=str(mission_path), home=home or origin, vehicle=description, planning=summary,
+                     optimized=flown, as_drawn=drawn, wall_time_s=time.monotonic() - started, notes=tuple(notes))

@@ -1,0 +1,67 @@
+"""The terminal table of a flight: per original waypoint, miss and arrival times, optimized beside as drawn."""
+from __future__ import annotations
+
+import math
+
+from gcs_planner.flight.closed_loop import FlyResult
+
+
+def _f(value: float, fmt: str) -> str:
+    return format(value, fmt) if value is not None and math.isfinite(value) else "-"
+
+
+def format_report(result: FlyResult) -> str:
+    """The terminal table: per original waypoint miss and arrival times, then totals, optimized beside as drawn."""
+    opt = result.optimized.report
+    drawn = result.as_drawn.report if result.as_drawn is not None else None
+    p = result.planning
+    lines = [
+        f"mission  {result.mission_path}",
+        f"home     {result.home.lat_deg:.6f}, {result.home.lon_deg:.6f}, {result.home.alt_m:g} m",
+        f"vehicle  {result.vehicle}",
+        f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, planned in "
+        f"{p.solve_time_s * 1e3:.1f} ms; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
+        f"tolerance {p.tolerance_m:g} m, turn anticipation {p.anticipation_radius_m:g} m)",
+        "",
+    ]
+    cols = "   miss m  planned s  flown s  error s"
+    head = f"{'':>4} {'item':>4} |{'optimized':^38}|"
+    sub = f"{'wp':>4} {'seq':>4} |{cols} |"
+    if drawn is not None:
+        head += f"{'as drawn':^38}|"
+        sub += f"{cols} |"
+    lines += [head, sub, "-" * len(sub)]
+
+    def cells(w) -> str:
+        return (f" {_f(w.miss_m, '8.2f')} {_f(w.planned_arrival_s, '10.2f')} {_f(w.flown_arrival_s, '8.2f')} "
+                f"{_f(w.arrival_error_s, '+8.2f')} |")
+
+    for k, w in enumerate(opt.waypoints):
+        line = f"{k + 1:>4} {w.seq:>4} |{cells(w)}"
+        if drawn is not None and k < len(drawn.waypoints):
+            line += cells(drawn.waypoints[k])
+        lines.append(line)
+    lines.append("-" * len(sub))
+
+    def total_rows(label: str, get) -> None:
+        line = f"{label:<10}|{get(opt):>38} |"
+        if drawn is not None:
+            line += f"{get(drawn):>38} |"
+        lines.append(line)
+
+    total_rows("total s", lambda r: f"planned {_f(r.planned_total_time_s, '.2f')}  flown {_f(r.flown_total_time_s, '.2f')}")
+    total_rows("max miss", lambda r: f"{_f(r.max_miss_m, '.2f')} m, arrival {_f(r.max_arrival_error_s, '.2f')} s")
+    total_rows("xtrack m", lambda r: f"RMS {_f(r.cross_track_rms_m, '.2f')}  max {_f(r.cross_track_max_m, '.2f')}")
+    total_rows("energy", lambda r: f"planned {_f(r.planned_energy, '.0f')}  flown {_f(r.flown_energy, '.0f')}")
+    total_rows("complete", lambda r: f"{'yes' if r.mission_complete else 'NO: ' + r.end_reason}, "
+                                     f"{r.samples} samples, {r.wall_time_s:.2f} s wall")
+    lines.append(f"energy = 1/2 integral a^2 dt in m^2/s^3 from {opt.energy_source}, over the planned runs")
+    if drawn is not None:
+        faster = opt.flown_total_time_s < drawn.flown_total_time_s
+        lower = opt.flown_energy < drawn.flown_energy
+        lines.append(f"optimized vs as drawn: time {opt.flown_total_time_s - drawn.flown_total_time_s:+.2f} s "
+                     f"({'faster' if faster else 'slower'}), energy {opt.flown_energy - drawn.flown_energy:+.0f} "
+                     f"({'lower' if lower else 'higher'})")
+    lines += list(result.notes)
+    lines.append(f"wall time {result.wall_time_s:.2f} s")
+    return "\n".join(lines)

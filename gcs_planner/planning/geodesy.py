@@ -1,0 +1,38 @@
+"""The planner's plane: positions of mission items as (east, north) metres about the mission's origin.
+
+The solver plans in a plane; the plane is the ENU tangent plane at the origin's height (home's), and these
+are the conversions between it and the latitude/longitude a mission item carries. Built on
+:mod:`mavlink_mission.geodesy` (exact, ellipsoidal). Arrays in, arrays out, so that a whole mission converts
+in one call.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.item import MissionItem
+
+
+def geodetic_to_xy(lat_deg: float, lon_deg: float, origin: EnuOrigin) -> tuple[float, float]:
+    """Latitude/longitude (degrees) at the origin's height -> local (east, north) metres."""
+    e, n, _ = origin.point_to_enu(float(lat_deg), float(lon_deg), origin.alt_m)
+    return e, n
+
+
+def item_xy(item: MissionItem, origin: EnuOrigin) -> tuple[float, float]:
+    """ENU (east, north) metres of a global-frame item."""
+    return geodetic_to_xy(item.x / 1e7, item.y / 1e7, origin)
+
+
+def xy_to_geodetic(east_m: np.ndarray, north_m: np.ndarray, origin: EnuOrigin) -> tuple[np.ndarray, np.ndarray]:
+    """Local (east, north) metres, shape (M,) -> (lat_deg, lon_deg) (M,) at the origin's height.
+
+    The exact inverse of ``geodetic_to_xy``: the tangent plane's drop below the origin height is found by one
+    refinement (forward-convert the first guess, reuse its up component), good to micrometres at 10 km.
+    """
+    east = np.asarray(east_m, dtype=float)
+    north = np.asarray(north_m, dtype=float)
+    lat, lon, _ = origin.to_geodetic(east, north, np.zeros_like(east))
+    _, _, up = origin.to_enu(lat, lon, np.full_like(lat, origin.alt_m))
+    lat, lon, _ = origin.to_geodetic(east, north, up)
+    return lat, lon

@@ -1,0 +1,609 @@
+"""From a MAVLink mission to solver problems: one ``WaypointProblem`` per run of consecutive NAV_WAYPOINT items.
+
+What a run is
+    A run is a maximal sequence of NAV_WAYPOINT items between other navigation items (takeoff, loiter, land,
+    RTL, any ``MAV_CMD_NAV_*`` but NAV_WAYPOINT) or the start of the mission. Two DO items also end a run,
+    because a constant-speed problem cannot hold what they do: DO_CHANGE_SPEED (the next run flies at the new
+    speed) and DO_JUMP (after the jump the vehicle flies straight to the jump target, not to the next item).
+    Every other DO/condition item inside a run is transparent (kept in order by ``timed_mission``).
+
+Start state
+    The position before the run: home, the last positioned navigation item (takeoff/loiter/land position;
+    RTL returns home), the end of a takeoff's climb-out, or the previous run's last waypoint when a DO item
+    split the runs. A TAKEOFF climbs out straight: with a position the run starts there, on the vehicle's known
+    course or the course toward that point; without one the vehicle climbs on its course (its known course,
+    else toward the next positioned item) at its airspeed until it reaches the takeoff altitude, and the run
+    starts V * altitude / ``climb_rate_m_s`` further on, on that course, as ArduPlane and the simulated
+    vehicle fly it (``takeoff_climb_s``; the schedule gives the takeoff that long). The course there is the one the vehicle is known to have (the previous
+    run's final course after a split, the vehicle's live course when given), otherwise toward the run's first
+    waypoint. A :class:`VehicleStart` (the vehicle's live position and course) replaces home as the state the
+    mission starts from.
+
+Target
+    The target must be *met*, not approached by the soft terminal cost. The run's last waypoint is therefore
+    appended to the problem's waypoints (an exact constraint of C-PDDP, met to the solver's 1 mm tolerance) and the
+    problem's soft terminal target is put ``EXTENSION_S`` seconds of flight beyond it along the last leg's
+    course. The short extension segment makes the path arrive at the last waypoint nearly along the last leg's
+    course (what the issue asks for), without the ill-conditioning of a huge terminal weight and without
+    forcing the heading exactly. The extension is not part of the mission: ``timed_mission`` drops it.
+
+Time bounds and discretization (per segment j of straight length d_j, speed V, lateral limit a)
+    lower d_j / V (nothing is faster than the straight line); upper d_j / V + 2 pi V / a + ``TIME_MARGIN_S``
+    (room for one full turn); guess d_j / V + |turn| V / a (the turn into the leg at the maximum turn rate).
+    One node count n for all segments (the solver's contract): n = ceil(max guess / time_step_s), so that no
+    segment's step exceeds about ``time_step_s`` at its guess.
+
+Refused, never changed
+    Consecutive positions (start included) closer than ``MIN_SEPARATION_M``, waypoints without a usable global
+    position, a run with no known start position: ``PlanningError`` naming the items.
+
+The route
+    ``route_mission`` returns a :class:`MissionRoute`: the runs and, for every item of the mission, what the
+    timed mission and its schedule need to know of it (a :class:`RoutedItem`: whether it is navigation, where
+    the vehicle flies for it, the airspeed in effect, how long a takeoff climbs or a loiter stays, which run
+    and leg it ends). The conversion back to a mission reads only the route and the solutions.
+
+Units: SI inside (m, s, rad); degrees only where the mission carries them. Geodesy by
+``gcs_planner.planning.geodesy`` with the origin at home (or, without home, the vehicle position or the first
+positioned item).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from gcs_planner.missions import Mission, MissionItem
+from gcs_planner.planning.errors import PlanningError
+from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy
+from gcs_planner.planning.options import DEFAULT_SPEED_M_S, PlanningOptions
+from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES
+from mavlink_mission.geodesy import EnuOrigin, wrap_angle
+from mavlink_mission.item import MAV_CMD
+from solver import WaypointProblem
+
+MIN_SEPARATION_M = 1.0
+"""Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
+TAKEOFF_AT_START_M = 10.0
+"""A TAKEOFF positioned closer than this (m) to where the vehicle starts it is treated as positionless."""
+EXTENSION_S = 1.0
+"""The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
+TIME_MARGIN_S = 2.0
+"""Added to each segment's upper time bound beyond the straight flight plus one full turn (s)."""
+
+NAV_WAYPOINT = mavlink2.MAV_CMD_NAV_WAYPOINT
+DO_CHANGE_SPEED = mavlink2.MAV_CMD_DO_CHANGE_SPEED
+DO_JUMP = mavlink2.MAV_CMD_DO_JUMP
+RETURN_TO_LAUNCH = mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH
+TAKEOFF = mavlink2.MAV_CMD_NAV_TAKEOFF
+
+POSITIONED_NAV_COMMANDS = frozenset({
+    mavlink2.MAV_CMD_NAV_WAYPOINT, mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
+    mavlink2.MAV_CMD_NAV_LOITER_TIME, mavlink2.MAV_CMD_NAV_LAND, mavlink2.MAV_CMD_NAV_TAKEOFF,
+    mavlink2.MAV_CMD_NAV_LOITER_TO_ALT, mavlink2.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink2.MAV_CMD_NAV_VTOL_TAKEOFF,
+    mavlink2.MAV_CMD_NAV_VTOL_LAND, mavlink2.MAV_CMD_NAV_PAYLOAD_PLACE,
+})
+"""Navigation commands whose x/y (when not 0/0) is a place the vehicle flies to."""
+
+
+@dataclass(frozen=True)
+class VehicleStart:
+    """The vehicle's live state the mission is planned from instead of home.
+
+    ``position_deg``: (latitude, longitude) in degrees, None to start at home; ``course_rad``: course over
+    ground (rad, CCW from east), None if unknown (then toward the first waypoint).
+    """
+
+    position_deg: tuple[float, float] | None = None
+    course_rad: float | None = None
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of NAV_WAYPOINT items and the solver problem that plans it.
+
+    Attributes:
+        problem: the WaypointProblem. Its waypoints are the run's waypoints in order, the last one being the
+            run's target; its soft terminal target lies ``extension_m`` beyond (see the module docstring).
+        waypoint_items: Mission.items indices of the run's waypoints, in order; the last is the target.
+        start_item: index of the item the run starts at (a navigation item or the previous run's last
+            waypoint), or None when it starts at home / the vehicle's position.
+        start_label: the start in words ("home", "vehicle position", "item 4").
+        origin: the ENU origin of every position in ``problem`` (home).
+        leg_start_alts_m: altitude the vehicle holds at the start of each leg, in the frame of the waypoint
+            ending that leg (m), shape (W,); None where it cannot be known in that frame (then the leg holds
+            its end waypoint's altitude).
+        waypoint_alts_m: altitude z of each waypoint item in its own frame (m), shape (W,).
+        waypoint_frames: MAV_FRAME of each waypoint item.
+        speed_m_s: airspeed of the run (m/s).
+        speed_source: where the speed came from ("DO_CHANGE_SPEED item 3", "cruise speed", "default", ...).
+        extension_m: distance of the soft terminal target beyond the last waypoint (m).
+    """
+
+    problem: WaypointProblem
+    waypoint_items: tuple[int, ...]
+    start_item: int | None
+    start_label: str
+    origin: EnuOrigin
+    leg_start_alts_m: tuple[float | None, ...]
+    waypoint_alts_m: tuple[float, ...]
+    waypoint_frames: tuple[int, ...]
+    speed_m_s: float
+    speed_source: str
+    extension_m: float
+
+    @property
+    def start_alt_m(self) -> float | None:
+        """Altitude of the run's start in the frame of its first waypoint (m), None if not known."""
+        return self.leg_start_alts_m[0]
+
+    @property
+    def target_item(self) -> int:
+        """Mission.items index of the run's target (its last waypoint)."""
+        return self.waypoint_items[-1]
+
+    @property
+    def num_legs(self) -> int:
+        """Legs of the run: start -> first waypoint, ..., -> target (the extension is not a leg)."""
+        return len(self.waypoint_items)
+
+    @property
+    def turn_radius_m(self) -> float:
+        """The vehicle's minimum turn radius V^2 / a_max on this run (m)."""
+        return self.speed_m_s**2 / self.problem.accel_limit_m_s2
+
+    def leg_nodes(self, leg: int) -> tuple[int, int]:
+        """First and last node index of ``leg`` (0-based) in the solution's states."""
+        n = self.problem.nodes_per_segment
+        return leg * n, (leg + 1) * n
+
+    @property
+    def last_waypoint_node(self) -> int:
+        """Node index of the target waypoint; nodes after it belong to the extension."""
+        return self.num_legs * self.problem.nodes_per_segment
+
+
+@dataclass(frozen=True)
+class RoutedItem:
+    """What the planner knows of one item of the mission (index as Mission.items).
+
+    Attributes:
+        index: the item's index in Mission.items.
+        navigation: a MAV_CMD_NAV_* item (the vehicle flies or executes it as a navigation step).
+        position_xy: where the vehicle flies for it, ENU metres (its position; home for RTL), None otherwise.
+        speed_m_s: airspeed in effect while flying toward it (m/s).
+        climb_s: a NAV_TAKEOFF's climb time from the ground (s); 0 for every other item.
+        stay_s: time spent at the item after arriving (loiter time or turns, s); None if it never ends
+            (LOITER_UNLIM); 0 for items that do not stay.
+        run: index of the run whose waypoint it is, None if it is not a run waypoint.
+        leg: index of the leg of that run it ends, None if it is not a run waypoint.
+    """
+
+    index: int
+    navigation: bool
+    position_xy: tuple[float, float] | None
+    speed_m_s: float
+    climb_s: float = 0.0
+    stay_s: float | None = 0.0
+    run: int | None = None
+    leg: int | None = None
+
+
+@dataclass(frozen=True)
+class MissionRoute:
+    """A mission read for planning: its runs and, item by item, what the schedule needs to know.
+
+    Attributes:
+        mission: the mission as given.
+        origin: the ENU origin (home, else the vehicle position, else the first positioned item); None when
+            the mission has no position at all.
+        start_xy: where the vehicle starts the mission (ENU m; home or its live position), None if unknown.
+        items: one RoutedItem per Mission.items entry, in order.
+        runs: the planned runs, in mission order.
+        options: what it was planned with.
+    """
+
+    mission: Mission
+    origin: EnuOrigin | None
+    start_xy: tuple[float, float] | None
+    items: tuple[RoutedItem, ...]
+    runs: tuple[PlannedRun, ...]
+    options: PlanningOptions
+
+
+# --------------------------------------------------------------------------------------------- geometry
+
+
+def origin_of(mission: Mission, vehicle_position: tuple[float, float] | None = None) -> EnuOrigin:
+    """The ENU origin: home; without home the vehicle position, else the first positioned item.
+
+    The origin's altitude is home's (0 if unknown); horizontal conversions are made at that height.
+    """
+    home = mission.home
+    if home is not None and home.is_global and (home.x, home.y) != (0, 0):
+        alt = home.z if math.isfinite(home.z) else 0.0
+        return EnuOrigin(home.x / 1e7, home.y / 1e7, float(alt))
+    if vehicle_position is not None:
+        return EnuOrigin(float(vehicle_position[0]), float(vehicle_position[1]), 0.0)
+    for item in mission.items:
+        if has_position(item):
+            return EnuOrigin(item.x / 1e7, item.y / 1e7, 0.0)
+    raise PlanningError("mission has no home and no item with a position: nothing to plan from")
+
+
+def has_position(item: MissionItem) -> bool:
+    """True for a navigation item with a global position the vehicle flies to (x/y not both 0)."""
+    return item.command in POSITIONED_NAV_COMMANDS and item.is_global and (item.x, item.y) != (0, 0)
+
+
+def is_navigation(item: MissionItem) -> bool:
+    """True for a MAV_CMD_NAV_* item (which the vehicle flies or executes as a navigation step)."""
+    entry = MAV_CMD.get(item.command)
+    return entry is not None and entry.name.startswith("MAV_CMD_NAV_")
+
+
+def course_between(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Course angle (rad, CCW from east) from point a to point b (metres)."""
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def segment_timing(
+    points: np.ndarray, start_course_rad: float, speed_m_s: float, accel_limit_m_s2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-segment time guess (S,) and bounds (S, 2), seconds, for the polyline ``points`` (S+1, 2) metres.
+
+    lower = d/V; upper = d/V + 2 pi V/a + TIME_MARGIN_S; guess = d/V + |turn into the segment| * V/a.
+    """
+    legs = np.diff(points, axis=0)
+    dist = np.hypot(legs[:, 0], legs[:, 1])
+    courses = np.arctan2(legs[:, 1], legs[:, 0])
+    previous = np.concatenate([[start_course_rad], courses[:-1]])
+    turns = np.abs(wrap_angle(courses - previous))
+    turn_time = speed_m_s / accel_limit_m_s2
+    lower = dist / speed_m_s
+    upper = lower + 2.0 * math.pi * turn_time + TIME_MARGIN_S
+    guess = np.minimum(lower + turns * turn_time, upper)
+    return guess, np.column_stack([lower, upper])
+
+
+# --------------------------------------------------------------------------------------------- speed
+
+
+def speed_change(item: MissionItem, default_speed_m_s: float) -> float | None:
+    """The airspeed (m/s) a DO_CHANGE_SPEED item sets, or None if it leaves the cruise speed alone.
+
+    param1 speed type 0 (airspeed) or 1 (ground speed, flown as airspeed: no wind in the plan); param2 > 0 the
+    speed, -2 back to the default; types 2/3 (climb/descent) and param2 -1 change nothing here.
+    """
+    if item.command != DO_CHANGE_SPEED:
+        return None
+    if math.isfinite(item.param1) and int(item.param1) not in (0, 1):
+        return None
+    if not math.isfinite(item.param2):
+        return None
+    if item.param2 > 0.0:
+        return float(item.param2)
+    if item.param2 == -2.0:
+        return default_speed_m_s
+    return None
+
+
+def default_speed(mission: Mission, speed_m_s: float | None) -> tuple[float, str]:
+    """The speed flown before any DO_CHANGE_SPEED: ``speed_m_s``, else the mission's cruise speed, else 30 m/s."""
+    if speed_m_s is not None:
+        return float(speed_m_s), "given speed"
+    if mission.cruise_speed is not None and math.isfinite(mission.cruise_speed) and mission.cruise_speed > 0.0:
+        return float(mission.cruise_speed), "mission cruise speed"
+    return DEFAULT_SPEED_M_S, "vehicle default"
+
+
+def flyable_speed(speed_m_s: float, source: str, airspeed_range_m_s: tuple[float, float]) -> tuple[float, str]:
+    """``speed_m_s`` clamped into the vehicle's ``airspeed_range_m_s``, with ``source`` saying so if it was."""
+    low, high = airspeed_range_m_s
+    if speed_m_s < low:
+        return low, f"{source} asks {speed_m_s:g} m/s, raised to the vehicle's minimum airspeed"
+    if speed_m_s > high:
+        return high, f"{source} asks {speed_m_s:g} m/s, lowered to the vehicle's maximum airspeed"
+    return speed_m_s, source
+
+
+def speeds_in_effect(mission: Mission, options: PlanningOptions = PlanningOptions()) -> list[float]:
+    """Airspeed (m/s) in effect while flying towards each item (index as Mission.items), in mission order.
+
+    DO jumps are not followed: the speed after a DO_CHANGE_SPEED holds for every later item. Speeds are those
+    the vehicle flies (clamped into the options' airspeed range).
+    """
+    base, _ = default_speed(mission, options.speed_m_s)
+    speed, _ = flyable_speed(base, "", options.airspeed_range_m_s)
+    speeds = []
+    for item in mission.items:
+        speeds.append(speed)
+        change = speed_change(item, base)
+        if change is not None:
+            speed, _ = flyable_speed(change, "", options.airspeed_range_m_s)
+    return speeds
+
+
+# --------------------------------------------------------------------------------------------- timing of items
+
+
+def takeoff_climb_s(item: MissionItem, home: MissionItem | None, climb_rate_m_s: float) -> float:
+    """Seconds a NAV_TAKEOFF ``item`` climbs from the ground: its altitude above home / ``climb_rate_m_s``.
+
+    0 when its altitude above home cannot be known (an AMSL takeoff without a home)."""
+    height = altitude_in_frame((float(item.z), item.frame), mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT, home)
+    if height is None or not math.isfinite(height):
+        return 0.0
+    return max(height, 0.0) / climb_rate_m_s
+
+
+def loiter_duration_s(item: MissionItem, speed_m_s: float, accel_limit_m_s2: float) -> float | None:
+    """Time (s) spent at a navigation item after arriving: loiter time or turns; None if it never ends."""
+    if item.command == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
+        return None
+    if item.command == mavlink2.MAV_CMD_NAV_LOITER_TIME and math.isfinite(item.param1):
+        return max(float(item.param1), 0.0)
+    if item.command == mavlink2.MAV_CMD_NAV_LOITER_TURNS and math.isfinite(item.param1):
+        radius = abs(item.param3) if math.isfinite(item.param3) and item.param3 != 0.0 else (
+            speed_m_s**2 / accel_limit_m_s2)
+        return abs(float(item.param1)) * 2.0 * math.pi * radius / speed_m_s
+    return 0.0
+
+
+# --------------------------------------------------------------------------------------------- runs
+
+
+@dataclass
+class _Cursor:
+    """Where the vehicle is before the next item: ENU position, known course, altitude reference, label."""
+
+    xy: tuple[float, float] | None
+    course: float | None
+    alt: tuple[float, int] | None  # (z, frame) of the last altitude set
+    item: int | None
+    label: str
+    speed: float
+    speed_source: str
+    vehicle_speed: float  # what the vehicle flies here: the mission's DO_CHANGE_SPEEDs and ours, else its own cruise
+
+
+def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionItem | None) -> float | None:
+    """Altitude reference ``alt`` = (z metres, MAV_FRAME) expressed in ``frame`` (m), or None when it cannot be.
+
+    Same frame family: z itself; relative <-> AMSL through home's AMSL altitude; terrain frames: only to themselves.
+    """
+    if alt is None:
+        return None
+    z, alt_frame = alt
+    if alt_frame == frame or (alt_frame in RELATIVE_ALT_FRAMES and frame in RELATIVE_ALT_FRAMES) or (
+            alt_frame in AMSL_FRAMES and frame in AMSL_FRAMES):
+        return z if math.isfinite(z) else None
+    if home is not None and math.isfinite(home.z):
+        if alt_frame in RELATIVE_ALT_FRAMES and frame in AMSL_FRAMES:
+            return z + home.z
+        if alt_frame in AMSL_FRAMES and frame in RELATIVE_ALT_FRAMES:
+            return z - home.z
+    return None
+
+
+def _check_waypoint(mission: Mission, index: int) -> None:
+    item = mission.items[index]
+    if not item.is_global:
+        raise PlanningError(f"item {index}: NAV_WAYPOINT in {item.frame_name}; only global frames can be planned",
+                            [index])
+    if (item.x, item.y) == (0, 0):
+        raise PlanningError(f"item {index}: NAV_WAYPOINT at latitude/longitude 0/0 has no position to plan", [index])
+
+
+def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: EnuOrigin,
+              options: PlanningOptions) -> PlannedRun:
+    """The PlannedRun of waypoint ``indices`` flown from ``cursor``."""
+    if cursor.xy is None:
+        raise PlanningError(f"item {indices[0]}: no start position (mission has no home and nothing positioned "
+                            "before this waypoint)", [indices[0]])
+    points = [cursor.xy] + [item_xy(mission.items[i], origin) for i in indices]
+    labels = [cursor.label] + [f"item {i}" for i in indices]
+    owners = [cursor.item] + indices
+    for k in range(len(points) - 1):
+        gap = math.dist(points[k], points[k + 1])
+        if gap < MIN_SEPARATION_M:
+            named = [i for i in owners[k:k + 2] if i is not None]
+            raise PlanningError(
+                f"{labels[k]} and {labels[k + 1]} are {gap:.2f} m apart (less than {MIN_SEPARATION_M:g} m): "
+                "a fixed-wing cannot turn through them; merge or move them", named)
+    speed = cursor.speed
+    accel = options.accel_limit_m_s2
+    start_course = cursor.course if cursor.course is not None else course_between(points[0], points[1])
+    final_course = course_between(points[-2], points[-1])
+    extension = speed * EXTENSION_S
+    target = (points[-1][0] + extension * math.cos(final_course),
+              points[-1][1] + extension * math.sin(final_course), final_course)
+    all_points = np.array(points + [target[:2]], dtype=float)
+    guess, bounds = segment_timing(all_points, start_course, speed, accel)
+    nodes = max(int(math.ceil(float(guess.max()) / options.time_step_s)), 4)
+    problem = WaypointProblem(
+        start=(points[0][0], points[0][1], start_course),
+        target=target,
+        waypoints=[tuple(p) for p in points[1:]],
+        segment_time_guess_s=guess.tolist(),
+        segment_time_bounds_s=[tuple(b) for b in bounds.tolist()],
+        nodes_per_segment=nodes,
+        speed_m_s=speed,
+        accel_limit_m_s2=accel,
+        time_weight=options.time_weight,
+    )
+    waypoints = [mission.items[i] for i in indices]
+    starts = [cursor.alt] + [(float(w.z), w.frame) for w in waypoints[:-1]]
+    return PlannedRun(
+        problem=problem,
+        waypoint_items=tuple(indices),
+        start_item=cursor.item,
+        start_label=cursor.label,
+        origin=origin,
+        leg_start_alts_m=tuple(altitude_in_frame(alt, w.frame, mission.home) for alt, w in zip(starts, waypoints)),
+        waypoint_alts_m=tuple(float(w.z) for w in waypoints),
+        waypoint_frames=tuple(w.frame for w in waypoints),
+        speed_m_s=speed,
+        speed_source=cursor.speed_source,
+        extension_m=extension,
+    )
+
+
+def _next_position(mission: Mission, index: int, origin: EnuOrigin) -> tuple[float, float] | None:
+    """ENU position of the first positioned navigation item after ``index``, if any."""
+    for item in mission.items[index + 1:]:
+        if has_position(item) and is_navigation(item):
+            return item_xy(item, origin)
+    return None
+
+
+def _after_takeoff(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin, climb_s: float) -> None:
+    """Move ``cursor`` past a NAV_TAKEOFF: a straight climb-out, which leaves the vehicle on a known course.
+
+    With a position the climb-out ends there (the mission's takeoff point), on the course the vehicle had or,
+    if none is known, the course from the start to that point. Without one it runs V * ``climb_s`` along the
+    known course, else toward the next positioned item.
+    """
+    item = mission.items[index]
+    cursor.alt = (float(item.z), item.frame)
+    position = item_xy(item, origin) if has_position(item) else None
+    if position is not None and cursor.xy is not None and math.dist(cursor.xy, position) < TAKEOFF_AT_START_M:
+        position = None  # a takeoff placed where the vehicle stands (QGC's default) says nothing of the climb-out
+    if position is not None:
+        if cursor.course is None and cursor.xy is not None and math.dist(cursor.xy, position) >= MIN_SEPARATION_M:
+            cursor.course = course_between(cursor.xy, position)
+        cursor.xy = position
+        cursor.item = index
+        cursor.label = f"item {index}"
+        return
+    if cursor.xy is None:
+        return
+    course = cursor.course
+    if course is None:
+        ahead = _next_position(mission, index, origin)
+        if ahead is None or math.dist(ahead, cursor.xy) < MIN_SEPARATION_M:
+            return
+        course = course_between(cursor.xy, ahead)
+    distance = cursor.vehicle_speed * climb_s
+    cursor.xy = (cursor.xy[0] + distance * math.cos(course), cursor.xy[1] + distance * math.sin(course))
+    cursor.course = course
+    cursor.item = index
+    cursor.label = f"item {index} (end of the takeoff climb-out, {distance:.0f} m on)"
+
+
+def _after_nav_item(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin,
+                    home_xy: tuple[float, float] | None) -> None:
+    """Move ``cursor`` past navigation item ``index`` (not a run waypoint)."""
+    item = mission.items[index]
+    if has_position(item):
+        cursor.xy = item_xy(item, origin)
+        cursor.course = None
+        cursor.item = index
+        cursor.label = f"item {index}"
+    elif item.command == RETURN_TO_LAUNCH:
+        cursor.xy = home_xy
+        cursor.course = None
+        cursor.item = index
+        cursor.label = f"item {index} (home)"
+    if item.command in POSITIONED_NAV_COMMANDS and item.is_global:
+        cursor.alt = (float(item.z), item.frame)
+
+
+def _home_xy(mission: Mission, origin: EnuOrigin | None) -> tuple[float, float] | None:
+    home = mission.home
+    if origin is None or home is None or not home.is_global or (home.x, home.y) == (0, 0):
+        return None
+    return item_xy(home, origin)
+
+
+def _origin_or_none(mission: Mission, vehicle_position: tuple[float, float] | None) -> EnuOrigin | None:
+    try:
+        return origin_of(mission, vehicle_position)
+    except PlanningError:
+        return None
+
+
+def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
+                  start: VehicleStart = VehicleStart()) -> MissionRoute:
+    """The route of ``mission``: one PlannedRun per run of NAV_WAYPOINT items, and what every item is.
+
+    ``options``: the vehicle and the planner's choices; ``start``: plan from the vehicle's live state instead of
+    home. Raises PlanningError naming the items for what cannot be planned; a mission without any
+    NAV_WAYPOINT has no runs (nothing to optimize).
+    """
+    options.validate()
+    runs: list[PlannedRun] = []
+    has_waypoints = any(item.command == NAV_WAYPOINT for item in mission.items)
+    origin = origin_of(mission, start.position_deg) if has_waypoints else _origin_or_none(mission, start.position_deg)
+    base_speed, base_source = default_speed(mission, options.speed_m_s)
+    home_xy = _home_xy(mission, origin)
+    if start.position_deg is not None and origin is not None:
+        start_xy = geodetic_to_xy(float(start.position_deg[0]), float(start.position_deg[1]), origin)
+        label, alt = "vehicle position", None
+    elif home_xy is not None:
+        start_xy, label = home_xy, "home"
+        alt = (0.0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    else:
+        start_xy, label, alt = None, "start", None
+    airspeeds = options.airspeed_range_m_s
+    flown_speed, flown_source = flyable_speed(base_speed, base_source, airspeeds)
+    # Until a speed item reaches it (the mission's, or the one each run starts with), the vehicle flies its own
+    # cruise speed: the given one, else the default; a .plan's cruiseSpeed is QGroundControl's, not the vehicle's.
+    own_cruise, _ = flyable_speed(options.speed_m_s if options.speed_m_s is not None else DEFAULT_SPEED_M_S, "",
+                                  airspeeds)
+    cursor = _Cursor(xy=start_xy, course=start.course_rad, alt=alt, item=None, label=label,
+                     speed=flown_speed, speed_source=flown_source, vehicle_speed=own_cruise)
+    speeds = speeds_in_effect(mission, options)
+    pending: list[int] = []
+    routed: list[RoutedItem] = []
+
+    def close_run() -> None:
+        """Plan the pending waypoints; what follows continues from the last one, on its final course."""
+        if not pending:
+            return
+        run = _make_run(mission, pending, cursor, origin, options)
+        for leg, index in enumerate(pending):
+            routed[index] = RoutedItem(index=index, navigation=True, position_xy=tuple(run.problem.waypoints[leg]),
+                                       speed_m_s=speeds[index], run=len(runs), leg=leg)
+        runs.append(run)
+        last = pending[-1]
+        cursor.xy = run.problem.waypoints[-1]
+        cursor.course = run.problem.target[2]
+        cursor.item = last
+        cursor.label = f"item {last}"
+        cursor.alt = (float(mission.items[last].z), mission.items[last].frame)
+        cursor.vehicle_speed = run.speed_m_s  # the timed mission starts each run with a speed item
+        pending.clear()
+
+    for index, item in enumerate(mission.items):
+        routed.append(RoutedItem(index=index, navigation=is_navigation(item), position_xy=None,
+                                 speed_m_s=speeds[index]))
+        if item.command == NAV_WAYPOINT:
+            _check_waypoint(mission, index)
+            pending.append(index)
+        elif item.command == DO_JUMP:
+            close_run()
+        elif item.command == DO_CHANGE_SPEED:
+            change = speed_change(item, base_speed)
+            if change is not None:
+                close_run()
+                cursor.speed, cursor.speed_source = flyable_speed(change, f"DO_CHANGE_SPEED item {index}", airspeeds)
+                cursor.vehicle_speed = cursor.speed
+        elif is_navigation(item):
+            close_run()
+            position = item_xy(item, origin) if has_position(item) and origin is not None else (
+                home_xy if item.command == RETURN_TO_LAUNCH else None)
+            climb = takeoff_climb_s(item, mission.home, options.climb_rate_m_s) if item.command == TAKEOFF else 0.0
+            routed[index] = RoutedItem(index=index, navigation=True, position_xy=position, speed_m_s=speeds[index],
+                                       climb_s=climb,
+                                       stay_s=loiter_duration_s(item, speeds[index], options.accel_limit_m_s2))
+            if item.command == TAKEOFF:
+                _after_takeoff(cursor, mission, index, origin, climb)
+            else:
+                _after_nav_item(cursor, mission, index, origin, home_xy)
+    close_run()
+    return MissionRoute(mission=mission, origin=origin, start_xy=start_xy, items=tuple(routed), runs=tuple(runs),
+                        options=options)

@@ -1,0 +1,249 @@
+"""A mission item as MAVLink carries it: exactly the fields of MISSION_ITEM_INT, and its edge conversions.
+
+The one item type of the project: the ground station's files, planner and link and the simulated vehicle's
+store all hold these. Positions are kept as the integers MAVLink sends so that a round trip through a file
+or a vehicle is lossless: global frames carry latitude/longitude in degE7, local frames metres * 1e4, and
+``MAV_FRAME_MISSION`` items carry PARAM5/PARAM6 unscaled (integers), as MISSION_ITEM_INT defines its x/y
+("PARAM5 / local: x position in meters * 1e4, global: latitude in degrees * 10^7", common.xml). The legacy
+float MISSION_ITEM carries degrees, metres or the raw PARAM5/6; :func:`item_from_message` converts it once,
+on arrival, with the same three scalings. Altitude ``z`` is in metres in the item's frame.
+
+Command, frame and mission-type names and validity come from pymavlink's generated MAVLink 2 ``ardupilotmega``
+dialect (which includes ``common``), never from a hand-typed table.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavlink_mission.frames import GLOBAL_FRAMES, MISSION_FRAME
+
+MAV_CMD = mavlink2.enums["MAV_CMD"]
+MAV_FRAME = mavlink2.enums["MAV_FRAME"]
+MAV_MISSION_TYPE = mavlink2.enums["MAV_MISSION_TYPE"]
+
+INT32_MIN = -(2**31)
+INT32_MAX = 2**31 - 1
+UINT16_MAX = 2**16 - 1
+
+
+class InvalidItemError(ValueError):
+    """A mission item field holds a value MAVLink cannot carry or does not define; ``field`` names it."""
+
+    def __init__(self, field_name: str, reason: str) -> None:
+        super().__init__(f"field '{field_name}': {reason}")
+        self.field = field_name
+        self.reason = reason
+
+
+def _enum_name(enum: dict, value: int) -> str | None:
+    """Name of ``value`` in a pymavlink enum, or None if the dialect does not define it."""
+    entry = enum.get(value)
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return None
+    return entry.name
+
+
+def command_name(command: int) -> str:
+    """MAV_CMD name of a command id (e.g. 16 -> 'MAV_CMD_NAV_WAYPOINT'); ValueError if MAVLink does not define it."""
+    name = _enum_name(MAV_CMD, command)
+    if name is None:
+        raise ValueError(f"unknown MAV_CMD {command}")
+    return name
+
+
+def frame_name(frame: int) -> str:
+    """MAV_FRAME name of a frame id (e.g. 3 -> 'MAV_FRAME_GLOBAL_RELATIVE_ALT'); ValueError if not a usable frame."""
+    name = _enum_name(MAV_FRAME, frame)
+    if name is None or "_RESERVED_" in name:
+        raise ValueError(f"unknown MAV_FRAME {frame}")
+    return name
+
+
+def is_known_command(command: int) -> bool:
+    """True if the MAVLink dialect defines this MAV_CMD id."""
+    return _enum_name(MAV_CMD, command) is not None
+
+
+def is_known_frame(frame: int) -> bool:
+    """True if the MAVLink dialect defines this MAV_FRAME id as a usable (not reserved) frame."""
+    name = _enum_name(MAV_FRAME, frame)
+    return name is not None and "_RESERVED_" not in name
+
+
+def position_decimals(frame: int) -> int:
+    """Decimal digits by which MISSION_ITEM_INT scales x/y in ``frame``: 7 (global, degE7), 4 (local, m*1e4) or 0."""
+    if frame in GLOBAL_FRAMES:
+        return 7
+    if frame == MISSION_FRAME:
+        return 0
+    return 4
+
+
+def encode_position(value: float, frame: int) -> int:
+    """File value of x/y (degrees, metres or a raw PARAM5/6) -> the MISSION_ITEM_INT integer for ``frame``.
+
+    Raises ValueError when the value is not finite, does not fit int32, or (MAV_FRAME_MISSION) is not an integer.
+    """
+    if not math.isfinite(value):
+        raise ValueError(f"{value!r} cannot be carried by MISSION_ITEM_INT (integer x/y)")
+    decimals = position_decimals(frame)
+    scaled = value * 10**decimals
+    encoded = int(round(scaled))
+    if decimals == 0 and encoded != scaled:
+        raise ValueError(f"{value!r} is not an integer; MAV_FRAME_MISSION items carry PARAM5/6 unscaled")
+    if not INT32_MIN <= encoded <= INT32_MAX:
+        raise ValueError(f"{value!r} does not fit MISSION_ITEM_INT's int32 after scaling by 1e{decimals}")
+    return encoded
+
+
+def decode_position(value: int, frame: int) -> float:
+    """MISSION_ITEM_INT x/y integer -> degrees (global), metres (local) or the raw PARAM5/6 (mission frame)."""
+    return value / 10 ** position_decimals(frame)
+
+
+def format_position(value: int, frame: int) -> str:
+    """Exact decimal text of a MISSION_ITEM_INT x/y integer in file units (e.g. 473978101 -> '47.3978101')."""
+    decimals = position_decimals(frame)
+    if decimals == 0:
+        return str(value)
+    whole, fraction = divmod(abs(value), 10**decimals)
+    sign = "-" if value < 0 else ""
+    return f"{sign}{whole}.{fraction:0{decimals}d}"
+
+
+def _nan_safe(value: object) -> object:
+    """Map NaN to a sentinel so that items holding NaN ("unset") parameters compare equal and hash alike."""
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    return value
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One mission item, field for field as MISSION_ITEM_INT (common.xml).
+
+    ``x``/``y`` are latitude/longitude in degE7 for global frames (local frames: metres * 1e4, as MAVLink
+    defines), ``z`` altitude in metres. ``mission_type`` is a MAV_MISSION_TYPE value.
+
+    Equality treats NaN parameters (MAVLink's "unset/default") as equal to each other.
+    """
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    mission_type: int = 0
+
+    def _key(self) -> tuple:
+        return tuple(_nan_safe(v) for v in astuple(self))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MissionItem):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    @property
+    def command_name(self) -> str:
+        """MAV_CMD name of this item's command."""
+        return command_name(self.command)
+
+    @property
+    def frame_name(self) -> str:
+        """MAV_FRAME name of this item's frame."""
+        return frame_name(self.frame)
+
+    @property
+    def is_global(self) -> bool:
+        """True if x/y are latitude/longitude (degE7)."""
+        return self.frame in GLOBAL_FRAMES
+
+    @property
+    def lat_deg(self) -> float:
+        """Latitude in degrees (global frames only)."""
+        self._require_global()
+        return self.x / 1e7
+
+    @property
+    def lon_deg(self) -> float:
+        """Longitude in degrees (global frames only)."""
+        self._require_global()
+        return self.y / 1e7
+
+    def _require_global(self) -> None:
+        if not self.is_global:
+            raise ValueError(f"item {self.seq} is in {self.frame_name}, not a global frame")
+
+
+def validate_item(item: MissionItem) -> None:
+    """Check every field of ``item`` against MAVLink; raise InvalidItemError naming the first bad field."""
+    if not 0 <= item.seq <= UINT16_MAX:
+        raise InvalidItemError("seq", f"{item.seq} is outside 0..{UINT16_MAX}")
+    if not is_known_frame(item.frame):
+        raise InvalidItemError("frame", f"unknown MAV_FRAME {item.frame}")
+    if not is_known_command(item.command):
+        raise InvalidItemError("command", f"unknown MAV_CMD {item.command}")
+    for name in ("current", "autocontinue"):
+        if getattr(item, name) not in (0, 1):
+            raise InvalidItemError(name, f"{getattr(item, name)} is not 0 or 1")
+    if _enum_name(MAV_MISSION_TYPE, item.mission_type) is None or item.mission_type == mavlink2.MAV_MISSION_TYPE_ALL:
+        raise InvalidItemError("mission_type", f"unknown MAV_MISSION_TYPE {item.mission_type}")
+    for name in ("param1", "param2", "param3", "param4", "z"):
+        if math.isinf(getattr(item, name)):
+            raise InvalidItemError(name, f"{getattr(item, name)} is not finite")
+    for name in ("x", "y"):
+        if not INT32_MIN <= getattr(item, name) <= INT32_MAX:
+            raise InvalidItemError(name, f"{getattr(item, name)} does not fit int32")
+    if item.is_global:
+        if abs(item.x) > 90 * 10**7:
+            raise InvalidItemError("x", f"latitude {format_position(item.x, item.frame)} is outside [-90, 90] degrees")
+        if abs(item.y) > 180 * 10**7:
+            raise InvalidItemError("y", f"longitude {format_position(item.y, item.frame)} is outside [-180, 180] degrees")
+
+
+def jump_target(item: MissionItem) -> int:
+    """The seq a MAV_CMD_DO_JUMP item jumps to (its param1); ValueError if that is not a whole number >= 0."""
+    target = item.param1
+    if not math.isfinite(target) or target != int(target) or target < 0:
+        raise ValueError(f"DO_JUMP target {target!r} is not a sequence number")
+    return int(target)
+
+
+def legacy_position_to_int(value: float, frame: int) -> int:
+    """A legacy float MISSION_ITEM x/y (degrees, metres or a raw PARAM5/6) as the MISSION_ITEM_INT integer.
+
+    Rounded to the nearest integer after the frame's scaling (1e7, 1e4 or 1, see :func:`position_decimals`).
+    """
+    return int(round(float(value) * 10 ** position_decimals(frame)))
+
+
+def item_from_message(msg) -> MissionItem:
+    """The item a received MISSION_ITEM_INT (or legacy float MISSION_ITEM) carries; ``current`` as sent."""
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM":
+        x, y = legacy_position_to_int(x, msg.frame), legacy_position_to_int(y, msg.frame)
+    return MissionItem(seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command), current=int(msg.current),
+                       autocontinue=int(msg.autocontinue), param1=float(msg.param1), param2=float(msg.param2),
+                       param3=float(msg.param3), param4=float(msg.param4), x=int(x), y=int(y), z=float(msg.z),
+                       mission_type=int(getattr(msg, "mission_type", 0) or 0))
+
+
+def item_to_message(item: MissionItem, target_system: int, target_component: int
+                    ) -> mavlink2.MAVLink_mission_item_int_message:
+    """The MISSION_ITEM_INT that sends ``item`` to (target_system, target_component)."""
+    return mavlink2.MAVLink_mission_item_int_message(
+        target_system, target_component, item.seq, item.frame, item.command, item.current, item.autocontinue,
+        item.param1, item.param2, item.param3, item.param4, int(item.x), int(item.y), item.z, item.mission_type)

@@ -1,0 +1,158 @@
+"""Flight metrics and launch detection on synthetic tracks with known answers (no network)."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gcs_planner.flight.errors import FlightError
+from gcs_planner.flight.metrics import (
+    accel_from_roll,
+    accel_from_track,
+    closest_approach,
+    distances_to_polyline,
+    ENERGY_FROM_ATTITUDE,
+    flight_metrics,
+    PlannedFlight,
+    PlannedPath,
+    trapezoid_energy,
+)
+from gcs_planner.flight.recording import FlightEvent, FlightLog, launch_time
+from mavlink_mission.geodesy import EnuOrigin
+
+
+
+# ------------------------------------------------------------------------------------------- synthetic
+
+
+def straight_log(offset_m: float = 2.0, speed: float = 30.0, rate_hz: float = 10.0, duration: float = 10.0,
+                 t_boot: float = 5.0, roll: float = 0.0) -> FlightLog:
+    """A vehicle still at (0, offset) until t_boot, then flying east along y = offset at ``speed``."""
+    still = np.arange(0.0, t_boot, 1.0 / rate_hz)
+    # first moving sample 0.04 s after the launch instant (between two samples)
+    moving = t_boot + 0.04 + np.arange(0.0, duration, 1.0 / rate_hz)
+    t = np.concatenate([still, moving])
+    x = np.concatenate([np.zeros_like(still), speed * (moving - t_boot)])
+    pos = np.column_stack([x, np.full_like(t, offset_m), np.zeros_like(t)])
+    vel = np.column_stack([np.concatenate([np.zeros_like(still), np.full_like(moving, speed)]), np.zeros_like(t)])
+    return FlightLog(
+        origin=EnuOrigin(0.0, 0.0, 0.0), position_time_s=t, position_enu_m=pos, ground_velocity_m_s=vel,
+        attitude_time_s=t, roll_rad=np.full_like(t, roll), airspeed_time_s=t, airspeed_m_s=np.full_like(t, speed),
+        reached=(), current=(), launch_time_s=launch_time(t, pos[:, :2], vel), complete=True,
+        end_reason="mission complete", wall_time_s=0.1, messages=len(t),
+    )
+
+
+def straight_plan(waypoints_x=(60.0, 150.0, 240.0), speed: float = 30.0) -> PlannedFlight:
+    wps = np.array([[x, 0.0] for x in waypoints_x])
+    path = np.array([[0.0, 0.0], [waypoints_x[-1], 0.0]])
+    return PlannedFlight(
+        label="synthetic", waypoint_seqs=tuple(range(len(wps))), item_seqs=tuple(range(len(wps))),
+        waypoints_enu_m=wps, planned_arrival_s=wps[:, 0] / speed,
+        runs=(PlannedPath(path, path[:, 0] / speed, tuple(range(len(wps)))),), planned_energy=0.0,
+    )
+
+
+def test_closest_approach_interpolates_between_samples():
+    track = np.array([[0.0, 2.0], [10.0, 2.0], [20.0, 2.0]])
+    miss, t, i = closest_approach(track, np.array([0.0, 1.0, 2.0]), np.array([13.0, 0.0]))
+    assert miss == pytest.approx(2.0)
+    assert t == pytest.approx(1.3)
+    assert i == 1
+
+
+def test_closest_approach_of_a_point_beyond_the_track_is_its_end():
+    miss, t, _ = closest_approach(np.array([[0.0, 0.0], [3.0, 4.0]]), np.array([0.0, 1.0]), np.array([6.0, 8.0]))
+    assert (miss, t) == (pytest.approx(5.0), pytest.approx(1.0))
+
+
+def test_distances_to_polyline():
+    line = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]])
+    points = np.array([[50.0, 2.0], [103.0, 50.0], [-3.0, -4.0], [110.0, 110.0]])
+    np.testing.assert_allclose(distances_to_polyline(points, line, chunk=2),
+                               [2.0, 3.0, 5.0, math.hypot(10.0, 10.0)])
+
+
+def test_launch_time_is_moved_back_to_the_last_stationary_sample():
+    log = straight_log()
+    assert log.launch_time_s == pytest.approx(5.0, abs=1e-9)
+
+
+def test_launch_time_already_moving_and_never_moving():
+    t = np.array([1.0, 1.1])
+    assert launch_time(t, np.zeros((2, 2)), np.array([[30.0, 0.0], [30.0, 0.0]])) == 1.0
+    assert math.isnan(launch_time(t, np.zeros((2, 2)), np.zeros((2, 2))))
+
+
+def test_metrics_of_a_straight_track_offset_by_2_m():
+    report = flight_metrics(straight_plan(), straight_log(offset_m=2.0))
+    assert [w.miss_m for w in report.waypoints] == pytest.approx([2.0, 2.0, 2.0])
+    # flown exactly on schedule: the arrival times equal the plan to the interpolation's precision
+    assert [w.arrival_error_s for w in report.waypoints] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+    assert report.cross_track_rms_m == pytest.approx(2.0)
+    assert report.cross_track_max_m == pytest.approx(2.0)
+    assert report.flown_total_time_s == pytest.approx(8.0)
+    assert report.flown_energy == pytest.approx(0.0)
+    assert report.energy_source == ENERGY_FROM_ATTITUDE
+    json.dumps(report.to_dict())
+
+
+def test_late_flight_shows_as_arrival_error():
+    log = straight_log(speed=25.0)
+    report = flight_metrics(straight_plan(speed=30.0), log)
+    assert [w.arrival_error_s for w in report.waypoints] == pytest.approx([60 / 25 - 2, 150 / 25 - 5, 240 / 25 - 8])
+
+
+def test_energy_of_a_constant_bank():
+    roll = math.radians(30.0)
+    report = flight_metrics(straight_plan(), straight_log(roll=roll))
+    a = 9.80665 * math.tan(roll)
+    assert report.flown_energy == pytest.approx(0.5 * a * a * 8.0, rel=1e-9)
+
+
+def test_accelerations_from_roll_and_from_a_circular_track():
+    assert accel_from_roll(np.array([math.atan(1.0)]))[0] == pytest.approx(9.80665)
+    speed, radius = 30.0, 60.0
+    t = np.arange(0.0, 10.0, 0.1)
+    course = math.pi / 2 + speed / radius * t
+    vel = speed * np.column_stack([np.cos(course), np.sin(course)])
+    np.testing.assert_allclose(accel_from_track(t, vel), speed**2 / radius, rtol=1e-9)
+    assert trapezoid_energy(t, np.full_like(t, 2.0), 1.05, 3.05) == pytest.approx(0.5 * 4.0 * 2.0)
+
+
+def test_reached_report_bounds_the_search_to_the_first_pass():
+    """A track that comes back closer later (a loop) is measured at the pass the vehicle reported."""
+    t = np.arange(0.0, 20.0, 0.1)
+    x = np.where(t < 10.0, 30.0 * t, 300.0 - 30.0 * (t - 10.0))
+    y = np.where(t < 10.0, 3.0, 1.0)
+    pos = np.column_stack([x, y, np.zeros_like(t)])
+    vel = np.column_stack([np.gradient(x, t), np.zeros_like(t)])
+    base = straight_log()
+    log = FlightLog(origin=base.origin, position_time_s=t, position_enu_m=pos, ground_velocity_m_s=vel,
+                    attitude_time_s=t, roll_rad=np.zeros_like(t), airspeed_time_s=t,
+                    airspeed_m_s=np.full_like(t, 30.0), reached=(FlightEvent(1.9, 0),), current=(),
+                    launch_time_s=0.0, complete=True, end_reason="", wall_time_s=0.0, messages=0)
+    report = flight_metrics(straight_plan(waypoints_x=(60.0,)), log)
+    assert report.waypoints[0].miss_m == pytest.approx(3.0)
+    assert report.waypoints[0].flown_arrival_s == pytest.approx(2.0)
+
+
+def test_a_log_without_launch_is_refused():
+    log = straight_log(duration=0.0)
+    with pytest.raises(FlightError, match="never moved"):
+        flight_metrics(straight_plan(), log)
+
+
+def test_run_window_starts_when_the_vehicle_reports_the_runs_first_item():
+    """Energy and cross-track count only while the vehicle flies the run (here: from t = 7 s, item 3)."""
+    base = straight_log(roll=math.radians(20.0))
+    log = FlightLog(**{**base.__dict__, "current": (FlightEvent(1.0, 0), FlightEvent(7.0, 3), FlightEvent(9.0, 4))})
+    plan = straight_plan()
+    plan = PlannedFlight(**{**plan.__dict__, "runs": (PlannedPath(**{**plan.runs[0].__dict__, "first_item_seq": 3}),)})
+    a = 9.80665 * math.tan(math.radians(20.0))
+    report = flight_metrics(plan, log)
+    assert report.flown_energy == pytest.approx(0.5 * a * a * (13.0 - 7.0))
+    plan0 = PlannedFlight(**{**plan.__dict__, "runs": (PlannedPath(**{**plan.runs[0].__dict__, "first_item_seq": 0}),)})
+    assert flight_metrics(plan0, log).flown_energy == pytest.approx(0.5 * a * a * 8.0)

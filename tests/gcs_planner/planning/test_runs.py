@@ -1,0 +1,238 @@
+"""Mission -> WaypointProblem: runs, start states, exact targets, speeds, time bounds, refusals."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as m2
+
+from mavlink_mission.geodesy import EnuOrigin
+from gcs_planner.missions import Mission
+from mavlink_mission.item import MissionItem
+from gcs_planner.missions import read_mission
+from gcs_planner.planning import PlanningError
+from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy, xy_to_geodetic
+from gcs_planner.planning.runs import MIN_SEPARATION_M, route_mission, speeds_in_effect, TIME_MARGIN_S
+from gcs_planner.planning import plan_mission, solve_run
+import solver as solver_package
+from solver import solve
+from locations import REAL_MISSIONS
+from gcs_planner.planning import PlanningOptions, VehicleStart
+
+REAL = REAL_MISSIONS
+CMAC = "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
+CIRCUIT = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
+SPEEDS = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
+PX4_FW = "PX4_PX4-Autopilot__test_mavsdk_tests_fw_mission.plan"
+HOME = EnuOrigin(47.397742, 8.545594, 488.0)
+
+
+def real(name):
+    path = REAL / name
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    return read_mission(path)
+
+
+def home_item(origin=HOME):
+    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=m2.MAV_CMD_NAV_WAYPOINT,
+                       x=round(origin.lat_deg * 1e7), y=round(origin.lon_deg * 1e7), z=origin.alt_m)
+
+
+def waypoint_at(seq, east, north, alt=50.0, command=m2.MAV_CMD_NAV_WAYPOINT, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT):
+    lat, lon = xy_to_geodetic(np.array([east], float), np.array([north], float), HOME)
+    return MissionItem(seq=seq, frame=frame, command=command, x=round(float(lat[0]) * 1e7),
+                       y=round(float(lon[0]) * 1e7), z=alt)
+
+
+def do_item(seq, command, p1=0.0, p2=0.0, p3=0.0):
+    return MissionItem(seq=seq, frame=m2.MAV_FRAME_MISSION, command=command, param1=p1, param2=p2, param3=p3)
+
+
+def mission_of(items, **kw):
+    items = [item.__class__(**{**item.__dict__, "seq": i}) for i, item in enumerate(items)]
+    return Mission(items=items, home=home_item(), **kw)
+
+
+def test_enu_round_trip_is_exact_to_micrometres():
+    east = np.array([0.0, 1234.5, -8000.0, 15.0])
+    north = np.array([0.0, -333.0, 6000.0, 9000.0])
+    lat, lon = xy_to_geodetic(east, north, HOME)
+    back = np.array([geodetic_to_xy(a, b, HOME) for a, b in zip(lat, lon)])
+    assert np.max(np.abs(back - np.column_stack([east, north]))) < 1e-5
+
+
+def test_circuit_is_one_run_after_the_takeoff_climb_out_with_exact_target():
+    mission = real(CIRCUIT)
+    (run,) = route_mission(mission).runs
+    assert run.waypoint_items == (1, 2, 3, 4, 5)
+    # TAKEOFF (0) to 80 m without a position: climb out from home toward the first waypoint (no course known)
+    # at 30 m/s for 80 m / 5 m/s = 16 s, 480 m; the run starts there, on that course
+    assert mission.items[0].command == m2.MAV_CMD_NAV_TAKEOFF and mission.items[0].z == 80.0
+    assert run.start_item == 0 and "climb-out" in run.start_label
+    p = run.problem
+    origin = run.origin
+    assert (origin.lat_deg, origin.lon_deg) == (mission.home.x / 1e7, mission.home.y / 1e7)
+    first = item_xy(mission.items[1], origin)
+    course = math.atan2(first[1], first[0])
+    assert p.start == pytest.approx((480.0 * math.cos(course), 480.0 * math.sin(course), course), abs=1e-6)
+    # the target is the last waypoint, appended as an exact waypoint; the soft target lies beyond it
+    target = item_xy(mission.items[5], origin)
+    assert p.waypoints[-1] == pytest.approx(target)
+    last_leg = math.atan2(target[1] - p.waypoints[-2][1], target[0] - p.waypoints[-2][0])
+    assert p.target[2] == pytest.approx(last_leg)
+    assert math.dist(p.target[:2], target) == pytest.approx(run.extension_m)
+    solution = solve_run(run)
+    node = solution.states[run.last_waypoint_node, :2]
+    assert math.dist(node, target) < 0.01
+    assert solution.waypoint_errors_m.max() < 0.01
+
+
+def test_time_bounds_and_node_spacing_from_geometry():
+    run = route_mission(real(CIRCUIT)).runs[0]
+    p = run.problem
+    ends = p.segment_endpoints
+    straight = np.hypot(*np.diff(ends, axis=0).T) / p.speed_m_s
+    bounds = p.time_bounds
+    assert bounds[:, 0] == pytest.approx(straight)
+    full_turn = 2 * math.pi * p.speed_m_s / p.accel_limit_m_s2
+    assert bounds[:, 1] == pytest.approx(straight + full_turn + TIME_MARGIN_S)
+    assert np.all(p.time_guess / p.nodes_per_segment <= 0.1 + 1e-12)
+    assert p.time_guess.max() / p.nodes_per_segment > 0.09  # not needlessly fine either
+
+
+def test_do_jump_and_land_start_split_runs():
+    mission = real(CMAC)
+    runs = route_mission(mission).runs
+    assert [r.waypoint_items for r in runs] == [(1, 2, 3, 4), (7, 8, 9)]
+    assert runs[0].start_item == 0  # the takeoff position
+    assert runs[1].start_item == 4  # after the DO_JUMP loop the vehicle continues from item 4
+    # continuing after a split: the start course is the previous run's final course
+    assert runs[1].problem.start[2] == pytest.approx(runs[0].problem.target[2])
+
+
+def test_speeds_from_do_change_speed_items():
+    mission = real(SPEEDS)
+    # the vehicle's airspeed range is given wide here: every speed the mission asks for is planned as asked
+    runs = route_mission(mission, PlanningOptions(airspeed_range_m_s=(5.0, 50.0))).runs
+    assert [(r.waypoint_items, r.speed_m_s) for r in runs] == [
+        ((0,), 30.0), ((2,), 10.0), ((4,), 20.0), ((6, 7), 15.0)]
+    assert runs[1].speed_source == "DO_CHANGE_SPEED item 1"
+    assert all(r.problem.speed_m_s == r.speed_m_s for r in runs)
+
+
+def test_speeds_the_vehicle_cannot_hold_are_planned_at_its_limit_and_said_so():
+    runs = route_mission(real(SPEEDS)).runs  # the SwitchBlade-class default: 15-45 m/s
+    assert [r.speed_m_s for r in runs] == [30.0, 15.0, 20.0, 15.0]
+    assert runs[1].speed_source == "DO_CHANGE_SPEED item 1 asks 10 m/s, raised to the vehicle's minimum airspeed"
+    assert runs[2].speed_source == "DO_CHANGE_SPEED item 3"
+    assert speeds_in_effect(real(SPEEDS))[2] == 15.0  # toward item 2, after the 10 m/s request
+    fast = route_mission(real(SPEEDS), PlanningOptions(speed_m_s=60.0)).runs[0]
+    assert fast.speed_m_s == 45.0 and "lowered to the vehicle's maximum airspeed" in fast.speed_source
+    with pytest.raises(PlanningError, match="airspeed range"):
+        route_mission(real(SPEEDS), PlanningOptions(airspeed_range_m_s=(20.0, 10.0))).runs
+
+
+def test_speed_from_cruise_speed_and_override():
+    mission = real(PX4_FW)
+    assert mission.cruise_speed == 12
+    (run,) = route_mission(mission, PlanningOptions(airspeed_range_m_s=(10.0, 45.0))).runs
+    assert run.speed_m_s == 12.0 and run.speed_source == "mission cruise speed"
+    (run,) = route_mission(mission).runs  # 12 m/s is below a SwitchBlade-class minimum
+    assert run.speed_m_s == 15.0 and run.speed_source == "mission cruise speed asks 12 m/s, raised to the " \
+        "vehicle's minimum airspeed"
+    (run,) = route_mission(mission, PlanningOptions(speed_m_s=22.0)).runs
+    assert run.speed_m_s == 22.0
+    plain = mission_of([waypoint_at(0, 300, 0), waypoint_at(0, 600, 200)])
+    assert route_mission(plain).runs[0].speed_m_s == 30.0
+
+
+def test_vehicle_position_and_course_replace_home():
+    mission = mission_of([waypoint_at(0, 300, 300), waypoint_at(0, 600, 300)])
+    lat, lon = xy_to_geodetic(np.array([-200.0]), np.array([50.0]), HOME)
+    (run,) = route_mission(mission, PlanningOptions(), VehicleStart(position_deg=(float(lat[0]), float(lon[0])), course_rad=math.pi / 2)).runs
+    assert run.start_label == "vehicle position"
+    assert run.problem.start == pytest.approx((-200.0, 50.0, math.pi / 2), abs=1e-6)
+    assert run.start_alt_m is None  # unknown: the first leg holds the first waypoint's altitude
+    assert solve_run(run).waypoint_errors_m.max() < 0.01
+
+
+def test_takeoff_climbs_out_on_the_known_course():
+    """The vehicle's course (nose east on the ground) sets the climb-out direction, not the first waypoint."""
+    takeoff = MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m2.MAV_CMD_NAV_TAKEOFF, z=60.0)
+    mission = mission_of([takeoff, waypoint_at(1, 0, 800), waypoint_at(2, 600, 800)])
+    (run,) = route_mission(mission, PlanningOptions(climb_rate_m_s=4.0), VehicleStart(course_rad=0.0)).runs
+    assert run.problem.start == pytest.approx((30.0 * 60.0 / 4.0, 0.0, 0.0), abs=0.01)
+    plan = plan_mission(mission, PlanningOptions(climb_rate_m_s=4.0), start=VehicleStart(course_rad=0.0))
+    first = plan.timed.schedule[plan.timed.new_seq[1]]
+    assert first.planned_time_s > 15.0  # the 15 s climb-out comes first
+    assert plan.timed.schedule[plan.timed.new_seq[0]].planned_time_s == pytest.approx(15.0)
+
+
+def test_takeoff_and_loiter_start_runs_at_their_positions():
+    mission = mission_of([
+        waypoint_at(0, 100, 0, command=m2.MAV_CMD_NAV_TAKEOFF),
+        waypoint_at(0, 400, 100), waypoint_at(0, 700, 0),
+        waypoint_at(0, 900, 300, command=m2.MAV_CMD_NAV_LOITER_TIME),
+        waypoint_at(0, 600, 600), waypoint_at(0, 300, 500),
+        waypoint_at(0, 0, 0, alt=0.0, command=m2.MAV_CMD_NAV_LAND),
+    ])
+    runs = route_mission(mission).runs
+    assert [(r.waypoint_items, r.start_item) for r in runs] == [((1, 2), 0), ((4, 5), 3)]
+    assert runs[1].problem.start[:2] == pytest.approx((900.0, 300.0), abs=0.01)  # degE7 rounding
+    assert runs[0].start_alt_m == 50.0  # the takeoff altitude, same frame
+
+
+def test_mission_without_waypoints_has_no_runs():
+    mission = mission_of([waypoint_at(0, 100, 0, command=m2.MAV_CMD_NAV_TAKEOFF),
+                          waypoint_at(0, 0, 0, command=m2.MAV_CMD_NAV_LAND)])
+    assert route_mission(mission).runs == ()
+
+
+def test_close_waypoints_are_refused_naming_both_items():
+    mission = mission_of([waypoint_at(0, 300, 0), waypoint_at(0, 300.4, 0.2), waypoint_at(0, 600, 100)])
+    with pytest.raises(PlanningError) as info:
+        route_mission(mission).runs
+    assert info.value.items == (0, 1)
+    assert "item 0 and item 1" in str(info.value) and f"{MIN_SEPARATION_M:g} m" in str(info.value)
+
+
+def test_first_waypoint_on_home_is_refused():
+    mission = mission_of([waypoint_at(0, 0.3, 0), waypoint_at(0, 300, 0)])
+    with pytest.raises(PlanningError, match="home and item 0 are 0.30 m apart"):
+        route_mission(mission).runs
+
+
+def test_local_frame_waypoint_is_refused():
+    item = MissionItem(seq=0, frame=m2.MAV_FRAME_LOCAL_NED, command=m2.MAV_CMD_NAV_WAYPOINT, x=1000, y=0, z=-50)
+    with pytest.raises(PlanningError, match="item 0: NAV_WAYPOINT in MAV_FRAME_LOCAL_NED"):
+        route_mission(Mission(items=[item], home=home_item())).runs
+
+
+def test_unconverged_solve_is_a_planning_error(monkeypatch):
+    mission = mission_of([waypoint_at(0, 300, 0), waypoint_at(0, 600, 100)])
+    (run,) = route_mission(mission).runs
+    real_solution = solve(run.problem)
+    monkeypatch.setattr(solver_package, "solve", lambda *a, **k: real_solution.__class__(
+        **{**real_solution.__dict__, "converged": False, "status": "iteration limit reached"}))
+    with pytest.raises(PlanningError, match=r"items 0, 1 \(from home\): .*iteration limit reached"):
+        plan_mission(mission)
+
+
+def test_waypoint_inside_the_turn_circle_is_refused_clearly():
+    # 3 m abeam of a vehicle flying east at 30 m/s (turn radius 30 m): no loop fits the full-turn time bound
+    mission = mission_of([waypoint_at(0, 0, 3), waypoint_at(0, 300, 3)])
+    with pytest.raises(PlanningError, match="no feasible turn-limited path") as info:
+        plan_mission(mission, start=VehicleStart(course_rad=0.0))
+    assert info.value.items == (0, 1)
+
+
+def test_a_takeoff_placed_at_home_climbs_out_at_the_vehicles_own_cruise_speed():
+    """QGroundControl puts the takeoff where the vehicle stands; the vehicle flies its own cruise speed (30 m/s)
+    until the run's speed item, whatever the .plan's cruiseSpeed (15 m/s here) says."""
+    mission = mission_of([waypoint_at(0, 0, 0, alt=50.0, command=m2.MAV_CMD_NAV_TAKEOFF),
+                          waypoint_at(1, 0, 800), waypoint_at(2, 600, 800)])
+    mission.cruise_speed = 15.0
+    (run,) = route_mission(mission, PlanningOptions(), VehicleStart(course_rad=0.0)).runs
+    assert run.speed_m_s == 15.0
+    assert run.problem.start == pytest.approx((30.0 * 50.0 / 5.0, 0.0, 0.0), abs=0.05)
