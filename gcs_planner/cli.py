@@ -19,6 +19,7 @@ vehicle's error, 2 bad command line, 3 a flight that did not complete in time, 1
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import json
 import math
@@ -285,6 +286,15 @@ def _solver_progress(out: TextIO):
     return bar, (None if bar.disable else callback)
 
 
+def _freeze_startup_objects() -> None:
+    """Move every object alive now (modules, the solver's loaded kernels) out of the cyclic garbage collector.
+
+    A command is a short-lived process; without this the interpreter's last collection walks numba's object graph
+    at exit, about 0.3 s of a 3 s main job (bench/main_job.py). Objects made later are collected as usual.
+    """
+    gc.freeze()
+
+
 def _warm_up(err: TextIO) -> None:
     from solver import warm_up
 
@@ -292,6 +302,7 @@ def _warm_up(err: TextIO) -> None:
     if seconds > 2.0 and err.isatty():  # a progress notice, shown like the bars: on a terminal only
         print(f"compiled the solver kernels in {seconds:.0f} s (once after installing; cached from now on)",
               file=err)
+    _freeze_startup_objects()
 
 
 def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -> MissionPlan:
@@ -489,24 +500,30 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
 
 
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """``fly``: plan, fly on the embedded simulated vehicle (or ``--connect``), print the table, write the report."""
-    from gcs_planner.flight import fly_mission, format_report
+    """``fly``: plan, print the plan, fly on the embedded simulated vehicle (or ``--connect``), print the table."""
+    def progress(message: str) -> None:  # shown like the progress bars: on a terminal only
+        if err.isatty():
+            print(f"  {message}", file=err, flush=True)
+
+    progress("loading the planner")
+    from gcs_planner.flight import fly_plan, format_flight_header, format_report, plan_flight
     from gcs_planner.viewer import finish, open_viewer_for
 
-    def progress(message: str) -> None:
-        print(f"  {message}", file=err, flush=True)
-
     key = _signing_key(args.signing_key_file)
+    vehicle = {"connect_url": args.connect, "speedup": args.speedup, "wind": args.wind}
+    flight = plan_flight(args.mission, planning_options(args), compare_as_drawn=args.compare_as_drawn,
+                         progress=progress, **vehicle)
+    _freeze_startup_objects()
+    print(format_flight_header(flight), file=out, flush=True)
     viewer = open_viewer_for(args.rerun)
     try:
-        result = fly_mission(args.mission, planning_options(args), connect_url=args.connect, speedup=args.speedup,
-                             wind=args.wind, signing_key=key, compare_as_drawn=args.compare_as_drawn,
-                             connect_timeout_s=args.timeout, progress=progress, viewer=viewer)
+        result = fly_plan(flight, signing_key=key, connect_timeout_s=args.timeout, progress=progress, viewer=viewer,
+                          **vehicle)
     except BaseException:
         viewer.close()
         raise
     finish(viewer)
-    print(format_report(result), file=out)
+    print(format_report(result, header=False), file=out)
     if args.report:
         try:
             Path(args.report).write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")

@@ -22,10 +22,11 @@ from __future__ import annotations
 import json
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -36,7 +37,11 @@ from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, p
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
 
-__all__ = ["FlightRun", "FlyResult", "PlanSummary", "as_drawn_plan", "fly_mission", "optimized_plan"]
+if TYPE_CHECKING:
+    from gcs_planner.planning import MissionPlan
+
+__all__ = ["FlightPlan", "FlightRun", "FlyResult", "PlanSummary", "as_drawn_plan", "fly_mission", "fly_plan",
+           "optimized_plan", "plan_flight"]
 
 Progress = Callable[[str], None]
 
@@ -270,24 +275,40 @@ def _timeout_s(planned_s: float, speedup: float) -> float:
     return budget / rate + 10.0
 
 
-def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
-                connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
-                signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
-                launch_heading_rad: float = 0.0, timeout_s: float | None = None, connect_timeout_s: float = 10.0,
-                progress: Progress | None = None, viewer=None) -> FlyResult:
-    """Plan ``mission_path`` with ``options``, fly it and measure it (see the module docstring).
+@dataclass(frozen=True)
+class FlightPlan:
+    """Everything decided before the vehicle moves: the plan, what each flight is measured against, the vehicle.
 
-    ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
-    mission's home with ``speedup``, ``wind``, ``seed`` and ``launch_heading_rad`` (CCW from east).
-    ``timeout_s``: wall-clock bound of each flight (default from the planned duration and the speedup).
-    ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
-    ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
-    telemetry, live (the as-drawn flight is not logged: one flight per recording).
-    Raises a WayfinderError (MissionFileError, PlanningError, LinkError) for what cannot be done.
+    Attributes:
+        mission_path: the mission file.
+        plan: the MissionPlan (route, solutions, timed mission).
+        summary: how it was planned (printed before the flight).
+        home: where the embedded vehicle starts (the mission's home), or the plan's origin for a connected one.
+        optimized: what the optimized flight is measured against.
+        as_drawn: what the mission as drawn is measured against, None unless compared.
+        vehicle: the vehicle in words ("embedded simulated vehicle, speedup 20x, ...").
+    """
+
+    mission_path: str
+    plan: "MissionPlan"
+    summary: PlanSummary
+    home: EnuOrigin
+    optimized: PlannedFlight
+    as_drawn: PlannedFlight | None
+    vehicle: str
+
+
+def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
+                connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM, seed: int = 0,
+                launch_heading_rad: float = 0.0, compare_as_drawn: bool = False,
+                progress: Progress | None = None) -> FlightPlan:
+    """Read and plan ``mission_path`` for a flight (the first half of ``fly_mission``); nothing is sent yet.
+
+    With the embedded vehicle (no ``connect_url``) the plan starts from its launch state: home, course
+    ``launch_heading_rad`` (CCW from east). Raises a WayfinderError for what cannot be planned.
     """
     from solver import warm_up
 
-    started = time.monotonic()
     say = progress or (lambda _msg: None)
     mission = read_mission(mission_path)
     embedded = connect_url is None
@@ -298,46 +319,106 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     t0 = time.perf_counter()
     plan = plan_mission(mission, options, start=VehicleStart(course_rad=launch_heading_rad if embedded else None))
     solve_time = time.perf_counter() - t0
-    if viewer is not None:
-        viewer.log_mission_plan(plan)
     if not plan.runs:
         raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
-    origin = plan.runs[0].origin
-    radius = max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0
-    items = list(plan.timed.mission.items)
     optimized = optimized_plan(plan)
     summary = PlanSummary(
         runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,
         planned_time_s=optimized.planned_total_time_s, planned_energy=optimized.planned_energy,
-        timed_items=len(items), inserted_waypoints=plan.timed.inserted_waypoints, tolerance_m=options.tolerance_m,
-        anticipation_radius_m=radius, launch_heading_rad=launch_heading_rad if embedded else None,
+        timed_items=len(plan.timed.mission.items), inserted_waypoints=plan.timed.inserted_waypoints,
+        tolerance_m=options.tolerance_m,
+        anticipation_radius_m=max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0,
+        launch_heading_rad=launch_heading_rad if embedded else None,
     )
-    vehicle = _Vehicle(url=connect_url, home=home or origin, speedup=speedup, wind=wind, seed=seed,
-                       launch_heading_rad=launch_heading_rad, signing_key=signing_key,
-                       connect_timeout_s=connect_timeout_s)
-    bound = timeout_s if timeout_s is not None else _timeout_s(optimized.planned_total_time_s, speedup)
-    notes = []
     if embedded:
         description = f"embedded simulated vehicle, speedup {speedup:g}x, {wind.describe()}, seed {seed}"
     else:
         description = f"vehicle at {connect_url}"
-    drawn = None
-    drawn_plan = as_drawn_plan(plan) if compare_as_drawn else None
-    with ExitStack() as stack:
+    return FlightPlan(mission_path=str(mission_path), plan=plan, summary=summary, home=home or plan.runs[0].origin,
+                      optimized=optimized, as_drawn=as_drawn_plan(plan) if compare_as_drawn else None,
+                      vehicle=description)
+
+
+def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
+             signing_key: bytes | None = None, seed: int = 0, launch_heading_rad: float = 0.0,
+             timeout_s: float | None = None, connect_timeout_s: float = 10.0, progress: Progress | None = None,
+             viewer=None) -> FlyResult:
+    """Fly a FlightPlan (the second half of ``fly_mission``): upload, verify, arm, start, record, measure.
+
+    On the embedded vehicle the optimized flight and the mission as drawn fly at the same time, each on a fresh
+    vehicle of its own in its launch tube (they are measured in vehicle time, so the wall clock they share
+    does not matter); a connected vehicle flies them one after the other, as drawn by re-uploading.
+    """
+    started = time.monotonic()
+    say = progress or (lambda _msg: None)
+    plan, mission = flight.plan, flight.plan.mission
+    origin = plan.runs[0].origin
+    items = list(plan.timed.mission.items)
+    vehicle = _Vehicle(url=connect_url, home=flight.home, speedup=speedup, wind=wind, seed=seed,
+                       launch_heading_rad=launch_heading_rad, signing_key=signing_key,
+                       connect_timeout_s=connect_timeout_s)
+    bound = timeout_s if timeout_s is not None else _timeout_s(flight.optimized.planned_total_time_s, speedup)
+    if viewer is not None:
+        viewer.log_mission_plan(plan)
+
+    def optimized_flight(stack: ExitStack) -> tuple[Any, FlightRun]:
         link = vehicle.open(stack)
         hook = None if viewer is None else viewer.telemetry_hook(
             plan, seq_offset=1 if link.info.home_at_seq0 else 0, system_id=link.info.system_id,
             component_id=link.info.component_id)
-        flown = _fly_once(link, "optimized", items, mission.home, optimized, origin, bound, False, say, hook)
-        if drawn_plan is not None and not embedded:
-            notes.append("as drawn was flown by re-uploading to the connected vehicle: it starts where the "
-                         "optimized flight ended, not from the launch point")
-            drawn = _fly_once(link, "as drawn", list(mission.items), mission.home, drawn_plan, origin, bound, True,
-                              say)
-    if drawn_plan is not None and embedded:
-        with ExitStack() as stack:  # a fresh vehicle in its launch tube at home
-            link = vehicle.open(stack)
-            drawn = _fly_once(link, "as drawn", list(mission.items), mission.home, drawn_plan, origin, bound, False,
-                              say)
-    return FlyResult(mission_path=str(mission_path), home=home or origin, vehicle=description, planning=summary,
-                     optimized=flown, as_drawn=drawn, wall_time_s=time.monotonic() - started, notes=tuple(notes))
+        return link, _fly_once(link, "optimized", items, mission.home, flight.optimized, origin, bound, False, say,
+                               hook)
+
+    def drawn_flight(link, restart: bool) -> FlightRun:
+        return _fly_once(link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
+                         restart, say)
+
+    notes = []
+    drawn = None
+    if connect_url is not None:
+        with ExitStack() as stack:
+            link, flown = optimized_flight(stack)
+            if flight.as_drawn is not None:
+                notes.append("as drawn was flown by re-uploading to the connected vehicle: it starts where the "
+                             "optimized flight ended, not from the launch point")
+                drawn = drawn_flight(link, True)
+    elif flight.as_drawn is None:
+        with ExitStack() as stack:
+            _, flown = optimized_flight(stack)
+    else:
+        def fresh_drawn_flight() -> FlightRun:
+            with ExitStack() as stack:
+                return drawn_flight(vehicle.open(stack), False)
+
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="as-drawn") as pool:
+            pending = pool.submit(fresh_drawn_flight)
+            with ExitStack() as stack:
+                _, flown = optimized_flight(stack)
+            drawn = pending.result()
+    return FlyResult(mission_path=flight.mission_path, home=flight.home, vehicle=flight.vehicle,
+                     planning=flight.summary, optimized=flown, as_drawn=drawn,
+                     wall_time_s=time.monotonic() - started, notes=tuple(notes))
+
+
+def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
+                connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
+                signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
+                launch_heading_rad: float = 0.0, timeout_s: float | None = None, connect_timeout_s: float = 10.0,
+                progress: Progress | None = None, viewer=None) -> FlyResult:
+    """Plan ``mission_path`` with ``options``, fly it and measure it: ``plan_flight`` then ``fly_plan``.
+
+    ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
+    mission's home with ``speedup``, ``wind``, ``seed`` and ``launch_heading_rad`` (CCW from east).
+    ``timeout_s``: wall-clock bound of each flight (default from the planned duration and the speedup).
+    ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
+    ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
+    telemetry, live (the as-drawn flight is not logged: one flight per recording).
+    Raises a WayfinderError (MissionFileError, PlanningError, LinkError, FlightError) for what cannot be done.
+    """
+    started = time.monotonic()
+    flight = plan_flight(mission_path, options, connect_url=connect_url, speedup=speedup, wind=wind, seed=seed,
+                         launch_heading_rad=launch_heading_rad, compare_as_drawn=compare_as_drawn, progress=progress)
+    result = fly_plan(flight, connect_url=connect_url, speedup=speedup, wind=wind, signing_key=signing_key, seed=seed,
+                      launch_heading_rad=launch_heading_rad, timeout_s=timeout_s,
+                      connect_timeout_s=connect_timeout_s, progress=progress, viewer=viewer)
+    return replace(result, wall_time_s=time.monotonic() - started)

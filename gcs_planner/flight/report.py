@@ -3,27 +3,39 @@ from __future__ import annotations
 
 import math
 
-from gcs_planner.flight.closed_loop import FlyResult
+from gcs_planner.flight.closed_loop import FlightPlan, FlyResult
+from mavlink_mission.geodesy import EnuOrigin
 
 
 def _f(value: float, fmt: str) -> str:
     return format(value, fmt) if value is not None and math.isfinite(value) else "-"
 
 
-def format_report(result: FlyResult) -> str:
-    """The terminal table: per original waypoint miss and arrival times, then totals, optimized beside as drawn."""
-    opt = result.optimized.report
-    drawn = result.as_drawn.report if result.as_drawn is not None else None
-    p = result.planning
-    lines = [
-        f"mission  {result.mission_path}",
-        f"home     {result.home.lat_deg:.6f}, {result.home.lon_deg:.6f}, {result.home.alt_m:g} m",
-        f"vehicle  {result.vehicle}",
+def format_plan_header(mission_path: str, home: EnuOrigin, vehicle: str, p) -> str:
+    """The lines printed before the flight: mission, home, vehicle and how it was planned (a PlanSummary)."""
+    return "\n".join([
+        f"mission  {mission_path}",
+        f"home     {home.lat_deg:.6f}, {home.lon_deg:.6f}, {home.alt_m:g} m",
+        f"vehicle  {vehicle}",
         f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, planned in "
         f"{p.solve_time_s * 1e3:.1f} ms; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
         f"tolerance {p.tolerance_m:g} m, turn anticipation {p.anticipation_radius_m:g} m)",
-        "",
-    ]
+    ])
+
+
+def format_flight_header(flight: FlightPlan) -> str:
+    """``format_plan_header`` of a FlightPlan: what ``gcs-planner fly`` prints as soon as the plan is made."""
+    return format_plan_header(flight.mission_path, flight.home, flight.vehicle, flight.summary)
+
+
+def format_report(result: FlyResult, *, header: bool = True) -> str:
+    """The terminal table: per original waypoint miss and arrival times, then totals, optimized beside as drawn.
+
+    ``header``: start with ``format_plan_header`` (False when it was printed before the flight)."""
+    opt = result.optimized.report
+    drawn = result.as_drawn.report if result.as_drawn is not None else None
+    lines = [format_plan_header(result.mission_path, result.home, result.vehicle, result.planning)] if header else []
+    lines.append("")
     cols = "   miss m  planned s  flown s  error s"
     head = f"{'':>4} {'item':>4} |{'optimized':^38}|"
     sub = f"{'wp':>4} {'seq':>4} |{cols} |"

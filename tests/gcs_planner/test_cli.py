@@ -162,11 +162,11 @@ def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
 def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp_path):
     seen = []
 
-    def fake_fly(path, options, **kwargs):
+    def fake_plan(path, options, **kwargs):
         seen.append((path, options, kwargs))
         raise cli.CliError("stopped by the test")
 
-    monkeypatch.setattr("gcs_planner.flight.fly_mission", fake_fly)
+    monkeypatch.setattr("gcs_planner.flight.plan_flight", fake_plan)
     report = str(tmp_path / "r.json")
     code, _, err = run_cli(["fly", str(circuit), "--speedup", "50", "--wind", "5,-90", "--report", report,
                             "--compare-as-drawn", "--tolerance", "1.5", "--time-weight", "20"])
@@ -175,7 +175,7 @@ def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp
     assert path == str(circuit) and kwargs["connect_url"] is None and kwargs["speedup"] == 50.0
     assert kwargs["wind"] == Wind(5.0, 270.0) and kwargs["compare_as_drawn"] is True
     assert options == PlanningOptions(tolerance_m=1.5, time_weight=20.0)
-    assert kwargs["signing_key"] is None and not Path(report).exists()
+    assert not Path(report).exists()
     assert main(["fly", str(circuit), "--wind", "east"]) == 2
     with pytest.raises(argparse.ArgumentTypeError, match="SPEED,FROM_DEG"):
         parse_wind("5")

@@ -1,5 +1,6 @@
 """The production method against the independent IPOPT reference, and its contract."""
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -236,3 +237,33 @@ def test_bad_initial_controls_are_refused():
         solve(p, initial_controls=np.zeros(5))
     with pytest.raises(ValueError, match="method must be one of"):
         solve(p, method="newton")
+
+
+@pytest.mark.parametrize("method, options, message", [
+    ("cpddp", {"max_iterations": -1}, "max_iterations must be a positive integer"),
+    ("cpddp", {"max_iteration": 10}, "unknown option 'max_iteration' for method 'cpddp'; its options are: max_iterations"),
+    ("cpddp", {"tolerance": 0.0}, "tolerance must be a positive number"),
+    ("cpddp-paper", {"max_iterations": 0}, "max_iterations must be a positive integer"),
+    ("cddp", {"penalty_growth": 0.5}, "penalty_growth must be at least 1"),
+    ("cpddp-paper", {"globalize": True}, "unknown option 'globalize' for method 'cpddp-paper'"),
+    ("ipopt", {"max_iter": 2.5}, "max_iter must be a positive integer"),
+])
+def test_bad_options_raise_what_the_docstring_says(method, options, message):
+    from solver import SolverInputError
+
+    with pytest.raises(SolverInputError, match=re.escape(message)):
+        solve(scenario2(), method=method, **options)
+    assert issubclass(SolverInputError, ValueError)
+
+
+def test_cost_is_the_objective_including_the_time_term():
+    from solver.model import terminal_cost
+
+    base = scenario2()
+    weighted = dataclasses.replace(base, time_weight=50.0)
+    sol = solve(weighted)
+    energy = float(0.5 * weighted.control_weight * np.sum(sol.controls**2 * np.diff(sol.times)))
+    terminal = terminal_cost(sol.states[-1], weighted.target_array, weighted.terminal_weight)
+    assert sol.time_cost == pytest.approx(50.0 * sol.segment_times.sum())
+    assert sol.cost == pytest.approx(terminal + energy + sol.time_cost, rel=1e-12)
+    assert solve(base).time_cost == 0.0

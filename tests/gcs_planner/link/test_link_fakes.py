@@ -383,6 +383,9 @@ def test_proxy_drops_about_the_asked_fraction_each_way() -> None:
             front = int(proxy.url.rsplit(":", 1)[1])
             for i in range(400):
                 client.sendto(b"%d" % i, ("127.0.0.1", front))
+            deadline = time.monotonic() + 10.0  # the proxy thread may lag on a busy machine
+            while proxy.forwarded["up"] + proxy.dropped["up"] < 400 and time.monotonic() < deadline:
+                time.sleep(0.01)
             echo.settimeout(0.5)
             got = 0
             try:
