@@ -16,22 +16,10 @@ from gcs_planner.planning.runs import MIN_SEPARATION_M, route_mission, speeds_in
 from gcs_planner.planning import plan_mission, solve_run
 import solver as solver_package
 from solver import solve
-from locations import REAL_MISSIONS
+from locations import over_shape, own_or_real
 from gcs_planner.planning import PlanningOptions, VehicleStart
 
-REAL = REAL_MISSIONS
-CMAC = "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
-CIRCUIT = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
-SPEEDS = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
-PX4_FW = "PX4_PX4-Autopilot__test_mavsdk_tests_fw_mission.plan"
 HOME = EnuOrigin(47.397742, 8.545594, 488.0)
-
-
-def real(name):
-    path = REAL / name
-    if not path.is_file():
-        pytest.skip(f"{path} not present")
-    return read_mission(path)
 
 
 def home_item(origin=HOME):
@@ -62,8 +50,9 @@ def test_enu_round_trip_is_exact_to_micrometres():
     assert np.max(np.abs(back - np.column_stack([east, north]))) < 1e-5
 
 
-def test_circuit_is_one_run_after_the_takeoff_climb_out_with_exact_target():
-    mission = real(CIRCUIT)
+@over_shape("circuit")
+def test_circuit_is_one_run_after_the_takeoff_climb_out_with_exact_target(path):
+    mission = read_mission(path)
     (run,) = route_mission(mission).runs
     assert run.waypoint_items == (1, 2, 3, 4, 5)
     # TAKEOFF (0) to 80 m without a position: climb out from home toward the first waypoint (no course known)
@@ -88,8 +77,9 @@ def test_circuit_is_one_run_after_the_takeoff_climb_out_with_exact_target():
     assert solution.waypoint_errors_m.max() < 0.01
 
 
-def test_time_bounds_and_node_spacing_from_geometry():
-    run = route_mission(real(CIRCUIT)).runs[0]
+@over_shape("circuit")
+def test_time_bounds_and_node_spacing_from_geometry(path):
+    run = route_mission(read_mission(path)).runs[0]
     p = run.problem
     ends = p.segment_endpoints
     straight = np.hypot(*np.diff(ends, axis=0).T) / p.speed_m_s
@@ -101,45 +91,53 @@ def test_time_bounds_and_node_spacing_from_geometry():
     assert p.time_guess.max() / p.nodes_per_segment > 0.09  # not needlessly fine either
 
 
-def test_do_jump_and_land_start_split_runs():
-    mission = real(CMAC)
+@over_shape("do_jump")
+def test_do_jump_and_land_start_split_runs(path):
+    mission = read_mission(path)
     runs = route_mission(mission).runs
-    assert [r.waypoint_items for r in runs] == [(1, 2, 3, 4), (7, 8, 9)]
+    assert [r.waypoint_items for r in runs] == [(1, 2, 3, 4), own_or_real(path, own=(7, 8), real=(7, 8, 9))]
     assert runs[0].start_item == 0  # the takeoff position
     assert runs[1].start_item == 4  # after the DO_JUMP loop the vehicle continues from item 4
     # continuing after a split: the start course is the previous run's final course
     assert runs[1].problem.start[2] == pytest.approx(runs[0].problem.target[2])
 
 
-def test_speeds_from_do_change_speed_items():
-    mission = real(SPEEDS)
+@over_shape("speeds")
+def test_speeds_from_do_change_speed_items(path):
+    mission = read_mission(path)
     # the vehicle's airspeed range is given wide here: every speed the mission asks for is planned as asked
     runs = route_mission(mission, PlanningOptions(airspeed_range_m_s=(5.0, 50.0))).runs
-    assert [(r.waypoint_items, r.speed_m_s) for r in runs] == [
-        ((0,), 30.0), ((2,), 10.0), ((4,), 20.0), ((6, 7), 15.0)]
+    assert [(r.waypoint_items, r.speed_m_s) for r in runs] == own_or_real(
+        path, own=[((0,), 30.0), ((2, 3), 11.0), ((5,), 24.0), ((7, 8), 18.0)],
+        real=[((0,), 30.0), ((2,), 10.0), ((4,), 20.0), ((6, 7), 15.0)])
     assert runs[1].speed_source == "DO_CHANGE_SPEED item 1"
     assert all(r.problem.speed_m_s == r.speed_m_s for r in runs)
 
 
-def test_speeds_the_vehicle_cannot_hold_are_planned_at_its_limit_and_said_so():
-    runs = route_mission(real(SPEEDS)).runs  # the SwitchBlade-class default: 15-45 m/s
-    assert [r.speed_m_s for r in runs] == [30.0, 15.0, 20.0, 15.0]
-    assert runs[1].speed_source == "DO_CHANGE_SPEED item 1 asks 10 m/s, raised to the vehicle's minimum airspeed"
-    assert runs[2].speed_source == "DO_CHANGE_SPEED item 3"
-    assert speeds_in_effect(real(SPEEDS))[2] == 15.0  # toward item 2, after the 10 m/s request
-    fast = route_mission(real(SPEEDS), PlanningOptions(speed_m_s=60.0)).runs[0]
+@over_shape("speeds")
+def test_speeds_the_vehicle_cannot_hold_are_planned_at_its_limit_and_said_so(path):
+    mission = read_mission(path)
+    runs = route_mission(mission).runs  # the SwitchBlade-class default: 15-45 m/s
+    assert [r.speed_m_s for r in runs] == own_or_real(path, own=[30.0, 15.0, 24.0, 18.0], real=[30.0, 15.0, 20.0, 15.0])
+    asked = own_or_real(path, own=11, real=10)
+    assert runs[1].speed_source == f"DO_CHANGE_SPEED item 1 asks {asked} m/s, raised to the vehicle's minimum airspeed"
+    assert runs[2].speed_source == own_or_real(path, own="DO_CHANGE_SPEED item 4", real="DO_CHANGE_SPEED item 3")
+    assert speeds_in_effect(mission)[2] == 15.0  # toward item 2, after the request below the minimum
+    fast = route_mission(mission, PlanningOptions(speed_m_s=60.0)).runs[0]
     assert fast.speed_m_s == 45.0 and "lowered to the vehicle's maximum airspeed" in fast.speed_source
     with pytest.raises(PlanningError, match="airspeed range"):
-        route_mission(real(SPEEDS), PlanningOptions(airspeed_range_m_s=(20.0, 10.0))).runs
+        route_mission(mission, PlanningOptions(airspeed_range_m_s=(20.0, 10.0))).runs
 
 
-def test_speed_from_cruise_speed_and_override():
-    mission = real(PX4_FW)
-    assert mission.cruise_speed == 12
+@over_shape("px4_fixed_wing")
+def test_speed_from_cruise_speed_and_override(path):
+    mission = read_mission(path)
+    cruise = own_or_real(path, own=14, real=12)
+    assert mission.cruise_speed == cruise
     (run,) = route_mission(mission, PlanningOptions(airspeed_range_m_s=(10.0, 45.0))).runs
-    assert run.speed_m_s == 12.0 and run.speed_source == "mission cruise speed"
-    (run,) = route_mission(mission).runs  # 12 m/s is below a SwitchBlade-class minimum
-    assert run.speed_m_s == 15.0 and run.speed_source == "mission cruise speed asks 12 m/s, raised to the " \
+    assert run.speed_m_s == cruise and run.speed_source == "mission cruise speed"
+    (run,) = route_mission(mission).runs  # below a SwitchBlade-class minimum
+    assert run.speed_m_s == 15.0 and run.speed_source == f"mission cruise speed asks {cruise} m/s, raised to the " \
         "vehicle's minimum airspeed"
     (run,) = route_mission(mission, PlanningOptions(speed_m_s=22.0)).runs
     assert run.speed_m_s == 22.0

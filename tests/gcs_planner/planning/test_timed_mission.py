@@ -22,30 +22,20 @@ from gcs_planner.planning.timed_mission import (
     schedule_path,
     write_timed_mission,
 )
-from locations import REAL_MISSIONS
+from locations import ALL_FILES, file_id, over_shape, OWN_FILES, own_or_real
 from gcs_planner.planning import PlanningOptions
 
-REAL = REAL_MISSIONS
-CMAC = "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
-CIRCUIT = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
-SPEEDS = "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
-REAL_FILES = sorted(p.name for p in REAL.glob("*") if p.suffix in (".txt", ".plan", ".waypoints")) \
-    if REAL.is_dir() else []
-
-
-def real(name):
-    path = REAL / name
-    if not path.is_file():
-        pytest.skip(f"{path} not present")
-    return read_mission(path)
+NAV_POSITIONED = {m2.MAV_CMD_NAV_WAYPOINT, m2.MAV_CMD_NAV_SPLINE_WAYPOINT, m2.MAV_CMD_NAV_TAKEOFF,
+                  m2.MAV_CMD_NAV_LAND, m2.MAV_CMD_NAV_LOITER_UNLIM, m2.MAV_CMD_NAV_LOITER_TURNS,
+                  m2.MAV_CMD_NAV_LOITER_TIME, m2.MAV_CMD_NAV_LOITER_TO_ALT, m2.MAV_CMD_NAV_VTOL_TAKEOFF,
+                  m2.MAV_CMD_NAV_VTOL_LAND, m2.MAV_CMD_NAV_PAYLOAD_PLACE}
+"""Navigation commands whose position the vehicle flies to (MAVLink common.xml: x/y is latitude/longitude)."""
 
 
 @pytest.fixture(scope="module")
 def plans():
-    """Every real mission planned at the default tolerance (all of them plan)."""
-    if not REAL_FILES:
-        pytest.skip("real missions not present")
-    return {name: plan_mission(read_mission(REAL / name)) for name in REAL_FILES}
+    """Every mission, ours and the real ones when present, planned at the default tolerance (all of them plan)."""
+    return {file_id(path): plan_mission(read_mission(path)) for path in ALL_FILES}
 
 
 def run_polyline(plan, r):
@@ -62,13 +52,16 @@ def run_polyline(plan, r):
 
 
 @pytest.mark.parametrize("tolerance", [2.0, 0.5])
-def test_every_dense_point_is_within_tolerance_of_the_timed_polyline(tolerance):
-    for name in REAL_FILES:
-        plan = plan_mission(read_mission(REAL / name), PlanningOptions(tolerance_m=tolerance))
-        for r, (run, solution) in enumerate(zip(plan.runs, plan.solutions)):
-            dense = solution.states[:run.last_waypoint_node + 1, :2]
-            distances = polyline_distances(dense, run_polyline(plan, r))
-            assert distances.max() <= tolerance, (name, r, distances.max())
+@pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
+def test_every_dense_point_is_within_tolerance_of_the_timed_polyline(path, tolerance):
+    plan = plan_mission(read_mission(path), PlanningOptions(tolerance_m=tolerance))
+    assert plan.runs  # every example and real mission has at least one run to decimate
+    for r, (run, solution) in enumerate(zip(plan.runs, plan.solutions)):
+        dense = solution.states[:run.last_waypoint_node + 1, :2]
+        polyline = run_polyline(plan, r)
+        assert len(polyline) >= len(run.waypoint_items) + 1  # the start, then at least every waypoint
+        distances = polyline_distances(dense, polyline)
+        assert distances.max() <= tolerance, (path.name, r, distances.max())
 
 
 def test_decimation_is_curvature_adaptive():
@@ -85,8 +78,9 @@ def test_decimation_is_curvature_adaptive():
     assert len(douglas_peucker(path, 0.1)) > len(kept)
 
 
-def test_fewer_items_at_a_looser_tolerance():
-    mission = real(CIRCUIT)
+@over_shape("circuit")
+def test_fewer_items_at_a_looser_tolerance(path):
+    mission = read_mission(path)
     tight = plan_mission(mission, PlanningOptions(tolerance_m=0.5)).timed
     loose = plan_mission(mission, PlanningOptions(tolerance_m=5.0)).timed
     assert tight.inserted_waypoints > loose.inserted_waypoints > 0
@@ -110,8 +104,9 @@ def test_original_items_kept_exactly_in_order(plans):
         assert timed.mission.fence == plan.mission.fence and timed.mission.rally == plan.mission.rally
 
 
-def test_do_jump_target_remapped():
-    plan = plan_mission(real(CMAC))
+@over_shape("do_jump")
+def test_do_jump_target_remapped(path):
+    plan = plan_mission(read_mission(path))
     timed = plan.timed
     jump_old = next(i for i, it in enumerate(plan.mission.items) if it.command == m2.MAV_CMD_DO_JUMP)
     assert plan.mission.items[jump_old].param1 == 1
@@ -121,8 +116,9 @@ def test_do_jump_target_remapped():
     assert jump.param2 == plan.mission.items[jump_old].param2  # repeat count untouched
 
 
-def test_one_speed_item_at_the_start_of_each_run():
-    plan = plan_mission(real(SPEEDS))
+@over_shape("speeds")
+def test_one_speed_item_at_the_start_of_each_run(path):
+    plan = plan_mission(read_mission(path))
     timed = plan.timed
     inserted_speeds = [(seq, item) for seq, (item, row) in enumerate(zip(timed.mission.items, timed.schedule))
                        if row.original_seq is None and item.command == m2.MAV_CMD_DO_CHANGE_SPEED]
@@ -138,13 +134,15 @@ def test_one_speed_item_at_the_start_of_each_run():
 
 
 @pytest.mark.parametrize("anticipate_turns, radius_m", [(True, 30.0), (False, 0.0)])
-def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(anticipate_turns, radius_m):
+@over_shape("circuit")
+def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(path, anticipate_turns, radius_m):
     # turn anticipation: inserted waypoints accept at the turn radius V^2 / a = 30 m, else the default (0)
-    plan = plan_mission(real(CIRCUIT), PlanningOptions(anticipate_turns=anticipate_turns))
+    plan = plan_mission(read_mission(path), PlanningOptions(anticipate_turns=anticipate_turns))
     timed = plan.timed
     items = timed.mission.items
-    # leg into item 4 descends from 100 m (item 3) to 25 m (item 4)
-    assert (plan.mission.items[3].z, plan.mission.items[4].z) == (100.0, 25.0)
+    # leg into item 4 descends (ours: from 90 m to 35 m; the autotest circuit: from 100 m to 25 m)
+    high, low = own_or_real(path, own=(90.0, 35.0), real=(100.0, 25.0))
+    assert (plan.mission.items[3].z, plan.mission.items[4].z) == (high, low)
     a, b = timed.new_seq[3], timed.new_seq[4]
     inserted = items[a + 1:b]
     assert inserted and all(row.original_seq is None for row in timed.schedule[a + 1:b])
@@ -154,44 +152,166 @@ def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(a
     for i, item in ((3, items[a]), (4, items[b])):  # the originals keep their params (only seq is renumbered)
         assert dataclasses.replace(item, seq=i) == plan.mission.items[i]
     alts = [item.z for item in inserted]
-    assert all(25.0 < z < 100.0 for z in alts)
+    assert all(low < z < high for z in alts)
     assert alts == sorted(alts, reverse=True)
 
 
-def test_schedule_times_and_csv(plans, tmp_path):
+def _enu(item, origin):
+    return np.asarray(geodetic_to_xy(item.x / 1e7, item.y / 1e7, origin))
+
+
+def _arc_length(states, first, last):
+    """Length (m) of the dense path from node ``first`` to node ``last``."""
+    return float(np.sum(np.hypot(*np.diff(states[first:last + 1, :2], axis=0).T)))
+
+
+def independent_schedule(plan, climb_rate_m_s=5.0, airspeed_range=(15.0, 45.0), accel_m_s2=30.0):
+    """Planned time of every original item, computed here from the mission, the runs' dense paths and the
+    speeds, without the schedule: a run's items are reached after the dense path length / speed from the run's
+    start; between runs the vehicle flies straight at the speed in effect (a TAKEOFF at least climbs at
+    ``climb_rate_m_s``), stays at a loiter its time or turns, never leaves a LOITER_UNLIM; DO items happen when
+    the preceding navigation item is done. Also returns each run's start time."""
+    mission, origin = plan.mission, plan.route.origin
+    home = mission.home
+
+    def clamp(v):
+        return min(max(v, airspeed_range[0]), airspeed_range[1])
+
+    speed = clamp(mission.cruise_speed if mission.cruise_speed else 30.0)
+    where = {index: (r, j) for r, run in enumerate(plan.runs) for j, index in enumerate(run.waypoint_items)}
+    t, pos = 0.0, (np.zeros(2) if home is not None else None)
+    times, run_start = {}, {}
+    for i, item in enumerate(mission.items):
+        name = MAV_CMD_NAMES.get(item.command, "")
+        if t is None:
+            times[i] = None
+        elif i in where:
+            r, j = where[i]
+            run, solution = plan.runs[r], plan.solutions[r]
+            if j == 0:
+                run_start[r] = t
+                assert run.speed_m_s == speed, (i, run.speed_m_s, speed)
+            node = run.problem.waypoint_nodes[j]
+            t = times[i] = run_start[r] + _arc_length(solution.states, 0, node) / run.speed_m_s
+            pos = _enu(item, origin)
+        elif name.startswith("MAV_CMD_NAV_"):
+            if item.command in NAV_POSITIONED and item.is_global and (item.x, item.y) != (0, 0):
+                target = _enu(item, origin)
+            elif item.command == m2.MAV_CMD_NAV_RETURN_TO_LAUNCH and home is not None:
+                target = np.zeros(2)
+            else:
+                target = None
+            travel = float(np.hypot(*(target - pos))) / speed if target is not None and pos is not None else 0.0
+            climb = 0.0
+            if item.command == m2.MAV_CMD_NAV_TAKEOFF:
+                amsl = item.frame in (m2.MAV_FRAME_GLOBAL, m2.MAV_FRAME_GLOBAL_INT)
+                height = (item.z - home.z if home is not None else math.nan) if amsl else item.z  # unknown: 0 s
+                climb = max(height, 0.0) / climb_rate_m_s if math.isfinite(height) else 0.0
+            t = times[i] = t + max(travel, climb)
+            pos = target if target is not None else pos
+            if item.command == m2.MAV_CMD_NAV_LOITER_UNLIM:
+                t = None
+            elif item.command == m2.MAV_CMD_NAV_LOITER_TIME:
+                t += max(item.param1, 0.0)
+            elif item.command == m2.MAV_CMD_NAV_LOITER_TURNS:
+                radius = abs(item.param3) if item.param3 else speed**2 / accel_m_s2
+                t += abs(item.param1) * 2.0 * math.pi * radius / speed
+        else:
+            times[i] = t
+        if item.command == m2.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
+            speed = clamp(item.param2)
+    return times, run_start
+
+
+MAV_CMD_NAMES = {value: entry.name for value, entry in m2.enums["MAV_CMD"].items()}
+
+
+def test_schedule_times_are_path_length_over_speed_from_independent_run_starts(plans):
     for name, plan in plans.items():
         timed = plan.timed
-        assert [row.seq for row in timed.schedule] == list(range(len(timed.mission.items)))
-        times = [row.planned_time_s for row in timed.schedule if row.planned_time_s is not None]
+        rows = timed.schedule
+        assert [row.seq for row in rows] == list(range(len(timed.mission.items)))
+        expected, run_start = independent_schedule(plan)
+        for index, want in expected.items():
+            got = rows[timed.new_seq[index]].planned_time_s
+            if want is None:
+                assert got is None, (name, index)
+            else:
+                assert got == pytest.approx(want, abs=1e-6), (name, index, got, want)
+        # inside each run, every inserted waypoint is reached after the dense path length to its position / speed
+        for r, (run, solution) in enumerate(zip(plan.runs, plan.solutions)):
+            if r not in run_start:
+                continue
+            first = timed.new_seq[run.start_item] + 1 if run.start_item is not None else 0
+            last = timed.new_seq[run.target_item]
+            node = 0
+            for seq in range(first, last + 1):
+                item = timed.mission.items[seq]
+                if item.command != m2.MAV_CMD_NAV_WAYPOINT or rows[seq].original_seq is not None:
+                    continue
+                xy = _enu(item, run.origin)
+                window = solution.states[node:run.last_waypoint_node + 1, :2]
+                k = node + int(np.argmin(np.hypot(*(window - xy).T)))
+                assert math.dist(solution.states[k, :2], xy) < 0.02  # a dense node, to degE7 rounding
+                want = run_start[r] + _arc_length(solution.states, 0, k) / run.speed_m_s
+                assert rows[seq].planned_time_s == pytest.approx(want, abs=1e-6), (name, seq)
+                node = k
+        times = [row.planned_time_s for row in rows if row.planned_time_s is not None]
         assert times == sorted(times) and times[0] >= 0.0
+
+
+def test_straight_legs_bound_each_run_leg_from_below(plans):
+    """Nothing beats the straight line: each planned leg takes at least its chord / speed, at most that plus a
+    full turn and the margin (the time bounds)."""
+    for name, plan in plans.items():
         for run, solution in zip(plan.runs, plan.solutions):
-            seq_target = timed.new_seq[run.target_item]
-            seq_first = timed.new_seq[run.waypoint_items[0]]
-            t_target, t_first = timed.schedule[seq_target].planned_time_s, timed.schedule[seq_first].planned_time_s
-            if t_target is not None:
-                node = run.leg_nodes(0)[1]
-                assert t_target - t_first == pytest.approx(
-                    solution.times[run.last_waypoint_node] - solution.times[node])
-        path = tmp_path / f"{name}.schedule.csv"
+            ends = np.vstack([run.problem.start[:2], run.problem.waypoints])
+            chords = np.hypot(*np.diff(ends, axis=0).T) / run.speed_m_s
+            nodes = np.concatenate([[0], run.problem.waypoint_nodes[:len(chords)]])
+            legs = np.diff(solution.times[nodes])
+            assert np.all(legs >= chords - 1e-6), (name, legs, chords)
+            full_turn = 2 * math.pi * run.speed_m_s / run.problem.accel_limit_m_s2
+            assert np.all(legs <= chords + full_turn + 2.0 + 1e-6), (name, legs, chords)
+
+
+def test_schedule_csv_holds_the_schedule_and_the_item_positions(plans, tmp_path):
+    for name, plan in plans.items():
+        timed = plan.timed
+        path = tmp_path / f"{name.replace(':', '_')}.schedule.csv"
         timed.write_schedule_csv(path)
         with open(path, newline="") as handle:
             rows = list(csv.reader(handle))
         assert tuple(rows[0]) == SCHEDULE_COLUMNS
         assert len(rows) == len(timed.mission.items) + 1
-        for row, sched in zip(rows[1:], timed.schedule):
-            assert int(row[0]) == sched.seq
+        for row, sched, item in zip(rows[1:], timed.schedule, timed.mission.items):
+            assert int(row[0]) == sched.seq == item.seq
             assert (row[5] == "") == (sched.original_seq is None)
-            if sched.planned_time_s is not None:
+            if sched.original_seq is not None:
+                assert int(row[5]) == sched.original_seq
+            if sched.planned_time_s is None:
+                assert row[1] == ""
+            else:
                 assert float(row[1]) == pytest.approx(sched.planned_time_s, abs=5e-4)
+            if item.is_global and (item.x, item.y) != (0, 0):
+                assert (round(float(row[2]) * 1e7), round(float(row[3]) * 1e7)) == (item.x, item.y)
+            else:
+                assert row[2] == row[3] == ""
 
 
-def test_loiter_unlimited_leaves_later_items_untimed():
-    plan = plan_mission(real("ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_MAV_CMD_NAV_LOITER_TO_ALT_mission.txt"))
+@over_shape("loiter_to_alt")
+def test_loiter_unlimited_leaves_later_items_untimed(path):
+    plan = plan_mission(read_mission(path))
     loiter = next(i for i, it in enumerate(plan.mission.items) if it.command == m2.MAV_CMD_NAV_LOITER_UNLIM)
     rows = plan.timed.schedule
     at = plan.timed.new_seq[loiter]
     assert rows[at].planned_time_s is not None
-    assert all(row.planned_time_s is None for row in rows[at + 1:])
+    later = rows[at + 1:]
+    assert any(row.original_seq is not None for row in later)  # there are items after it (not vacuous)
+    assert all(row.planned_time_s is None for row in later)
+    # both LOITER_TO_ALT kinds are in the mission: one climbing, one descending
+    climbs = [it.z - plan.mission.items[i - 1].z for i, it in enumerate(plan.mission.items)
+              if it.command == m2.MAV_CMD_NAV_LOITER_TO_ALT]
+    assert min(climbs) < 0.0 < max(climbs)
 
 
 @pytest.mark.parametrize("suffix", [".plan", ".waypoints"])
@@ -212,13 +332,20 @@ def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
         assert back.items == expected, name  # .plan has no 'current' flag (see plan_file)
         if timed.home is not None:
             assert (back.home.x, back.home.y) == (timed.home.x, timed.home.y)
-        assert read_mission(out).items == back.items
-    assert written >= 8
+        # the original items are in the file read back, at their new seq, degE7 and params unchanged
+        for index, item in enumerate(plan.mission.items):
+            got = back.items[plan.timed.new_seq[index]]
+            assert (got.command, got.x, got.y, got.z, got.frame) == (item.command, item.x, item.y, item.z, item.frame)
+        # and the schedule beside it has one row per item of the file
+        with open(csv_path, newline="") as handle:
+            assert [int(row[0]) for row in list(csv.reader(handle))[1:]] == [i.seq for i in back.items]
+    assert written >= len(OWN_FILES) - 1  # every mission but the one with fence and rally fits a .waypoints
 
 
-def test_mismatched_inputs_are_refused():
-    plan = plan_mission(real(CIRCUIT))
+@over_shape("circuit")
+def test_mismatched_inputs_are_refused(path):
+    plan = plan_mission(read_mission(path))
     with pytest.raises(ValueError, match="1 runs but 0 solutions"):
         build_timed_mission(plan.route, [])
     with pytest.raises(PlanningError, match="tolerance must be at least"):
-        plan_mission(real(CIRCUIT), PlanningOptions(tolerance_m=0.001))
+        plan_mission(read_mission(path), PlanningOptions(tolerance_m=0.001))
