@@ -1,4 +1,5 @@
-"""Mission files: the real public files, round trips through both formats, quirks accepted, bad input refused."""
+"""Mission files: our example missions and the real public files, round trips through both formats, quirks
+accepted, bad input refused."""
 from __future__ import annotations
 
 import dataclasses
@@ -14,15 +15,29 @@ from mavlink_mission.item import MissionItem
 from gcs_planner.missions import MissionFileError, read_mission, write_mission
 from gcs_planner.missions.plan_file import format_plan, parse_plan, strip_line_comments
 from gcs_planner.missions.wpl_file import format_wpl, parse_wpl
-from locations import REAL_MISSIONS
+from locations import ALL_FILES, file_id, over_shape, own_or_real
 
-REAL_DIR = REAL_MISSIONS
-REAL_FILES = sorted(p for p in REAL_DIR.glob("*") if p.is_file() and p.name != "README.md") if REAL_DIR.is_dir() else []
-needs_real = pytest.mark.skipif(not REAL_FILES, reason=f"{REAL_DIR} is absent")
-
-# What each real file holds, read off the files by eye (not by the parser under test).
-# name fragment -> (has home row / plannedHomePosition, home (lat, lon, alt) or None, mission item commands)
+CMAC = (-35.363261, 149.165230, 584.0)
+# What each file holds, read off the files by eye (not by the parser under test).
+# name fragment -> (home (lat, lon, alt) from the home row / plannedHomePosition, or None; mission item commands)
 EXPECTED = {
+    # ours (missions/)
+    "/circuit.waypoints": (CMAC, [22, 16, 16, 16, 16, 16, 21]),
+    "/do_jump_loop.waypoints": (CMAC, [22, 16, 16, 16, 16, 177, 189, 16, 16, 21]),
+    "/loiter_to_alt.plan": (CMAC, [22, 16, 31, 16, 16, 31, 16, 17, 16, 21]),
+    "/no_home_row.txt": (None, [22, 16, 16, 16, 20]),
+    "/paper_scenario1_case1.plan": (CMAC, [16, 16]),
+    "/paper_scenario1_case2.plan": (CMAC, [16, 16]),
+    "/paper_scenario1_case3.plan": (CMAC, [16, 16]),
+    "/paper_scenario1_case4.plan": (CMAC, [16, 16]),
+    "/paper_scenario1_case5.plan": (CMAC, [16, 16]),
+    "/paper_scenario2.plan": (CMAC, [16, 16, 16]),
+    "/perimeter_patrol.plan": (CMAC, [16, 16, 16, 16, 16, 16, 177, 20]),
+    "/px4_fixed_wing.plan": (CMAC, [22, 16, 2000, 16, 2001, 31, 21]),
+    "/speed_changes.txt": (CMAC, [16, 178, 16, 16, 178, 16, 178, 16, 16]),
+    "/survey_lawnmower.plan": (CMAC, [22, 178, 16, 206] + [16] * 11 + [206, 20]),
+    "/takeoff_loiter_land.plan": (CMAC, [22, 16, 16, 16, 18, 16, 16, 16, 21]),
+    # the real public files (../shared/missions-real)
     "cmac-foamy-mission-cw.txt": ((-35.363262, 149.165237, 584.039978), [22, 16, 16, 16, 16, 177, 189, 16, 16, 16, 21]),
     "Circuit_ap-circuit.txt": ((-35.363262, 149.165237, 584.090027), [22, 16, 16, 16, 16, 16, 21]),
     "DO_CHANGE_SPEED_mission.txt": ((-35.363262, 149.165237, 584.089966), [16, 178, 16, 178, 16, 178, 16, 16]),
@@ -37,7 +52,7 @@ EXPECTED = {
 
 
 def expected_for(path: Path) -> tuple:
-    matches = [v for k, v in EXPECTED.items() if path.name.endswith(k)]
+    matches = [v for k, v in EXPECTED.items() if ("/" + path.name).endswith(k)]
     assert len(matches) == 1, f"no expectation written for {path.name}"
     return matches[0]
 
@@ -64,12 +79,16 @@ def without_current(items: list[MissionItem]) -> list[MissionItem]:
     return [dataclasses.replace(item, current=0) for item in items]
 
 
-# ------------------------------------------------------------------ the real files
+# ------------------------------------------------------------------ our missions and the real files
 
 
-@needs_real
-@pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.name[-45:])
-def test_real_file_reads_with_the_items_it_holds(path: Path) -> None:
+def test_every_file_has_an_expectation() -> None:
+    for path in ALL_FILES:
+        expected_for(path)
+
+
+@pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
+def test_mission_file_reads_with_the_items_it_holds(path: Path) -> None:
     home, commands = expected_for(path)
     mission = read_mission(path)
     assert [item.command for item in mission.items] == commands
@@ -89,6 +108,9 @@ def test_real_file_reads_with_the_items_it_holds(path: Path) -> None:
             params = [math.nan if v is None else float(v) for v in raw["params"]]
             if item.frame != 2:
                 assert (item.x, item.y) == (e7(params[4]), e7(params[5]))
+            if item.command == 177:  # the file's DO_JUMP names a doJumpId, the item the target's seq
+                assert params[0] == items[int(item.param1)]["doJumpId"]
+                params[0] = item.param1
             assert all(same_float(a, b) for a, b in zip(
                 [item.param1, item.param2, item.param3, item.param4, item.z], params[:4] + [params[6]]))
     else:
@@ -104,18 +126,16 @@ def test_real_file_reads_with_the_items_it_holds(path: Path) -> None:
                 assert [item.param1, item.param2, item.param3, item.param4] == [float(v) for v in row[4:8]]
 
 
-@needs_real
-@pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.name[-45:])
-def test_real_file_round_trips_in_its_own_format(path: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
+def test_mission_file_round_trips_in_its_own_format(path: Path, tmp_path: Path) -> None:
     mission = read_mission(path)
     out = tmp_path / path.name
     write_mission(mission, out)
     assert read_mission(out) == mission
 
 
-@needs_real
-@pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.name[-45:])
-def test_real_file_round_trips_through_the_other_format(path: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
+def test_mission_file_round_trips_through_the_other_format(path: Path, tmp_path: Path) -> None:
     mission = read_mission(path)
     if path.suffix == ".plan":
         if mission.rally or mission.fence:
@@ -138,33 +158,58 @@ def test_real_file_round_trips_through_the_other_format(path: Path, tmp_path: Pa
             assert (back.home.x, back.home.y, back.home.z) == (mission.home.x, mission.home.y, mission.home.z)
 
 
-@needs_real
-def test_do_jump_keeps_pointing_at_the_same_item() -> None:
-    path = next(p for p in REAL_FILES if p.name.endswith("cmac-foamy-mission-cw.txt"))
+@over_shape("do_jump")
+def test_do_jump_keeps_pointing_at_the_same_item(path: Path) -> None:
     mission = read_mission(path)
     jump = mission.items[5]
-    assert jump.command == 177 and jump.param2 == -1.0
+    assert jump.command == 177 and jump.param2 == own_or_real(path, own=2.0, real=-1.0)  # repeats (-1: forever)
     # In the file DO_JUMP targets seq 2 with home at seq 0; without the home row that item is seq 1.
     target = mission.items[int(jump.param1)]
     assert int(jump.param1) == 1
-    assert (target.x, target.y, target.z) == (e7(-35.364563), e7(149.163773), 60.0)
+    expected = own_or_real(path, own=(-35.3611879, 149.1720512, 70.0), real=(-35.364563, 149.163773, 60.0))
+    assert (target.x, target.y, target.z) == (e7(expected[0]), e7(expected[1]), expected[2])
     rows = format_wpl(mission).splitlines()
     assert rows[7].split("\t")[3] == "177" and float(rows[7].split("\t")[4]) == 2.0
 
 
-@needs_real
-def test_plan_keeps_cruise_speed_metadata_and_rally_points() -> None:
-    fw = read_mission(next(p for p in REAL_FILES if p.name.endswith("fw_mission.plan")))
-    assert fw.cruise_speed == 12.0 and fw.hover_speed == 5.0
-    assert fw.plan_info.firmware_type == 12 and fw.plan_info.vehicle_type == 1
-    loiter = fw.items[3]
-    assert (loiter.param1, loiter.param2) == (75.0, 1.0) and math.isnan(loiter.param4)
-    example = read_mission(next(p for p in REAL_FILES if p.name.endswith("example-mission.plan")))
+@over_shape("px4_fixed_wing")
+def test_plan_keeps_cruise_speed_and_metadata(path: Path) -> None:
+    fw = read_mission(path)
+    assert fw.cruise_speed == own_or_real(path, own=14.0, real=12.0) and fw.hover_speed == 5.0
+    assert fw.plan_info.firmware_type == 12 and fw.plan_info.vehicle_type == 1  # PX4, fixed wing
+    loiter = fw.items[own_or_real(path, own=5, real=3)]
+    assert loiter.command == 31
+    assert (loiter.param1, loiter.param2) == own_or_real(path, own=(0.0, 80.0), real=(75.0, 1.0))
+    assert math.isnan(loiter.param4)  # null in the file
+
+
+@over_shape("rally")
+def test_plan_keeps_rally_points(path: Path) -> None:
+    example = read_mission(path)
+    points = own_or_real(path, own=[(-35.3601066, 149.1635797, 50.0), (-35.3643423, 149.1718314, 50.0)],
+                         real=[(47.3975777095593, 8.545262530782963, 0.0), (47.39882862292046, 8.545234383318984, 0.0)])
     assert [(r.x, r.y, r.z, r.command, r.mission_type) for r in example.rally] == [
-        (e7(47.3975777095593), e7(8.545262530782963), 0.0, 5100, 2),
-        (e7(47.39882862292046), e7(8.545234383318984), 0.0, 5100, 2),
-    ]
-    assert math.isnan(example.home.z)
+        (e7(lat), e7(lon), alt, 5100, 2) for lat, lon, alt in points]
+    home_alt = own_or_real(path, own=584.0, real=math.nan)  # the real example's home altitude is null
+    assert same_float(example.home.z, home_alt)
+
+
+@over_shape("px4_fixed_wing")
+def test_plan_keeps_an_inclusion_polygon_and_an_exclusion_circle(path: Path) -> None:
+    fence = read_mission(path).fence
+    raw = independent_plan(path)["geoFence"]
+    polygons, circles = raw["polygons"], raw["circles"]
+    expected = []
+    for polygon in polygons:
+        command = 5001 if polygon["inclusion"] else 5002
+        expected += [(command, float(len(polygon["polygon"])), e7(lat), e7(lon)) for lat, lon in polygon["polygon"]]
+    for circle in circles:
+        lat, lon = circle["circle"]["center"]
+        expected.append((5003 if circle["inclusion"] else 5004, float(circle["circle"]["radius"]), e7(lat), e7(lon)))
+    assert [(f.command, f.param1, f.x, f.y) for f in fence] == expected
+    assert all(f.mission_type == 1 for f in fence)
+    if own_or_real(path, own=True, real=False):  # ours holds both kinds (the real file's fence is empty)
+        assert [p["inclusion"] for p in polygons] == [True] and [c["inclusion"] for c in circles] == [False]
 
 
 # ------------------------------------------------------------------ QGC WPL quirks accepted
