@@ -1,6 +1,8 @@
-"""gcs-planner: plan end to end on real files, one-line errors, hooks, upload to the simulated vehicle."""
+"""gcs-planner: plan end to end on every mission file, one-line errors, hooks, upload to the simulated vehicle."""
 import argparse
+import csv
 import io
+import re
 import sys
 import types
 from dataclasses import replace
@@ -19,15 +21,12 @@ from mavlink_mission.item import MissionItem
 from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning.geodesy import xy_to_geodetic
 from mavlink_mission.geodesy import EnuOrigin
-from locations import REAL_MISSIONS
+from locations import ALL_FILES, file_id, MISSIONS, over_shape, own_or_real, shape_files
 from loopback import free_port
 from gcs_planner.planning import PlanningOptions
 
-REAL = REAL_MISSIONS
-CIRCUIT = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
-REAL_FILES = sorted(p for p in REAL.glob("*") if p.suffix in (".txt", ".plan", ".waypoints")) if REAL.is_dir() else []
-# Every real file reads and plans; none needs a PlanningError (asserted per file below).
-PLANS = {p.name: "plans" for p in REAL_FILES}
+each_circuit = pytest.mark.parametrize("circuit", shape_files("circuit"), ids=file_id)
+"""Tests whose result depends on the circuit's content: on ours, and on ArduPilot's autotest circuit when present."""
 
 
 def run_cli(argv):
@@ -47,24 +46,59 @@ def assert_one_line_error(code, err, *fragments):
 
 @pytest.fixture
 def circuit():
-    if not CIRCUIT.is_file():
-        pytest.skip("real missions not present")
-    return CIRCUIT
+    """Our circuit: for tests of the command line itself, where the mission file does not matter
+    (``each_circuit`` replaces it by ours and the real one where it does)."""
+    return MISSIONS / "circuit.waypoints"
 
 
-@pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.name[:40])
-def test_plan_every_real_mission(path, tmp_path):
+def _key(item):
+    """An item as the timed mission must keep it: all but its seq (and a DO_JUMP's renumbered target)."""
+    return replace(item, seq=0, current=0, param1=0.0 if item.command == m2.MAV_CMD_DO_JUMP else item.param1)
+
+
+@pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
+def test_plan_every_mission(path, tmp_path):
     out = tmp_path / "timed.plan"
     code, stdout, err = run_cli(["plan", str(path), "-o", str(out)])
-    assert PLANS[path.name] == "plans"
     assert code == 0, err
-    assert out.is_file() and (tmp_path / "timed.plan.schedule.csv").is_file()
-    timed = read_mission(out)
-    original = read_mission(path)
-    assert len(timed.items) >= len(original.items)
-    assert "run 1/" in stdout and "drawn s" in stdout and "timed mission:" in stdout
+    assert err == ""
+    timed, original = read_mission(out), read_mission(path)
+    # every original item is in the timed mission, in order, unchanged: exact degE7 position, frame, altitude, params
+    keys = [_key(i) for i in timed.items]
+    kept, at = [], -1
+    for item in original.items:
+        at = keys.index(_key(item), at + 1)
+        kept.append(at)
+    inserted = [i for seq, i in enumerate(timed.items) if seq not in kept]
+    assert all(i.command in (m2.MAV_CMD_NAV_WAYPOINT, m2.MAV_CMD_DO_CHANGE_SPEED) for i in inserted)
+    # the summary line adds up to what was written
+    runs = re.findall(r"^run (\d+)/(\d+): .*?, ([\d.]+) m/s \(", stdout, flags=re.M)
+    assert runs and [int(k) for k, _, _ in runs] == list(range(1, int(runs[0][1]) + 1))
+    total, originals, waypoints, speeds = map(int, re.search(
+        r"timed mission: (\d+) items \((\d+) original, (\d+) inserted waypoints, (\d+) speed items?\)", stdout).groups())
+    assert (total, originals) == (len(timed.items), len(original.items))
+    assert total == originals + waypoints + speeds and speeds == len(runs) == sum(
+        i.command == m2.MAV_CMD_DO_CHANGE_SPEED for i in inserted)
+    # every leg row: length / time is the run's speed (constant-speed flight), and no shorter than as drawn
+    for block in re.split(r"^run \d+/\d+: ", stdout, flags=re.M)[1:]:
+        speed = float(re.search(r", ([\d.]+) m/s \(", block).group(1))
+        for row in re.findall(r"^ +\d+ +\d+ +([\d.]+) +([\d.]+) +[\d.]+ +[\d.]+ +\| +([\d.]+) +([\d.]+)", block,
+                              flags=re.M):
+            time_s, length_m, drawn_s, drawn_m = map(float, row)
+            assert length_m == pytest.approx(time_s * speed, abs=0.05 + 0.005 * speed)  # both printed rounded
+            assert length_m >= drawn_m - 0.1
+    # the schedule beside it: one row per item, times never decreasing, the originals numbered in order
+    with open(tmp_path / "timed.plan.schedule.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(r["seq"]) for r in rows] == list(range(len(timed.items)))
+    times = [float(r["planned_time_s"]) for r in rows if r["planned_time_s"]]
+    assert times and times == sorted(times) and times[0] >= 0.0
+    assert [int(r["original_seq"]) for r in rows if r["original_seq"]] == list(range(len(original.items)))
+    planned = float(re.search(r"planned time ([\d.]+) s", stdout).group(1))
+    assert planned == pytest.approx(max(times), abs=0.05)
 
 
+@each_circuit
 def test_plan_table_numbers(circuit, tmp_path):
     code, stdout, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "c.waypoints"), "--tolerance", "1"])
     assert code == 0
@@ -81,6 +115,7 @@ def test_plan_table_numbers(circuit, tmp_path):
     assert "path within 1 m" in stdout
 
 
+@each_circuit
 def test_speed_option_changes_the_plan(circuit, tmp_path):
     code, stdout, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "c.plan"), "--speed", "20"])
     assert code == 0 and "20 m/s (given speed)" in stdout
@@ -147,6 +182,7 @@ def test_rerun_option_parsing(circuit, tmp_path):
     assert out.exists()
 
 
+@each_circuit
 def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
     calls = []
     fake = types.ModuleType("gcs_planner.viewer")
@@ -188,6 +224,7 @@ def test_upload_needs_connect_or_dry_run(circuit, tmp_path):
     assert_one_line_error(code, err, "--from-vehicle")
 
 
+@each_circuit
 def test_dry_run_plans_and_saves_without_a_vehicle(circuit, tmp_path):
     out = tmp_path / "t.waypoints"
     code, stdout, err = run_cli(["upload-optimized-mission", str(circuit), "--dry-run", "--save-timed", str(out)])
@@ -224,6 +261,7 @@ def _vehicle_items(url):
 
 
 @pytest.mark.timeout(60)
+@each_circuit
 def test_upload_to_the_simulated_vehicle_holds_the_timed_mission(circuit, vehicle, tmp_path):
     url, _ = vehicle
     saved = tmp_path / "timed.plan"
@@ -247,6 +285,7 @@ def test_dry_run_with_a_vehicle_uploads_nothing(circuit, vehicle):
 
 
 @pytest.mark.timeout(60)
+@each_circuit
 def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tmp_path):
     url, _ = vehicle
     original = read_mission(circuit)
@@ -267,15 +306,13 @@ def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tm
 
 
 @pytest.mark.timeout(60)
-def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(tmp_path):
+@over_shape("do_jump", "source")
+def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(source, tmp_path):
     """ArduPilot-type vehicle (home at seq 0, DO_JUMP shifted on the wire) that accepts only signed messages."""
     from gcs_planner.link import first_difference
     from mavlink_mission.geodesy import EnuOrigin
     from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
-    source = REAL / "ArduPilot_MAVProxy__MAVProxy_modules_mavproxy_fieldcheck_cmac-foamy-mission-cw.txt"
-    if not source.is_file():
-        pytest.skip("real missions not present")
     key_file = tmp_path / "key.txt"
     key_file.write_text("wayfinder test passphrase\n")
     from mavlink_mission.signing import load_signing_key
@@ -308,6 +345,7 @@ def test_empty_signing_key_file_is_one_line(circuit, tmp_path):
     assert_one_line_error(code, err, "signing key file is empty")
 
 
+@each_circuit
 def test_climb_rate_sets_the_takeoff_climb_out(circuit, tmp_path, capsys):
     # Circuit's TAKEOFF climbs to 80 m: at 2 m/s that is 40 s, 1200 m of flight at 30 m/s before the first leg
     code, stdout, err = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--climb-rate", "2"])
@@ -317,16 +355,15 @@ def test_climb_rate_sets_the_takeoff_climb_out(circuit, tmp_path, capsys):
     assert code == 2 and "--climb-rate must be positive" in capsys.readouterr().err  # argparse's own stderr
 
 
-def test_airspeed_range_decides_what_a_speed_request_plans_at(tmp_path, capsys):
-    speeds = REAL / "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_DO_CHANGE_SPEED_mission.txt"
-    if not speeds.is_file():
-        pytest.skip("real missions not present")
+@over_shape("speeds", "speeds")
+def test_airspeed_range_decides_what_a_speed_request_plans_at(speeds, tmp_path, capsys):
+    asked = own_or_real(speeds, own=11, real=10)  # the first DO_CHANGE_SPEED (item 1), below 15 m/s
     code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan")])
     assert code == 0, err
-    assert "asks 10 m/s, raised to the vehicle's minimum airspeed" in stdout  # 15-45 m/s by default
+    assert f"asks {asked} m/s, raised to the vehicle's minimum airspeed" in stdout  # 15-45 m/s by default
     code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan"), "--airspeed-range", "8,40"])
     assert code == 0, err
-    assert "raised" not in stdout and " 10 m/s (DO_CHANGE_SPEED item 1)" in stdout
+    assert "raised" not in stdout and f" {asked} m/s (DO_CHANGE_SPEED item 1)" in stdout
     assert run_cli(["plan", str(speeds), "-o", "x.plan", "--airspeed-range", "40,8"])[0] == 2
     assert "0 < MIN <= MAX" in capsys.readouterr().err
 
