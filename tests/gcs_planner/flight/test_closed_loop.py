@@ -1,8 +1,11 @@
 """Closed loop: paper scenario 2 planned, flown on the embedded simulated vehicle, measured from telemetry.
 
-Floors (issue 4): no wind, every waypoint within 3 m and arrival within 0.5 s of the plan, the optimized
-mission faster and lower in lateral-acceleration energy than the mission as drawn; 5 m/s wind, every
-waypoint within 10 m. Everything runs on loopback and ends by itself (wall-clock bounds in the recorder).
+Floors (issue 4, as they stand): no wind, every waypoint within 3 m and arrival within 0.5 s of the plan, less
+lateral-acceleration energy and less cross-track error than the mission as drawn, and with a large time weight a
+plan within 1 % of the minimum time through the exact waypoints (computed independently, ``tests/min_time.py``);
+5 m/s wind, every waypoint within 10 m. (The floor "faster than the mission as drawn" was withdrawn: flown
+fly-through, the mission as drawn cuts its corners and is already within ~0.1 s of that minimum time.)
+Everything runs on loopback and ends by itself (wall-clock bounds in the recorder).
 """
 from __future__ import annotations
 
@@ -10,11 +13,12 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mavlink_mission.wind import Wind
-from locations import MISSIONS, REAL_MISSIONS
-from gcs_planner.planning import PlanningOptions
+from locations import file_id, MISSIONS, shape_files
+from gcs_planner.planning import PlanningOptions, VehicleStart
 
 SCENARIO2 = MISSIONS / "paper_scenario2.plan"
 SPEEDUP = 200.0
@@ -44,21 +48,103 @@ def test_scenario2_no_wind_meets_the_waypoint_and_timing_floors(scenario2_no_win
         assert abs(w.arrival_error_s) <= 0.5, w
 
 
-def test_scenario2_optimized_uses_less_energy_than_as_drawn(scenario2_no_wind):
-    opt, drawn = scenario2_no_wind.optimized.report, scenario2_no_wind.as_drawn.report
-    assert drawn.mission_complete
-    assert opt.flown_energy < drawn.flown_energy
+def _flown_arrivals(log, points_enu):
+    """Seconds after launch at which the flown track comes closest to each point in turn (the track taken as
+    straight between samples, finely resampled), and that closest distance: from the telemetry alone."""
+    t = log.position_time_s
+    fine = np.arange(t[0], t[-1], 0.005)
+    east = np.interp(fine, t, log.position_enu_m[:, 0])
+    north = np.interp(fine, t, log.position_enu_m[:, 1])
+    arrivals, start = [], int(np.searchsorted(fine, log.launch_time_s))
+    for e, n in points_enu:
+        d = np.hypot(east[start:] - e, north[start:] - n)
+        i = start + int(np.argmin(d))
+        arrivals.append((fine[i] - log.launch_time_s, float(d[i - start])))
+        start = i
+    return arrivals
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the plan passes every waypoint exactly; the mission as drawn, flown fly-through by L1 guidance, cuts each "
-    "corner (misses up to ~0.6 m) and takes ~23.3 s at 30 m/s, within 0.1 s of the exact-waypoint minimum time "
-    "at the turn limit (23.24 s planned at time weight 5000). At the default time weight 50 the plan flies "
-    "~23.95 s with ~35 % less energy; no time weight gives both less time and less energy here. Strict, so "
-    "that it is noticed when the plan becomes faster (see the closing note of issue 4)."))
-def test_scenario2_optimized_is_faster_than_as_drawn(scenario2_no_wind):
-    opt, drawn = scenario2_no_wind.optimized.report, scenario2_no_wind.as_drawn.report
-    assert opt.flown_total_time_s < drawn.flown_total_time_s
+def test_scenario2_optimized_flies_every_waypoint_on_schedule(scenario2_no_wind):
+    """Every waypoint's flown arrival within 0.5 s of the plan: flown times from the telemetry, planned times
+    from the mission planned here again (the vehicle launches east, the paper's start course)."""
+    from gcs_planner.missions import read_mission
+    from gcs_planner.planning import plan_mission
+    from mavlink_mission.geodesy import geodetic_to_enu
+
+    mission = read_mission(SCENARIO2)
+    plan = plan_mission(mission, start=VehicleStart(course_rad=0.0))
+    planned = [plan.timed.schedule[plan.timed.new_seq[i]].planned_time_s for i in range(len(mission.items))]
+    home = scenario2_no_wind.home
+    points = [tuple(map(float, geodetic_to_enu(i.x / 1e7, i.y / 1e7, home.alt_m, home)[:2])) for i in mission.items]
+    flown = _flown_arrivals(scenario2_no_wind.optimized.log, points)
+    report = scenario2_no_wind.optimized.report
+    assert len(flown) == len(planned) == len(report.waypoints) == 3
+    for (t_flown, miss), t_planned, w in zip(flown, planned, report.waypoints):
+        assert abs(t_flown - t_planned) <= 0.5, (t_flown, t_planned)
+        assert miss <= 3.0
+        # and the report measures the same
+        assert w.flown_arrival_s == pytest.approx(t_flown, abs=0.02) and w.miss_m == pytest.approx(miss, abs=0.05)
+        assert w.planned_arrival_s == pytest.approx(t_planned, abs=1e-9)
+    assert planned == sorted(planned) and planned[-1] == pytest.approx(scenario2_no_wind.planning.planned_time_s)
+
+
+def _roll_energy(log, t_end_s):
+    """1/2 integral a^2 dt, a = g tan(roll), from launch to ``t_end_s`` after it (m^2/s^3): a^2 from the ATTITUDE
+    samples, linear between them (and at both ends of the window)."""
+    t = log.attitude_time_s - log.launch_time_s
+    a2 = (9.80665 * np.tan(log.roll_rad)) ** 2
+    grid = np.concatenate([[0.0], t[(t > 0.0) & (t < t_end_s)], [t_end_s]])
+    return 0.5 * float(np.trapezoid(np.interp(grid, t, a2), grid))
+
+
+def test_scenario2_optimized_turns_less_and_tracks_closer_than_as_drawn(scenario2_no_wind):
+    opt, drawn = scenario2_no_wind.optimized, scenario2_no_wind.as_drawn
+    assert drawn.report.mission_complete
+    # lateral-acceleration energy: the report's, and recomputed here from the roll angles flown
+    assert opt.report.flown_energy < drawn.report.flown_energy
+    mine = [_roll_energy(run.log, run.report.flown_total_time_s) for run in (opt, drawn)]
+    assert mine[0] < mine[1]
+    assert mine == pytest.approx([opt.report.flown_energy, drawn.report.flown_energy], rel=0.01)
+    # cross-track error to each one's own planned path (the optimized path; the straight legs as drawn)
+    assert opt.report.cross_track_rms_m < drawn.report.cross_track_rms_m
+    print(f"\nenergy {opt.report.flown_energy:.0f} vs {drawn.report.flown_energy:.0f} m^2/s^3 (here from roll: "
+          f"{mine[0]:.0f} vs {mine[1]:.0f}); cross-track RMS {opt.report.cross_track_rms_m:.2f} vs "
+          f"{drawn.report.cross_track_rms_m:.2f} m")
+
+
+def test_scenario2_with_a_large_time_weight_is_within_1_percent_of_the_minimum_time():
+    """The plan's time to the last waypoint at time weight 5000 against the minimum time through the exact
+    waypoints on the same discretization (same start state, same n, speed and turn limit), solved by IPOPT in
+    ``tests/min_time.py`` with the course at the last waypoint free: a lower bound, so also planned >= it."""
+    pytest.importorskip("casadi")
+    from gcs_planner.missions import read_mission
+    from gcs_planner.planning import plan_mission
+    from min_time import euler_rollout, minimum_time_through_waypoints
+
+    mission = read_mission(SCENARIO2)
+    fast = plan_mission(mission, PlanningOptions(time_weight=5000.0), start=VehicleStart(course_rad=0.0))
+    default = plan_mission(mission, start=VehicleStart(course_rad=0.0))
+    (run,) = fast.runs
+    p = run.problem
+    assert p.start == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)  # home, heading east
+    assert np.asarray(p.waypoints) == pytest.approx(np.array([(90, 180), (360, 270), (450, 450)]), abs=0.02)
+    planned = fast.timed.schedule[fast.timed.new_seq[run.target_item]].planned_time_s
+    default_planned = default.timed.schedule[default.timed.new_seq[run.target_item]].planned_time_s
+    best = minimum_time_through_waypoints(p.start, p.waypoints, p.nodes_per_segment, p.speed_m_s,
+                                          p.accel_limit_m_s2)
+    assert best.converged, best.status
+    # the reference is what it claims: its controls flown by plain Euler steps pass every waypoint, within |a|
+    states = euler_rollout(p.start, best.controls, best.segment_times_s, p.nodes_per_segment, p.speed_m_s)
+    nodes = np.arange(1, len(p.waypoints) + 1) * p.nodes_per_segment
+    assert np.hypot(*(states[nodes, :2] - np.asarray(p.waypoints)).T).max() < 1e-6
+    assert np.abs(best.controls).max() <= p.accel_limit_m_s2 + 1e-6
+    slack = (planned - best.total_s) / best.total_s
+    print(f"\nplanned {planned:.3f} s (time weight 5000) vs minimum {best.total_s:.3f} s: {100 * slack:+.2f} %; "
+          f"default time weight 50: {default_planned:.3f} s")
+    assert planned >= best.total_s - 1e-3
+    assert slack <= 0.01
+    # the weight is what buys the time: the default plan (time weight 50) is slower
+    assert default_planned > planned + 0.1
 
 
 def test_turn_anticipation_is_what_brings_the_timing_within_the_floor():
@@ -118,15 +204,13 @@ def test_gcs_planner_fly_command_line(tmp_path, capsys):
     assert data["optimized"]["mission_complete"] and data["optimized"]["max_miss_m"] <= 10.0
 
 
-def test_a_real_mission_with_a_takeoff_is_flown_to_its_schedule():
-    """ArduPilot's Circuit: TAKEOFF to 80 m (no position), five waypoints, LAND. The plan starts after the
-    takeoff's climb-out, so the flight keeps to the schedule from the first waypoint on."""
+@pytest.mark.parametrize("circuit", shape_files("circuit"), ids=file_id)
+def test_a_mission_with_a_takeoff_is_flown_to_its_schedule(circuit):
+    """A circuit (ours; ArduPilot's autotest Circuit when present): TAKEOFF to 80 m (no position), five
+    waypoints, LAND. The plan starts after the takeoff's climb-out, so the flight keeps to the schedule from the
+    first waypoint on."""
     from gcs_planner.flight import fly_mission
 
-    circuit = REAL_MISSIONS / \
-        "ArduPilot_ardupilot__Tools_autotest_ArduPlane_Tests_Circuit_ap-circuit.txt"
-    if not circuit.exists():
-        pytest.skip("shared/missions-real is not beside the repository")
     report = fly_mission(circuit, speedup=SPEEDUP).optimized.report
     assert report.mission_complete
     assert len(report.waypoints) == 5
