@@ -38,6 +38,20 @@ def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidancePara
     return follower, track, events
 
 
+def fly_timed(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams()):
+    """As ``fly``, with every event paired with the state the vehicle was in when the event was raised."""
+    follower = MissionFollower(tuple(items), HOME, guidance, flight)
+    state = state or FlightState(z=100.0)
+    follower.start(state)
+    track, timed = [state], []
+    for _ in range(int(seconds / DT)):
+        command, ev = follower.update(state)
+        timed += [(state, e) for e in ev]
+        state = step(state, command, DT, flight)
+        track.append(state)
+    return follower, track, timed
+
+
 def miss(track, point):
     return min(math.hypot(s.x - point[0], s.y - point[1]) for s in track)
 
@@ -94,13 +108,24 @@ def test_cross_track_converges_on_a_long_leg():
     assert max(s.y for s in track) < 10.0  # the capture overshoots little (well damped)
 
 
-def test_acceptance_radius_from_param2():
-    items = [wp(0, 500.0, 0.0, param2=60.0), wp(1, 500.0, 500.0)]
-    _, track, events = fly(items, 20.0)
-    reached_at = next(i for i, e in enumerate(events) if isinstance(e, ItemReached))
-    assert reached_at >= 0
-    # reached 60 m early: the turn starts early, so the vehicle does not come within 20 m of the corner
-    assert miss(track, (500.0, 0.0)) > 20.0
+@pytest.mark.parametrize("radius", [60.0, 0.0])
+def test_acceptance_radius_from_param2(radius):
+    items = [wp(0, 500.0, 0.0, param2=radius), wp(1, 500.0, 500.0)]
+    _, track, events = fly_timed(items, 20.0)
+    reached = [(s, e) for s, e in events if isinstance(e, ItemReached)]
+    assert [e.seq for _, e in reached][:1] == [0]
+    state, _ = reached[0]
+    accept = radius or GuidanceParams().default_acceptance_radius  # 0: the vehicle's default, 5 m
+    # flying east along y = 0 at 30 m/s from the origin: reached at the first step within the radius, on the leg
+    to_corner = math.hypot(state.x - 500.0, state.y)
+    assert accept - 30.0 * DT < to_corner <= accept + 1e-6
+    assert abs(state.y) < 0.01
+    assert state.time == pytest.approx((500.0 - accept) / 30.0, abs=DT)
+    if radius == 60.0:
+        # reached 60 m early: the turn starts early, so the vehicle does not come within 20 m of the corner
+        assert miss(track, (500.0, 0.0)) > 20.0
+    else:
+        assert miss(track, (500.0, 0.0)) < accept
 
 
 def test_do_change_speed_and_skipped_do_items():
@@ -144,9 +169,21 @@ def test_takeoff_climbs_then_flies_on():
 
 def test_land_touches_down_at_the_point():
     items = [wp(0, 600.0, 0.0, alt=30.0), wp(1, 1200.0, 0.0, alt=0.0, command=m2.MAV_CMD_NAV_LAND)]
-    follower, track, events = fly(items, 120.0, state=FlightState(z=30.0))
+    follower, track, events = fly_timed(items, 120.0, state=FlightState(z=30.0))
     assert follower.landed and follower.complete
-    assert any(isinstance(e, MissionComplete) and e.landed for e in events)
+    touchdowns = [s for s, e in events if isinstance(e, MissionComplete)]
+    assert len(touchdowns) == 1 and all(e.landed for _, e in events if isinstance(e, MissionComplete))
+    (down,) = touchdowns
+    # at the land point (within the 5 m acceptance radius and one step), on the ground (within the 2 m
+    # altitude tolerance, not below it), after the 1195 m to it at 30 m/s
+    params = GuidanceParams()
+    assert math.hypot(down.x - 1200.0, down.y) <= params.default_acceptance_radius + 30.0 * DT
+    assert -0.5 <= down.z <= params.altitude_tolerance
+    assert down.time == pytest.approx((1200.0 - params.default_acceptance_radius) / 30.0, abs=2 * DT)
+    # it descended on the final leg (from 30 m after the first waypoint), not circling down over the point
+    before = [s for s in track if s.time <= down.time]
+    assert max(abs(s.y) for s in before) < 1.0 and max(s.x for s in before) <= 1200.0
+    assert min(s.z for s in before if s.x < 590.0) >= 29.5
 
 
 def test_do_jump_repeats():
