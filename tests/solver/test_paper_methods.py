@@ -28,9 +28,32 @@ def test_cddp_holds_the_times_and_cannot_meet_both_waypoints():
 
 
 def test_the_paper_as_published_diverges():
+    """Taken literally (no penalty cap, undamped theta step, no line search) Algorithm 1 diverges on scenario 2;
+    the stabilized run on the same problem, as a control, converges to the optimum."""
     p = scenario2()
     sol = solve(p, method="cpddp-paper", stabilized=False, max_iterations=400)
-    assert not sol.converged
-    assert "diverged" in sol.status
-    assert sol.history[-1].penalty > 1e12  # the uncapped 1.2x growth
-    assert sol.max_waypoint_error_m > 10.0
+    h = sol.history
+    penalty, cost = np.asarray(h.penalty), np.asarray(h.cost)
+    violation, times = np.asarray(h.constraint_violation_m), np.asarray(h.segment_times_s)
+    # it stops by itself, on divergence, well before the iteration limit
+    assert not sol.converged and "diverged" in sol.status
+    assert len(h) == sol.iterations < 400
+    # the penalty grows 1.2x per iteration without bound, from the paper's 50
+    np.testing.assert_allclose(penalty, 50.0 * 1.2 ** np.arange(len(h)), rtol=1e-12)
+    assert penalty[-1] > 1e12
+    # the penalized cost (merit) explodes, and the cost itself never comes near the optimum
+    merit = cost + 0.5 * penalty * violation**2
+    assert np.all(np.isfinite(merit[:-1])) and merit[-1] > 1e10 * merit[0]
+    control = solve(p, method="cpddp-paper", max_iterations=400)
+    assert cost.min() > 20.0 * control.cost
+    # it never approaches the waypoints: no iteration within 10 m of them
+    assert violation.min() > 10.0 and sol.max_waypoint_error_m > 10.0
+    # the undamped time step bangs between the bounds (5 s, 20 s) instead of settling
+    lo, hi = p.time_bounds[0]
+    at_bound = np.isclose(times, lo) | np.isclose(times, hi)
+    assert at_bound.mean() > 0.5
+    assert max(int(np.sum(np.diff(np.sign(np.diff(times[:, j]))) != 0)) for j in range(times.shape[1])) >= 20
+    # the control: the stabilized algorithm on the same problem and iteration limit converges, capped at 1e3
+    assert control.converged, control.status
+    assert control.cost == pytest.approx(511.78, rel=0.002) and control.max_waypoint_error_m < 0.05
+    assert np.asarray(control.history.penalty).max() == 1e3
