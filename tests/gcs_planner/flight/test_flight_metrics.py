@@ -96,7 +96,48 @@ def test_metrics_of_a_straight_track_offset_by_2_m():
     assert report.flown_total_time_s == pytest.approx(8.0)
     assert report.flown_energy == pytest.approx(0.0)
     assert report.energy_source == ENERGY_FROM_ATTITUDE
-    json.dumps(report.to_dict())
+    # the JSON report (strict JSON: NaN is null) holds the same values, known from the construction: waypoints
+    # at x = 60, 150, 240 m reached at x / 30 m/s after the launch, 2 m abeam, planned at the same times
+    data = json.loads(json.dumps(report.to_dict(), allow_nan=False))
+    assert [(w["seq"], w["east_m"], w["north_m"]) for w in data["waypoints"]] == [(0, 60.0, 0.0), (1, 150.0, 0.0),
+                                                                                   (2, 240.0, 0.0)]
+    assert [w["flown_arrival_s"] for w in data["waypoints"]] == pytest.approx([2.0, 5.0, 8.0])
+    assert [w["planned_arrival_s"] for w in data["waypoints"]] == pytest.approx([2.0, 5.0, 8.0])
+    assert [w["arrival_error_s"] for w in data["waypoints"]] == pytest.approx([0.0] * 3, abs=1e-9)
+    assert [w["miss_m"] for w in data["waypoints"]] == pytest.approx([2.0] * 3)
+    assert (data["max_miss_m"], data["max_arrival_error_s"]) == (pytest.approx(2.0), pytest.approx(0.0, abs=1e-9))
+    assert (data["cross_track_rms_m"], data["cross_track_max_m"]) == (pytest.approx(2.0), pytest.approx(2.0))
+    assert (data["planned_total_time_s"], data["flown_total_time_s"]) == (pytest.approx(8.0), pytest.approx(8.0))
+    assert data["flown_energy"] == pytest.approx(0.0) and data["flown_energy_from_track"] == pytest.approx(0.0)
+    assert data["samples"] == 150 and data["mission_complete"] is True  # 5 s still + 10 s moving at 10 Hz
+    nan_plan = PlannedFlight(**{**straight_plan().__dict__, "planned_energy": math.nan})
+    assert flight_metrics(nan_plan, straight_log()).to_dict()["planned_energy"] is None
+
+
+def test_cross_track_of_a_weaving_track_is_the_rms_of_its_offsets():
+    """A track weaving y = 3 sin(pi (t - 5)) m about the planned straight line y = 0: the cross-track RMS and
+    maximum are those of |y| over the samples from launch to the last waypoint, computed here directly."""
+    still = np.arange(0.0, 5.0, 0.1)
+    moving = 5.0 + 0.04 + np.arange(0.0, 10.0, 0.1)
+    t = np.concatenate([still, moving])
+    x = np.concatenate([np.zeros_like(still), 30.0 * (moving - 5.0)])
+    y = np.concatenate([np.zeros_like(still), 3.0 * np.sin(math.pi * (moving - 5.0))])
+    vy = np.concatenate([np.zeros_like(still), 3.0 * math.pi * np.cos(math.pi * (moving - 5.0))])
+    vx = np.concatenate([np.zeros_like(still), np.full_like(moving, 30.0)])
+    pos, vel = np.column_stack([x, y, np.zeros_like(t)]), np.column_stack([vx, vy])
+    base = straight_log()
+    log = FlightLog(**{**base.__dict__, "position_time_s": t, "position_enu_m": pos, "ground_velocity_m_s": vel,
+                       "attitude_time_s": t, "roll_rad": np.zeros_like(t), "airspeed_time_s": t,
+                       "airspeed_m_s": np.full_like(t, 30.0), "launch_time_s": launch_time(t, pos[:, :2], vel)})
+    report = flight_metrics(straight_plan(), log)
+    assert log.launch_time_s == pytest.approx(5.0, abs=1e-3)
+    end = log.launch_time_s + report.flown_total_time_s
+    assert report.flown_total_time_s == pytest.approx(8.0, abs=0.05)  # x = 240 m at 8 s, where y crosses 0
+    inside = (t >= log.launch_time_s) & (t <= end)
+    assert report.cross_track_rms_m == pytest.approx(float(np.sqrt(np.mean(y[inside] ** 2))), rel=1e-9)
+    assert report.cross_track_max_m == pytest.approx(float(np.abs(y[inside]).max()), rel=1e-9)
+    assert report.cross_track_rms_m == pytest.approx(3.0 / math.sqrt(2.0), rel=0.03)  # a sine's RMS
+    assert [w.miss_m for w in report.waypoints] == pytest.approx([0.0] * 3, abs=0.5)  # y crosses 0 at each one
 
 
 def test_late_flight_shows_as_arrival_error():
