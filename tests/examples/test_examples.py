@@ -3,8 +3,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
-from locations import EXAMPLES
+from locations import EXAMPLES, MISSIONS
 
 
 
@@ -32,4 +33,31 @@ def test_fly_and_record_writes_a_recording(tmp_path):
     rrd = tmp_path / "flight.rrd"
     out = run("fly_and_record.py", str(rrd))
     assert "optimized" in out and "complete  |         yes" in out
-    assert rrd.stat().st_size > 0
+    from gcs_planner.flight.metrics import closest_approach
+    from gcs_planner.missions import read_mission
+    from gcs_planner.planning import plan_mission, VehicleStart
+    from gcs_planner.viewer import entities
+    from rrd_reading import Recording
+
+    rec = Recording(rrd)
+    assert len(rec.recordings) == 1 and rec.recordings[0].application_id == "wayfinder"
+    # the plan: the optimized path is the plan of scenario 2 (re-planned here; the vehicle launches east)
+    plan = plan_mission(read_mission(MISSIONS / "paper_scenario2.plan"), start=VehicleStart(course_rad=0.0))
+    _, (strips,) = rec.rows("/" + entities.PLAN_PATH, "LineStrips3D:strips")
+    assert len(strips) == len(plan.solutions) == 1
+    np.testing.assert_array_equal(np.asarray(strips[0], dtype=np.float32)[:, :2],
+                                  plan.solutions[0].states[:, :2].astype(np.float32))
+    _, (waypoints,) = rec.rows("/" + entities.PLAN_WAYPOINTS, "Points3D:positions")
+    np.testing.assert_allclose(np.asarray(waypoints)[:, :2], [(90, 180), (360, 270), (450, 450)], atol=0.02)
+    # a flown track: one growing strip per telemetry sample, from home through every waypoint (5 m/s wind: 10 m)
+    blocks = sorted(e for e in rec.entities if e.startswith(f"/{entities.TRACK}/"))
+    assert blocks
+    track = [np.asarray(rec.rows(b, "LineStrips3D:strips", entities.SIM_TIME)[1][-1][0], dtype=float) for b in blocks]
+    track = np.concatenate([track[0]] + [t[1:] for t in track[1:]])  # each block repeats the previous last point
+    times, poses = rec.rows("/" + entities.VEHICLE, "Transform3D:translation", entities.SIM_TIME)
+    assert len(track) == len(poses) > 200  # ~24 s of flight at 10 Hz
+    assert np.all(np.diff(times) > 0)
+    assert np.hypot(*track[0, :2]) < 5.0  # it starts at home
+    for point in np.asarray(waypoints)[:, :2]:
+        miss, _, _ = closest_approach(track[:, :2], np.arange(len(track), dtype=float), point)
+        assert miss <= 10.0

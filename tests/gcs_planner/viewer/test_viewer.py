@@ -16,8 +16,6 @@ import sys
 import time
 import urllib.request
 from argparse import Namespace
-from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +25,7 @@ from gcs_planner.viewer import entities, geometry, recordings
 from mavlink_mission.geodesy import enu_to_geodetic, EnuOrigin, geodetic_to_enu
 from locations import MISSIONS
 from loopback import free_port
+from rrd_reading import Recording
 from gcs_planner.planning import VehicleStart
 
 CMAC = EnuOrigin(-35.363261, 149.165230, 584.0)
@@ -34,53 +33,6 @@ SCENARIO2 = MISSIONS / "paper_scenario2.plan"
 
 
 # --------------------------------------------------------------------------------------------- reading back
-
-
-class Recording:
-    """The chunks of an .rrd by entity path, read with rerun.chunk.RrdReader."""
-
-    def __init__(self, path: Path) -> None:
-        from rerun.chunk import RrdReader
-
-        reader = RrdReader(path)
-        self.recordings = reader.recordings()
-        self.blueprints = reader.blueprints()
-        self.chunks = defaultdict(list)
-        for chunk in reader.stream().collect().stream():
-            self.chunks[chunk.entity_path].append(chunk)
-
-    @property
-    def entities(self) -> set[str]:
-        return set(self.chunks)
-
-    def rows(self, entity: str, component: str, index: str | None = None) -> tuple[np.ndarray | None, list]:
-        """(index values in seconds or sequence numbers, sorted; cells) of ``component`` on ``entity``.
-
-        index None: the static rows. Cells are python lists (one batch per row).
-        """
-        times, cells = [], []
-        for chunk in self.chunks.get(entity, []):
-            batch = chunk.to_record_batch()
-            if component not in batch.schema.names:
-                continue
-            if index is None:
-                if not chunk.is_static:
-                    continue
-                cells += batch.column(component).to_pylist()
-                continue
-            if index not in batch.schema.names:
-                continue
-            column = batch.column(index)
-            if str(column.type).startswith("duration"):
-                values = np.asarray(column.cast("int64").to_pylist(), dtype=float) * 1e-9
-            else:
-                values = np.asarray(column.to_pylist(), dtype=float)
-            times += list(values)
-            cells += batch.column(component).to_pylist()
-        if index is None:
-            return None, cells
-        order = np.argsort(np.asarray(times), kind="stable")
-        return np.asarray(times)[order], [cells[i] for i in order]
 
 
 @pytest.fixture(scope="module")
@@ -347,8 +299,22 @@ def test_telemetry_hook_on_a_real_flight_of_the_simulated_vehicle(tmp_path):
     _, texts = rec.rows("/" + entities.EVENTS, "TextLog:text", entities.SIM_TIME)
     for seq in sorted(reached - positioned):  # e.g. the DO_CHANGE_SPEED at seq 0: an event, no marker
         assert [f"reached seq {seq}"] in texts
-    misses = [float(label.split("miss ")[1].split(" m")[0]) for label in labels[-1]]
-    assert max(misses) < 40.0
+    # each pass is marked where the vehicle was at its report: within the item's acceptance radius (param2, or
+    # the vehicle's default for 0) plus the distance flown between two position samples (30 m/s at 10 Hz: 3 m)
+    from gcs_planner.flight.metrics import closest_approach
+    from sitl_bridge.guidance import GuidanceParams
+
+    misses = {int(label.split(":")[0].split()[1]): float(label.split("miss ")[1].split(" m")[0]) for label in labels[-1]}
+    items = plan.timed.mission.items
+    for seq, miss in misses.items():
+        radius = items[seq].param2 or GuidanceParams().default_acceptance_radius
+        assert miss <= radius + 3.5, (seq, miss, radius)
+    originals = {plan.timed.new_seq[i]: i for i in plan.runs[0].waypoint_items}
+    assert set(originals) <= set(misses)  # every original waypoint's pass is marked
+    # and flown, every original waypoint is passed within the closed-loop floor of scenario 2, 3 m
+    for index, point in zip(plan.runs[0].waypoint_items, plan.runs[0].problem.waypoints):
+        miss, _, _ = closest_approach(log.position_enu_m[:, :2], log.position_time_s, np.asarray(point))
+        assert miss <= 3.0, (index, miss)
     _, xtrack = rec.rows("/" + entities.CROSS_TRACK, "Scalars:scalars", entities.SIM_TIME)
     assert len(xtrack) == n
     _, solver_cost = rec.rows(f"/{entities.SOLVER}/run_0/cost", "Scalars:scalars", entities.ITERATION)
