@@ -36,13 +36,13 @@ from gcs_planner.planning.options import (
     DEFAULT_TOLERANCE_M,
     PlanningOptions,
 )
+from mavlink_mission.autopilots import AUTOPILOT_NAMES as AUTOPILOT_CHOICES
 from mavlink_mission.wind import CALM, Wind, WindError
 from mavlink_mission.wind import parse_wind as _parse_wind_text
 
 if TYPE_CHECKING:
     from gcs_planner.missions import Mission
     from gcs_planner.planning import MissionPlan, TimedMission
-    from gcs_planner.viewer import Viewer
 
 PROG = "gcs-planner"
 RERUN_MODES = ("spawn", "serve", "save", "off")
@@ -168,6 +168,10 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
                         metavar="MIN,MAX", help="airspeeds the vehicle holds, m/s; mission speeds outside are "
                                                 "planned at the nearest one, and the plan says so (default "
                                                 f"{DEFAULT_AIRSPEED_RANGE_M_S[0]:g},{DEFAULT_AIRSPEED_RANGE_M_S[1]:g})")
+    parser.add_argument("--autopilot", choices=AUTOPILOT_CHOICES, default=None,
+                        help="the firmware the timed mission is for: how it stores, numbers and flies the items "
+                             "(default: the connected vehicle's; else a .plan's firmwareType; else ardupilot). "
+                             "fly's embedded vehicle simulates it")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -245,7 +249,18 @@ def build_parser() -> argparse.ArgumentParser:
 def planning_options(args: argparse.Namespace) -> PlanningOptions:
     """The PlanningOptions of a parsed command line."""
     return PlanningOptions(tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
-                           climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range)
+                           climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
+                           autopilot=args.autopilot)
+
+
+def _autopilot_of_vehicle(args: argparse.Namespace, link) -> None:
+    """Plan for the connected vehicle's autopilot (from its HEARTBEAT); CliError if --autopilot says another."""
+    detected = link.info.model.name
+    if detected not in AUTOPILOT_CHOICES:
+        return  # an autopilot we have no table for: --autopilot, else the default, is what is planned for
+    if args.autopilot is not None and args.autopilot != detected:
+        raise CliError(f"--autopilot {args.autopilot}, but the vehicle is {link.info.model.label}; nothing was sent")
+    args.autopilot = detected
 
 
 def _viewer_for(rerun: RerunTarget):
@@ -320,9 +335,11 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -
 
 
 def format_plan_report(plan: MissionPlan) -> str:
-    """The per-run tables ``plan`` prints: optimized legs beside the mission as drawn (straight legs)."""
+    """The per-run tables ``plan`` prints: optimized legs beside the mission as drawn (straight legs); items
+    numbered as the mission file numbers them."""
     from gcs_planner.planning import leg_summaries
 
+    number_of = plan.mission.number
     lines: list[str] = []
     if not plan.runs:
         lines.append("no run of NAV_WAYPOINT items to optimize: the mission is kept as it is")
@@ -331,13 +348,14 @@ def format_plan_report(plan: MissionPlan) -> str:
     for number, (run, solution) in enumerate(zip(plan.runs, plan.solutions), start=1):
         legs = leg_summaries(run, solution)
         items = run.waypoint_items
-        span = f"item {items[0]}" if len(items) == 1 else f"items {items[0]}-{items[-1]}"
+        span = (f"item {number_of(items[0])}" if len(items) == 1
+                else f"items {number_of(items[0])}-{number_of(items[-1])}")
         lines.append(f"run {number}/{len(plan.runs)}: {span} ({len(items)} waypoints) from {run.start_label}, "
                      f"{run.speed_m_s:g} m/s ({run.speed_source}), {solution.iterations} iterations, "
                      f"{solution.status.split(':')[0]}")
         lines.append(header)
         for k, leg in enumerate(legs, start=1):
-            lines.append(f"  {k:>3} {leg.to_item:>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f} "
+            lines.append(f"  {k:>3} {number_of(leg.to_item):>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f} "
                          f"{leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f}  | {leg.drawn_time_s:>8.2f} "
                          f"{leg.drawn_length_m:>9.1f} {'n/a':>12}")
         total_t = sum(leg.planned_time_s for leg in legs)
@@ -353,12 +371,13 @@ def format_plan_report(plan: MissionPlan) -> str:
                      "flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
                      "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a).")
     timed = plan.timed
-    times = [row.planned_time_s for row in timed.schedule if row.planned_time_s is not None]
-    end = f", planned time {times[-1]:.1f} s" if times else ""
-    lines.append(f"timed mission: {len(timed.mission.items)} items ({len(plan.mission.items)} original, "
-                 f"{timed.inserted_waypoints} inserted waypoints, {timed.inserted_speed_items} speed "
-                 f"item{'' if timed.inserted_speed_items == 1 else 's'}), "
+    end_s = timed.planned_end_s
+    end = f", planned time {end_s:.1f} s" if end_s is not None else ""
+    lines.append(f"timed mission for {plan.options.autopilot_model.label}: {len(timed.mission.items)} items "
+                 f"({len(plan.mission.items)} original, {timed.inserted_waypoints} inserted waypoints, "
+                 f"{timed.inserted_speed_items} speed item{'' if timed.inserted_speed_items == 1 else 's'}), "
                  f"path within {timed.tolerance_m:g} m{end}")
+    lines += [f"note: {note}" for note in timed.notes]
     return "\n".join(lines)
 
 
@@ -449,6 +468,7 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     with connect(args.connect, signing_key=key, timeout_s=args.timeout) as link:
         print(f"connected to system {link.info.system_id} ({link.info.autopilot_name}) at {args.connect}", file=out)
+        _autopilot_of_vehicle(args, link)
         start = None
         if args.from_vehicle:
             mission, start = _from_vehicle(link, mission, args.timeout, out)

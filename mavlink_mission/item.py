@@ -14,7 +14,7 @@ dialect (which includes ``common``), never from a hand-typed table.
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass
+from dataclasses import astuple, dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -220,6 +220,15 @@ def jump_target(item: MissionItem) -> int:
     if not math.isfinite(target) or target != int(target) or target < 0:
         raise ValueError(f"DO_JUMP target {target!r} is not a sequence number")
     return int(target)
+
+
+def renumbered(item: MissionItem, offset: int) -> MissionItem:
+    """``item`` with its seq moved by ``offset``, and a DO_JUMP's target (param1) moved along with it.
+
+    How a mission numbered without a home row goes on the wire of an autopilot that keeps home at seq 0
+    (offset +1), and back (-1)."""
+    param1 = item.param1 + offset if item.command == mavlink2.MAV_CMD_DO_JUMP else item.param1
+    return replace(item, seq=item.seq + offset, param1=param1)
 
 
 def legacy_position_to_int(value: float, frame: int) -> int:

@@ -2,6 +2,7 @@
 
     sitl-bridge --connect udpout:127.0.0.1:14550 [--connect ...] --home LAT,LON,ALT [--speedup N]
                 [--wind SPEED,FROM_DEG] [--gust SIGMA] [--seed N] [--signing-key-file PATH] [--duration S]
+                [--autopilot ardupilot|px4] [--mission-capacity N]
 
 User mistakes give one line on stderr and exit status 2; no traceback.
 """
@@ -13,6 +14,7 @@ import signal
 import sys
 import threading
 
+from mavlink_mission.autopilots import AUTOPILOT_NAMES, autopilot_named
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.signing import SigningKeyError, load_signing_key
 from mavlink_mission.wind import WindError, parse_wind
@@ -65,6 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--launch-heading", type=float, default=90.0, metavar="DEG",
                    help="compass heading when leaving the launch tube (default 90 = east)")
     p.add_argument("--launch-altitude", type=float, default=0.0, metavar="M", help="metres above home at launch")
+    p.add_argument("--autopilot", choices=AUTOPILOT_NAMES, default="ardupilot",
+                   help="firmware personality: how items are stored, numbered, read back and flown, the HEARTBEAT "
+                        "and the flight modes (default ardupilot: ArduPlane)")
+    p.add_argument("--mission-capacity", type=int, default=None, metavar="N",
+                   help="items the flight plan holds (default: the personality's, ArduPlane 724, PX4 2000)")
     return p
 
 
@@ -81,6 +88,8 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         raise UsageError("--gust must not be negative")
     if args.duration is not None and args.duration <= 0:
         raise UsageError("--duration must be positive")
+    if args.mission_capacity is not None and args.mission_capacity < 1:
+        raise UsageError(f"--mission-capacity must be at least 1, got {args.mission_capacity}")
     key = None
     if args.signing_key_file:
         try:
@@ -91,7 +100,8 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
     return VehicleConfig(home=home, endpoints=tuple(_endpoint(c) for c in args.connect), speedup=args.speedup,
                          seed=args.seed, flight=flight, signing_key=key,
                          launch_heading=math.radians(90.0 - args.launch_heading),
-                         launch_altitude=args.launch_altitude)
+                         launch_altitude=args.launch_altitude, autopilot=autopilot_named(args.autopilot),
+                         mission_capacity=args.mission_capacity)
 
 
 COORDINATE_OPTIONS = ("--home", "--wind")
@@ -132,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: vehicle.request_stop())
-    print(f"sitl-bridge: vehicle at {config.home.lat_deg:.7f},{config.home.lon_deg:.7f},{config.home.alt_m:.1f} on "
-          f"{', '.join(config.endpoints)} (speedup {config.speedup:g})", file=sys.stderr)
+    print(f"sitl-bridge: {config.autopilot.label} vehicle at {config.home.lat_deg:.7f},{config.home.lon_deg:.7f},"
+          f"{config.home.alt_m:.1f} on {', '.join(config.endpoints)} (speedup {config.speedup:g})", file=sys.stderr)
     try:
         vehicle.run_until_stopped(args.duration)
     except KeyboardInterrupt:

@@ -11,19 +11,27 @@ This vehicle flies 30 m/s with 30 m/s^2 (R_min = 30 m); keeping L1 / R_min ~ 1.7
 ``period = pi * L1 / (damping * V) ~ 7 s``. At that period a 90 deg heading error saturates the 30 m/s^2
 limit, so the whole turn capability is used, and the response stays well damped (see tests).
 
-Waypoints are fly-through: a NAV_WAYPOINT is reached when the vehicle is within its acceptance radius
-(param2; ``default_acceptance_radius`` if 0) or crosses the leg's finish line (the perpendicular to the leg
-through the waypoint). The next leg starts at the waypoint just reached, as in ArduPlane.
+Items are stored and flown as the vehicle's autopilot personality says (``mavlink_mission.autopilots``):
 
-Items (MAV_CMD): NAV_WAYPOINT/SPLINE_WAYPOINT; NAV_TAKEOFF (climb on the current heading to the item's
-altitude); NAV_LOITER_UNLIM/TURNS/TIME/TO_ALT (circle, radius param3 (param2 for TO_ALT), positive =
-clockwise); NAV_RETURN_TO_LAUNCH (fly home, loiter there, mission complete); NAV_LAND (fly to the point,
-circle down to the landing altitude, touch down); DO_CHANGE_SPEED (param2 m/s; ground-speed requests are
-flown as airspeed); DO_JUMP (param1 target, param2 repeats, -1 forever). Other DO/condition items are
-skipped. After the last item the vehicle loiters around the last navigation position.
+- NAV_WAYPOINT/SPLINE_WAYPOINT: reached inside the autopilot's acceptance distance (ArduPlane: param2, else
+  the L1 turn distance for the turn onto the next leg; PX4: max(NAV_ACC_RAD, L1 distance), whatever the item
+  says) or once past the finish line (the perpendicular to the leg through the waypoint); an ArduPlane pass-by
+  distance (param3) moves the aim point that far on along the leg. The next leg starts at the waypoint
+  (ArduPlane's cross-tracking from the previous waypoint).
+- NAV_TAKEOFF: climb to the item's altitude on the vehicle's heading (ArduPlane ignores the item's lat/lon), or
+  toward its position (PX4); the next leg starts where the climb ended.
+- NAV_LOITER_UNLIM/TURNS/TIME/TO_ALT: circle at the autopilot's radius for the item (0: its default loiter
+  radius), negative = counter-clockwise; a finished loiter is left when the heading points at the next
+  waypoint where the autopilot does that (ArduPlane; PX4 with force-heading only).
+- NAV_RETURN_TO_LAUNCH (fly home, loiter there, mission complete); NAV_LAND (fly to the point, circle down to the
+  landing altitude, touch down).
+- DO_CHANGE_SPEED: what the autopilot makes of it (an airspeed target; ArduPlane's ground-speed type is a
+  minimum ground speed); DO_JUMP (param1 target, param2 repeats, -1 forever). Other DO/condition items are
+  skipped. Only navigation items are reported reached (MISSION_ITEM_REACHED): a DO item never is.
+- After the last item the vehicle loiters around the last navigation position.
 
-The mission is PX4-style: item 0 is the first item to fly (no home row); home comes from the vehicle.
-It never reads any planner schedule: only mission items.
+Item 0 is the first item to fly; ``first_item`` 1 skips ArduPilot's home row. It never reads any planner
+schedule: only mission items.
 """
 from __future__ import annotations
 
@@ -32,6 +40,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mavlink_mission.autopilots import ARDUPLANE, Autopilot
 from mavlink_mission.frames import GLOBAL_FRAMES, height_above_home_m
 from mavlink_mission.geodesy import EnuOrigin, wrap_angle
 from mavlink_mission.item import MissionItem
@@ -50,11 +59,11 @@ class GuidanceParams:
 
     l1_period: float = 7.0  # s
     l1_damping: float = 0.75
-    default_acceptance_radius: float = 5.0  # m, NAV_WAYPOINT param2 = 0
-    default_loiter_radius: float = 60.0  # m
+    landing_acceptance_radius: float = 5.0  # m, the landing point reached before the descent circle
     loiter_course_gain: float = 0.8  # 1/s, course-error gain of the circle follower
     loiter_field_gain: float = 2.0  # convergence gain of the circle vector field
-    altitude_tolerance: float = 2.0  # m, takeoff / loiter-to-alt / landing altitude reached
+    altitude_tolerance: float = 2.0  # m, landing altitude reached
+    loiter_exit_tolerance_deg: float = 10.0  # ArduPlane leaves a loiter once lined up this close
     rtl_altitude: float = 100.0  # m above home, when returning home
 
 
@@ -209,14 +218,12 @@ class _Loiter:
     angle: float = 0.0
     last_gamma: float = 0.0
     since: float = 0.0
+    goal_met: bool = False
 
 
-def _loiter_radius_dir(signed_radius: float, params: GuidanceParams) -> tuple[float, int]:
-    """Radius (m) and direction (+1 CCW, -1 CW) from a MAVLink signed radius (positive = clockwise)."""
-    r = abs(signed_radius)
-    if r < 1.0:
-        r = params.default_loiter_radius
-    return r, (1 if signed_radius < 0 else -1)
+def is_navigation_command(command: int) -> bool:
+    """A navigation command (AP_Mission::is_nav_cmd: ids up to MAV_CMD_NAV_LAST, and NAV_SET_YAW_SPEED)."""
+    return command <= mavlink2.MAV_CMD_NAV_LAST or command == mavlink2.MAV_CMD_NAV_SET_YAW_SPEED
 
 
 @dataclass
@@ -230,12 +237,14 @@ class MissionFollower:
 
     items: tuple[MissionItem, ...]
     home: EnuOrigin
+    autopilot: Autopilot = ARDUPLANE
     params: GuidanceParams = field(default_factory=GuidanceParams)
     flight: FlightParams = field(default_factory=FlightParams)
     current: int = 0
     complete: bool = False
     landed: bool = False
     airspeed: float = 30.0
+    min_groundspeed: float = 0.0
     first_item: int = 0
     _prev: Vec2 | None = None
     _loiter: _Loiter | None = None
@@ -279,7 +288,8 @@ class MissionFollower:
         return command, events
 
     def _advance(self, reached: int) -> None:
-        self._events.append(ItemReached(reached))
+        if is_navigation_command(self.items[reached].command):
+            self._events.append(ItemReached(reached))
         self._loiter = None
         self.current += 1
         if self.current >= len(self.items):
@@ -301,25 +311,18 @@ class MissionFollower:
         target = self._positions[self.current]
         pos, vel = (state.x, state.y), ground_velocity(state, self.flight)
         if cmd == mavlink2.MAV_CMD_DO_CHANGE_SPEED:
-            if item.param2 > 0:
-                self.airspeed = clamp(item.param2, self.flight.min_airspeed, self.flight.max_airspeed)
+            self._change_speed(item)
             self._advance(self.current)
             return None
         if cmd == mavlink2.MAV_CMD_DO_JUMP:
             return self._jump(item)
         if cmd == mavlink2.MAV_CMD_NAV_TAKEOFF:
-            alt = target[2] if target is not None else item_altitude_enu(item, self.home)
-            self._altitude = alt
-            if state.z >= alt - self.params.altitude_tolerance:
-                self._prev = pos
-                self._advance(self.current)
-                return None
-            return FlightCommand(0.0, alt, self.airspeed)
+            return self._fly_takeoff(state, pos, vel, item, target)
         if cmd in NAV_WAYPOINTS:
             if target is None:
                 self._advance(self.current)
                 return None
-            return self._fly_leg(state, pos, vel, target, item.param2)
+            return self._fly_leg(state, pos, vel, target, item)
         if cmd in LOITERS:
             return self._fly_loiter(state, pos, vel, item, target)
         if cmd == mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -331,27 +334,88 @@ class MissionFollower:
         self._advance(self.current)
         return None
 
+    def _change_speed(self, item: MissionItem) -> None:
+        request = self.autopilot.speed_request(item)
+        if request is None:
+            return
+        if request.to_default:
+            self.airspeed, self.min_groundspeed = self.flight.cruise_airspeed, 0.0
+        if request.airspeed_m_s is not None:
+            self.airspeed = clamp(request.airspeed_m_s, self.flight.min_airspeed, self.flight.max_airspeed)
+        if request.min_groundspeed_m_s is not None:
+            self.min_groundspeed = request.min_groundspeed_m_s
+
+    def _airspeed_for(self, vel: Vec2, state: FlightState) -> float:
+        """The airspeed command: the target, raised where the ground speed would fall below the minimum."""
+        shortfall = self.min_groundspeed - _norm(vel)
+        if shortfall <= 0.0:
+            return self.airspeed
+        return clamp(state.airspeed + shortfall, self.airspeed, self.flight.max_airspeed)
+
     def _jump(self, item: MissionItem) -> FlightCommand | None:
-        target_seq, repeats = int(item.param1), int(item.param2)
+        target_seq = int(item.param1) if math.isfinite(item.param1) else -1
+        repeats = int(item.param2) if math.isfinite(item.param2) else 0
         done = self._jumps.get(self.current, 0)
         if self.first_item <= target_seq < len(self.items) and (repeats < 0 or done < repeats):
             self._jumps[self.current] = done + 1
-            self._events.append(ItemReached(self.current))
             self.current = target_seq
             self._events.append(CurrentChanged(self.current))
             return None
         self._advance(self.current)
         return None
 
-    def _fly_leg(self, state: FlightState, pos: Vec2, vel: Vec2, target: tuple, radius: float) -> FlightCommand | None:
+    def _next_position(self, after: int) -> tuple | None:
+        """Position of the next item after ``after`` that has one (the next leg's end), following no jumps."""
+        for seq in range(after + 1, len(self.items)):
+            if self._positions[seq] is not None and is_navigation_command(self.items[seq].command):
+                return self._positions[seq]
+        return None
+
+    def _turn_deg(self, b: Vec2) -> float:
+        """The turn (deg) at ``b`` from the leg into it onto the next leg; 90 when there is no next leg."""
+        ahead = self._next_position(self.current)
+        if ahead is None or self._prev is None:
+            return 90.0
+        into, out = _sub(b, self._prev), _sub((ahead[0], ahead[1]), b)
+        if _norm(into) < 1e-6 or _norm(out) < 1e-6:
+            return 90.0
+        return abs(math.degrees(_angle_to(into, out)))
+
+    def _fly_takeoff(self, state, pos, vel, item, target) -> FlightCommand | None:
+        """Climb at the maximum rate until the takeoff altitude, then the takeoff is complete.
+
+        ArduPlane's takeoff flight stage climbs at full throttle and ``verify_takeoff`` completes once the height
+        exceeds the takeoff altitude; PX4's fixed-wing takeoff likewise climbs until its altitude is reached.
+        The altitude demand is put a climb-time-constant's worth above the target so that the first-order
+        altitude response keeps the full climb rate up to the altitude."""
+        alt = target[2] if target is not None else item_altitude_enu(item, self.home)
+        self._altitude = alt
+        if state.z >= alt - 0.01:
+            self._prev = pos  # the next leg starts where the climb-out ended
+            self._advance(self.current)
+            return None
+        demand = alt + self.flight.max_climb_rate * self.flight.altitude_time_constant
+        if self.autopilot.takeoff_uses_position and target is not None and _norm(_sub(target[:2], pos)) > 1.0:
+            return FlightCommand(l1_track_accel(pos, vel, self._prev, target[:2], self.params), demand, self.airspeed)
+        return FlightCommand(0.0, demand, self.airspeed)
+
+    def _fly_leg(self, state: FlightState, pos: Vec2, vel: Vec2, target: tuple, item: MissionItem
+                 ) -> FlightCommand | None:
         b = (target[0], target[1])
         self._altitude = target[2]
-        accept = radius if radius > 0 else self.params.default_acceptance_radius
-        if leg_complete(pos, self._prev, b, accept):
+        pass_by = self.autopilot.waypoint_pass_by_m(item)
+        aim = b
+        if pass_by > 0.0 and _norm(_sub(b, self._prev)) > 1e-6:
+            u = _unit(_sub(b, self._prev))
+            aim = (b[0] + pass_by * u[0], b[1] + pass_by * u[1])
+        accept = self.autopilot.waypoint_acceptance_m(item, self._turn_deg(b), l1_distance(max(_norm(vel), 0.1),
+                                                                                            self.params))
+        if leg_complete(pos, self._prev, aim, accept):
             self._prev = b
             self._advance(self.current)
             return None
-        return FlightCommand(l1_track_accel(pos, vel, self._prev, b, self.params), target[2], self.airspeed)
+        return FlightCommand(l1_track_accel(pos, vel, self._prev, aim, self.params), target[2],
+                             self._airspeed_for(vel, state))
 
     def _circle(self, state: FlightState, pos: Vec2, vel: Vec2, loiter: _Loiter) -> FlightCommand:
         """Fly ``loiter``; maintain capture and the angle flown since capture."""
@@ -367,8 +431,7 @@ class MissionFollower:
 
     def _fly_loiter(self, state, pos, vel, item, target) -> FlightCommand | None:
         if self._loiter is None:
-            signed = item.param2 if item.command == mavlink2.MAV_CMD_NAV_LOITER_TO_ALT else item.param3
-            r, d = _loiter_radius_dir(signed, self.params)
+            r, d = self.autopilot.loiter_circle(item)
             center = (target[0], target[1]) if target is not None else pos
             alt = target[2] if target is not None else state.z
             self._loiter = _Loiter(center, r, d, alt)
@@ -381,28 +444,36 @@ class MissionFollower:
             if lo.captured and not was_captured:
                 self._events.append(ItemReached(self.current))
             return command
-        done = False
-        if lo.captured:
+        if lo.captured and not lo.goal_met:
             if cmd == mavlink2.MAV_CMD_NAV_LOITER_TURNS:
-                done = lo.angle >= max(item.param1, 0.0) * 2.0 * math.pi
+                lo.goal_met = lo.angle >= max(item.param1, 0.0) * 2.0 * math.pi
             elif cmd == mavlink2.MAV_CMD_NAV_LOITER_TIME:
-                done = state.time - lo.since >= max(item.param1, 0.0)
-            else:  # LOITER_TO_ALT
-                done = abs(state.z - lo.altitude) <= self.params.altitude_tolerance
-        if done:
-            self._prev = lo.center
+                lo.goal_met = state.time - lo.since >= max(item.param1, 0.0)
+            else:  # LOITER_TO_ALT: ArduPlane verify_loiter_to_alt (5 m), PX4 NAV_FW_ALT_RAD (10 m)
+                lo.goal_met = abs(state.z - lo.altitude) <= self.autopilot.loiter_altitude_tolerance_m
+        if lo.goal_met and (not self.autopilot.loiter_exit_on_heading(item) or self._heading_lined_up(pos, vel)):
+            self._prev = pos  # the next leg starts from the circle, where the vehicle leaves it
             self._advance(self.current)
             return None
         return command
+
+    def _heading_lined_up(self, pos: Vec2, vel: Vec2) -> bool:
+        """ArduPlane's ``isHeadingLinedUp``: the course is within LOITER_EXIT_TOLERANCE_DEG of the bearing to the
+        next waypoint (true when there is none)."""
+        ahead = self._next_position(self.current)
+        if ahead is None:
+            return True
+        error = abs(math.degrees(_angle_to(vel, _sub((ahead[0], ahead[1]), pos))))
+        return error <= self.params.loiter_exit_tolerance_deg
 
     def _fly_to_then_loiter(self, state, pos, vel, target, radius, final: bool) -> FlightCommand:
         """Fly to ``target`` then circle it forever (RTL); the mission completes on arrival when ``final``."""
         if self._loiter is None:
             b = (target[0], target[1])
             self._altitude = target[2]
-            if not leg_complete(pos, self._prev, b, self.params.default_loiter_radius):
+            if not leg_complete(pos, self._prev, b, self.autopilot.loiter_radius_m):
                 return FlightCommand(l1_track_accel(pos, vel, self._prev, b, self.params), target[2], self.airspeed)
-            self._loiter = _Loiter(b, self.params.default_loiter_radius, -1, target[2])
+            self._loiter = _Loiter(b, self.autopilot.loiter_radius_m, -1, target[2])
             self._events.append(ItemReached(self.current))
             if final:
                 self._finish(landed=False)
@@ -414,7 +485,7 @@ class MissionFollower:
         b = (target[0], target[1])
         if not self._landing_descent:
             self._altitude = target[2]
-            if not leg_complete(pos, self._prev, b, self.params.default_acceptance_radius):
+            if not leg_complete(pos, self._prev, b, self.params.landing_acceptance_radius):
                 return FlightCommand(l1_track_accel(pos, vel, self._prev, b, self.params), target[2], self.airspeed)
             self._landing_descent = True
         if state.z - target[2] <= self.params.altitude_tolerance:
@@ -423,7 +494,7 @@ class MissionFollower:
             self._finish(landed=True)
             return FlightCommand(0.0, target[2], self.airspeed)
         if self._loiter is None:
-            self._loiter = _Loiter(b, self.params.default_loiter_radius, -1, target[2])
+            self._loiter = _Loiter(b, self.autopilot.loiter_radius_m, -1, target[2])
         return self._circle(state, pos, vel, self._loiter)
 
     def _end_loiter(self, state: FlightState) -> FlightCommand:
@@ -434,5 +505,5 @@ class MissionFollower:
         if self._loiter is None:
             center = self._prev if self._prev is not None else pos
             alt = self._altitude if self._altitude is not None else state.z
-            self._loiter = _Loiter(center, self.params.default_loiter_radius, -1, alt)
+            self._loiter = _Loiter(center, self.autopilot.loiter_radius_m, -1, alt)
         return self._circle(state, pos, vel, self._loiter)

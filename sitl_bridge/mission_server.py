@@ -15,17 +15,27 @@ their peers. Rules it implements:
 - while one peer uploads, every mission operation from another peer gets MAV_MISSION_DENIED;
 - mission, fence and rally plans are stored separately by ``mission_type``;
 - download (MISSION_REQUEST_LIST -> MISSION_COUNT, item requests -> MISSION_ITEM_INT), MISSION_CLEAR_ALL,
-  MISSION_SET_CURRENT (and ``set_current`` for MAV_CMD_DO_SET_MISSION_CURRENT).
+  MISSION_SET_CURRENT (and ``set_current`` for MAV_CMD_DO_SET_MISSION_CURRENT);
+- every arriving item is stored as the ``autopilot`` stores it (``mavlink_mission.autopilots``): the stored
+  form is what a download returns, and an item the autopilot refuses ends the upload with its
+  MAV_MISSION_RESULT (the old plan kept). On a home-at-seq-0 autopilot (ArduPilot) a download of seq 0
+  returns the vehicle's own home (``home_row``), whatever was uploaded there.
+
+Unlike ArduPilot, which writes each item into its storage as it arrives (``MissionItemProtocol::
+handle_mission_item`` -> ``replace_item``/``append_item``, after ``truncate``), the staging buffer makes an
+upload all or nothing: a real ArduPilot left with a failed upload holds the new items up to the failure.
 
 Times are seconds on any monotonic clock (the vehicle uses wall time: protocol latency is real even when
 the simulation runs fast).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mavlink_mission.autopilots import ARDUPLANE, Autopilot, ItemRefused
 from mavlink_mission.item import MissionItem, item_from_message, item_to_message
 
 MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
@@ -75,15 +85,23 @@ class _Completed:
 class MissionServer:
     """Mission protocol state machine of one vehicle (system ``system_id``, component ``component_id``).
 
-    ``capacity``/``fence_capacity``/``rally_capacity``: most items each plan may hold. ``timeout_s``: silence
+    ``capacity``/``fence_capacity``/``rally_capacity``: most items each plan may hold (None: the autopilot's).
+    ``autopilot``: how items are stored; ``home_row()``: the seq 0 a download returns when the autopilot keeps
+    home there. ``timeout_s``: silence
     (s) before the pending item is requested again; ``max_retries``: re-requests before giving up.
     After a new mission plan is stored, ``revision`` increases and ``current_seq`` is 0; a valid
     MISSION_SET_CURRENT or ``set_current`` increases ``current_revision``.
     """
 
-    def __init__(self, capacity: int = 500, fence_capacity: int = 100, rally_capacity: int = 50,
-                 timeout_s: float = 1.5, max_retries: int = 5, system_id: int = 1, component_id: int = 1):
-        self.capacities = {MISSION: capacity, FENCE: fence_capacity, RALLY: rally_capacity}
+    def __init__(self, capacity: int | None = None, fence_capacity: int | None = None,
+                 rally_capacity: int | None = None, timeout_s: float = 1.5, max_retries: int = 5,
+                 system_id: int = 1, component_id: int = 1, autopilot: Autopilot = ARDUPLANE,
+                 home_row: Callable[[], MissionItem] | None = None):
+        self.autopilot = autopilot
+        self.home_row = home_row
+        self.capacities = {MISSION: capacity if capacity is not None else autopilot.mission_capacity,
+                           FENCE: fence_capacity if fence_capacity is not None else autopilot.fence_capacity,
+                           RALLY: rally_capacity if rally_capacity is not None else autopilot.rally_capacity}
         self.timeout_s = timeout_s
         self.max_retries = max_retries
         self.system_id = system_id
@@ -192,7 +210,11 @@ class MissionServer:
         up.retries = 0
         if msg.seq != len(up.items):  # repeat of an earlier item, or one ahead: ask again for the one we need
             return [self._request(up)]
-        up.items.append(item_from_message(msg))
+        try:
+            up.items.append(self.autopilot.store(item_from_message(msg), up.count))
+        except ItemRefused as refused:
+            self._upload = None  # the upload ends; the old plan stays
+            return [self._ack(peer, refused.result, mtype)]
         if len(up.items) < up.count:
             return [self._request(up)]
         self._upload = None
@@ -227,7 +249,11 @@ class MissionServer:
         plan = self._store[mtype]
         if not 0 <= msg.seq < len(plan):
             return [self._ack(peer, mavlink2.MAV_MISSION_INVALID_SEQUENCE, mtype)]
-        return [Outgoing(peer, item_to_message(plan[msg.seq], peer.system, peer.component))]
+        item = plan[msg.seq]
+        if msg.seq == 0 and mtype == MISSION and self.autopilot.home_at_seq0 and self.home_row is not None:
+            item = self.home_row()
+        item = replace(item, current=int(mtype == MISSION and msg.seq == self.current_seq))
+        return [Outgoing(peer, item_to_message(item, peer.system, peer.component))]
 
     def _on_ack(self, msg, now: float, peer: Peer) -> list[Outgoing]:
         """A GCS's MISSION_ACK ends its download; a GCS acking during its own upload cancels it."""

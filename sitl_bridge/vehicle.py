@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mavlink_mission.autopilots import ARDUPLANE, Autopilot, FlightMode
 from mavlink_mission.connection import local_port, open_connection
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.item import MissionItem
@@ -44,7 +45,7 @@ from sitl_bridge import telemetry
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
 from sitl_bridge.guidance import CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower
 from sitl_bridge.mission_server import MissionServer, Outgoing, Peer
-from sitl_bridge.modes import Mode, base_mode, custom_mode, mode_from_set_mode
+from sitl_bridge.modes import base_mode
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +72,9 @@ class VehicleConfig:
 
     ``endpoints``: pymavlink connection strings (udpout:, udpin:, tcp:, tcpin:), all served at once.
     ``signing_key``: 32-byte MAVLink 2 secret key; when set only messages signed with it are accepted.
+    ``autopilot``: the firmware personality (``mavlink_mission.autopilots``: ArduPlane by default, or PX4): how
+    items are stored, numbered, read back and flown, the HEARTBEAT and the custom modes.
+    ``mission_capacity``: items the flight plan holds (None: the personality's default).
     """
 
     home: EnuOrigin
@@ -82,11 +86,11 @@ class VehicleConfig:
     dt: float = 0.02
     system_id: int = 1
     component_id: int = 1
-    autopilot: int = mavlink2.MAV_AUTOPILOT_GENERIC
+    autopilot: Autopilot = ARDUPLANE
     signing_key: bytes | None = None
     launch_heading: float = 0.0
     launch_altitude: float = 0.0
-    mission_capacity: int = 500
+    mission_capacity: int | None = None
     mission_timeout_s: float = 1.5
     mission_retries: int = 5
     max_messages_per_poll: int = 200
@@ -133,14 +137,16 @@ class SimulatedVehicle:
 
     def __init__(self, config: VehicleConfig):
         self.config = config
-        self.server = MissionServer(capacity=config.mission_capacity, timeout_s=config.mission_timeout_s,
+        capacity = config.mission_capacity if config.mission_capacity is not None else config.autopilot.mission_capacity
+        self.server = MissionServer(autopilot=config.autopilot, home_row=self._home_row,
+                                    capacity=capacity, timeout_s=config.mission_timeout_s,
                                     max_retries=config.mission_retries, system_id=config.system_id,
                                     component_id=config.component_id)
         self._rng = np.random.default_rng(config.seed)
         self._state = FlightState(psi=config.launch_heading, airspeed=config.flight.cruise_airspeed)
         self._flying = False
         self._armed = False
-        self._mode = Mode.MANUAL
+        self._mode = FlightMode.MANUAL
         self._steps = 0
         self._follower = self._new_follower(())
         self._override: MissionFollower | None = None  # LOITER / RTL modes
@@ -181,7 +187,7 @@ class SimulatedVehicle:
         return self._flying
 
     @property
-    def mode(self) -> Mode:
+    def mode(self) -> FlightMode:
         return self._mode
 
     @property
@@ -311,16 +317,16 @@ class SimulatedVehicle:
                                               self._state.z, self._state.psi, self._state.airspeed,
                                               self._state.lateral_accel))
                 self._handle_events(events)
-                if self._follower.landed and self._mode == Mode.AUTO:
+                if self._follower.landed and self._mode == FlightMode.AUTO:
                     self._touchdown()
             self._steps += 1
             self._state = _with_time(self._state, self._sim_time)
             self._emit_streams()
 
     def _guide(self) -> tuple[FlightCommand, list]:
-        if self._mode == Mode.AUTO:
+        if self._mode == FlightMode.AUTO:
             return self._follower.update(self._state)
-        if self._mode in (Mode.LOITER, Mode.RTL) and self._override is not None:
+        if self._mode in (FlightMode.LOITER, FlightMode.RTL) and self._override is not None:
             command, _ = self._override.update(self._state)
             return command, []
         return FlightCommand(0.0, self._state.z, self._follower.airspeed), []
@@ -346,8 +352,9 @@ class SimulatedVehicle:
 
     def _new_follower(self, items: tuple[MissionItem, ...]) -> MissionFollower:
         """A follower for ``items``; an ArduPilot-type vehicle keeps home at seq 0 and flies from seq 1."""
-        first = 1 if self.config.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA else 0
-        return MissionFollower(items, self.config.home, self.config.guidance, self.config.flight, first_item=first)
+        first = 1 if self.config.autopilot.home_at_seq0 else 0
+        return MissionFollower(items, self.config.home, self.config.autopilot, self.config.guidance,
+                               self.config.flight, first_item=first)
 
     def _sync_server(self) -> None:
         """Pick up a newly stored mission or an externally set current item."""
@@ -356,18 +363,18 @@ class SimulatedVehicle:
             self._seen_revision = srv.revision
             self._seen_current_revision = srv.current_revision
             self._follower = self._new_follower(srv.items())
-            if self._flying and self._mode == Mode.AUTO and srv.items():
+            if self._flying and self._mode == FlightMode.AUTO and srv.items():
                 self._follower.start(self._state, srv.current_seq)
             self._send_all(self._mission_current())
         if srv.current_revision != self._seen_current_revision:
             self._seen_current_revision = srv.current_revision
-            if self._flying and self._mode == Mode.AUTO:
+            if self._flying and self._mode == FlightMode.AUTO:
                 self._follower.start(self._state, srv.current_seq)
             self._send_all(self._mission_current())
 
     def _maybe_launch(self) -> None:
         """Leave the tube when armed, in AUTO, with a mission."""
-        if self._flying or not self._armed or self._mode != Mode.AUTO or not self.server.items():
+        if self._flying or not self._armed or self._mode != FlightMode.AUTO or not self.server.items():
             return
         cfg = self.config
         self._state = FlightState(x=0.0, y=0.0, z=cfg.launch_altitude, psi=cfg.launch_heading,
@@ -377,20 +384,27 @@ class SimulatedVehicle:
         self._seen_revision = self.server.revision
         self._follower.start(self._state, self.server.current_seq)
 
-    def _set_mode(self, mode: Mode) -> None:
+    def _set_mode(self, mode: FlightMode) -> None:
         previous = self._mode
         self._mode = mode
-        if mode in (Mode.LOITER, Mode.RTL):
-            command = (mavlink2.MAV_CMD_NAV_LOITER_UNLIM if mode == Mode.LOITER
+        if mode in (FlightMode.LOITER, FlightMode.RTL):
+            command = (mavlink2.MAV_CMD_NAV_LOITER_UNLIM if mode == FlightMode.LOITER
                        else mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
             item = MissionItem(0, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command)
-            self._override = MissionFollower((item,), self.config.home, self.config.guidance, self.config.flight)
+            self._override = MissionFollower((item,), self.config.home, self.config.autopilot, self.config.guidance,
+                                             self.config.flight)
             self._override.start(self._state)
-        elif mode == Mode.AUTO and previous != Mode.AUTO and self._flying:
+        elif mode == FlightMode.AUTO and previous != FlightMode.AUTO and self._flying:
             self._follower.start(self._state, self.server.current_seq)
         self._maybe_launch()
 
     # ------------------------------------------------------------------------------------------ telemetry
+    def _home_row(self) -> MissionItem:
+        """What a download returns at seq 0 on a home-at-seq-0 autopilot: the vehicle's own home."""
+        home = self.config.home
+        return self.config.autopilot.home_row(int(round(home.lat_deg * 1e7)), int(round(home.lon_deg * 1e7)),
+                                              home.alt_m)
+
     def _uid(self) -> int:
         return (0x5B1D << 48) | (self.config.seed & 0xFFFFFFFFFFFF)
 
@@ -398,28 +412,33 @@ class SimulatedVehicle:
         return telemetry.Snapshot(self._state, self.config.flight, self.config.home, self._flying)
 
     def _mission_current(self) -> mavlink2.MAVLink_mission_current_message:
+        """MISSION_CURRENT: the current item (wire seq) and the item count, home excluded (ArduPilot's
+        ``send_mission_current`` sends ``num_commands() - 1``; PX4 has no home row)."""
         items = self.server.items()
-        total = len(items)
-        if total == 0:
+        autopilot = self.config.autopilot
+        home_rows = 1 if autopilot.home_at_seq0 and not autopilot.mission_current_counts_home and items else 0
+        total = len(items) - home_rows
+        if total <= 0:
             state = mavlink2.MISSION_STATE_NO_MISSION
         elif self._follower.complete:
             state = mavlink2.MISSION_STATE_COMPLETE
-        elif self._flying and self._mode == Mode.AUTO:
+        elif self._flying and self._mode == FlightMode.AUTO:
             state = mavlink2.MISSION_STATE_ACTIVE
         elif self._flying:
             state = mavlink2.MISSION_STATE_PAUSED
         else:
             state = mavlink2.MISSION_STATE_NOT_STARTED
-        seq = min(self.server.current_seq, max(total - 1, 0))
-        mission_mode = 1 if self._mode == Mode.AUTO else 2
-        return mavlink2.MAVLink_mission_current_message(seq, total, state, mission_mode)
+        seq = min(self.server.current_seq, max(len(items) - 1, 0))
+        mission_mode = 1 if self._mode == FlightMode.AUTO else 2
+        return mavlink2.MAVLink_mission_current_message(seq, max(total, 0), state, mission_mode)
 
     def _build(self, msg_id: int):
         """The message with id ``msg_id`` as of now, or None if this vehicle does not produce it."""
         cfg = self.config
         if msg_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
-            return telemetry.heartbeat(mavlink2.MAV_TYPE_FIXED_WING, cfg.autopilot, base_mode(self._mode, self._armed),
-                                       custom_mode(self._mode, cfg.autopilot), self._armed)
+            return telemetry.heartbeat(mavlink2.MAV_TYPE_FIXED_WING, cfg.autopilot.mav_autopilot,
+                                       base_mode(self._mode, self._armed), cfg.autopilot.custom_mode(self._mode),
+                                       self._armed)
         if msg_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
             return telemetry.sys_status()
         if msg_id == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
@@ -545,19 +564,19 @@ class SimulatedVehicle:
             if 0 < first < len(items):
                 self.server.set_current(first)
                 self._seen_current_revision = self.server.current_revision
-            self._mode = Mode.AUTO
+            self._mode = FlightMode.AUTO
             if self._flying:
                 self._follower.start(self._state, self.server.current_seq)
             self._maybe_launch()
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_DO_SET_MODE:
-            mode = mode_from_set_mode(p[0], p[1], p[2], self.config.autopilot)
+            mode = self.config.autopilot.mode_of(p[0], p[1], p[2])
             if mode is None:
                 return R.MAV_RESULT_DENIED
             self._set_mode(mode)
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self._set_mode(Mode.RTL)
+            self._set_mode(FlightMode.RTL)
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_DO_SET_MISSION_CURRENT:
             if not self.server.set_current(int(p[0])):

@@ -120,36 +120,60 @@ def _json_default(value):
 # ------------------------------------------------------------------------------------------- plans
 
 
+def _flight_end(plan, uploaded_seq_of_visit) -> tuple[int | None, int]:
+    """(seq in the uploaded mission, visit) of the last navigation item the schedule times: the flight ends
+    when the vehicle reports it reached that many times (a loop's last pass; a LOITER_UNLIM's capture)."""
+    from gcs_planner.planning.runs import is_navigation
+
+    timed = plan.timed
+    for visit in reversed(timed.visits):
+        if visit.planned_time_s is not None and is_navigation(timed.mission.items[visit.seq]):
+            seq = uploaded_seq_of_visit(visit)
+            if seq is not None:
+                return seq, visit.visit
+    return None, 1
+
+
 def optimized_plan(plan, label: str = "optimized") -> PlannedFlight:
-    """The PlannedFlight of a ``gcs_planner.planning.MissionPlan``: every run waypoint, timed by the schedule.
+    """The PlannedFlight of a ``gcs_planner.planning.MissionPlan``: every visit of a run waypoint the schedule
+    times (each pass of a DO_JUMP loop), in flight order, named as the mission file numbers it.
 
     Each run's dense path (solution nodes up to its last waypoint; the soft-target extension is dropped) is
-    shifted to schedule time: the schedule's planned time of the run's first waypoint minus that node's time.
+    shifted to schedule time: the planned time of the run's first waypoint's first visit minus that node's
+    time. A run the schedule cannot time (after a LOITER_UNLIM) is not checked: the vehicle never flies it.
     """
-    seqs, item_seqs, points, times, paths = [], [], [], [], []
-    schedule = plan.timed.schedule
-    for run, solution in zip(plan.runs, plan.solutions):
+    timed, mission = plan.timed, plan.mission
+    run_of = {index: (r, j) for r, run in enumerate(plan.runs) for j, index in enumerate(run.waypoint_items)}
+    numbers, visits, item_seqs, points, times = [], [], [], [], []
+    first_pass: dict[int, list[int]] = {}
+    for visit in timed.visits:
+        if visit.original_seq not in run_of or visit.planned_time_s is None:
+            continue
+        r, j = run_of[visit.original_seq]
+        if visit.visit == 1:
+            first_pass.setdefault(r, []).append(len(numbers))
+        numbers.append(mission.number(visit.original_seq))
+        visits.append(visit.visit)
+        item_seqs.append(visit.seq)
+        points.append(plan.runs[r].problem.waypoints[j])
+        times.append(visit.planned_time_s)
+    paths = []
+    for r, (run, solution) in enumerate(zip(plan.runs, plan.solutions)):
+        if r not in first_pass:
+            continue
         nodes = run.problem.waypoint_nodes[:run.num_legs]
-        first_row = schedule[plan.timed.new_seq[run.waypoint_items[0]]]
-        offset = (first_row.planned_time_s if first_row.planned_time_s is not None else math.nan) \
-            - float(solution.times[nodes[0]])
-        indices = []
-        for j, index in enumerate(run.waypoint_items):
-            row = schedule[plan.timed.new_seq[index]]
-            indices.append(len(seqs))
-            seqs.append(index)
-            item_seqs.append(row.seq)
-            points.append(run.problem.waypoints[j])
-            times.append(math.nan if row.planned_time_s is None else row.planned_time_s)
+        offset = times[first_pass[r][0]] - float(solution.times[nodes[0]])
         last = run.last_waypoint_node
         paths.append(PlannedPath(path_enu_m=np.asarray(solution.states[:last + 1, :2], dtype=float),
                                  path_time_s=np.asarray(solution.times[:last + 1], dtype=float) + offset,
-                                 waypoint_indices=tuple(indices),
-                                 first_item_seq=_run_first_seq(schedule, plan.timed.new_seq[run.waypoint_items[0]])))
+                                 waypoint_indices=tuple(first_pass[r]),
+                                 first_item_seq=_run_first_seq(timed.schedule, timed.new_seq[run.waypoint_items[0]])))
     energy = float(sum(_energy_to(run, sol) for run, sol in zip(plan.runs, plan.solutions)))
-    return PlannedFlight(label=label, waypoint_seqs=tuple(seqs), item_seqs=tuple(item_seqs),
+    end_seq, end_visit = _flight_end(plan, lambda visit: visit.seq)
+    return PlannedFlight(label=label, waypoint_seqs=tuple(numbers), item_seqs=tuple(item_seqs),
                          waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
-                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths), planned_energy=energy)
+                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths), planned_energy=energy,
+                         visits=tuple(visits), end_seq=end_seq, end_visit=end_visit)
 
 
 def _run_first_seq(schedule, first_waypoint_seq: int) -> int:
@@ -168,32 +192,35 @@ def _energy_to(run, solution) -> float:
 
 
 def as_drawn_plan(plan, label: str = "as drawn") -> PlannedFlight:
-    """The original mission's straight legs (run start -> waypoints) flown at each run's speed.
+    """The original mission's straight legs (run start -> waypoints) flown at each run's speed, first pass.
 
     The first run starts at t = 0; a later run at the time the optimized schedule gives its start (flight
     between runs as the timed mission times it). No planned energy (a polyline's corners have none defined).
+    Runs the schedule cannot time are not checked.
     """
-    seqs, points, times, paths = [], [], [], []
-    schedule = plan.timed.schedule
+    numbers, seqs, points, times, paths = [], [], [], [], []
+    schedule, mission = plan.timed.schedule, plan.mission
     for r, run in enumerate(plan.runs):
         corners = np.asarray(run.problem.segment_endpoints[:run.num_legs + 1], dtype=float)
-        if r == 0:
-            t0 = 0.0
-        else:
-            first = schedule[plan.timed.new_seq[run.waypoint_items[0]]].planned_time_s
-            t0 = math.nan if first is None else first - float(np.hypot(*(corners[1] - corners[0]))) / run.speed_m_s
+        first = schedule[plan.timed.new_seq[run.waypoint_items[0]]].planned_time_s
+        if first is None:
+            continue
+        t0 = 0.0 if r == 0 else first - float(np.hypot(*(corners[1] - corners[0]))) / run.speed_m_s
         cumulative = t0 + np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(corners, axis=0).T))]) / run.speed_m_s
         indices = []
         for j, index in enumerate(run.waypoint_items):
             indices.append(len(seqs))
+            numbers.append(mission.number(index))
             seqs.append(index)
             points.append(corners[j + 1])
             times.append(cumulative[j + 1])
         paths.append(PlannedPath(path_enu_m=corners, path_time_s=cumulative, waypoint_indices=tuple(indices),
                                  first_item_seq=run.waypoint_items[0]))
-    return PlannedFlight(label=label, waypoint_seqs=tuple(seqs), item_seqs=tuple(seqs),
+    end_seq, end_visit = _flight_end(plan, lambda visit: visit.original_seq)
+    return PlannedFlight(label=label, waypoint_seqs=tuple(numbers), item_seqs=tuple(seqs),
                          waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
-                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths))
+                         planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths),
+                         end_seq=end_seq, end_visit=end_visit)
 
 
 # ------------------------------------------------------------------------------------------- flying
@@ -209,7 +236,7 @@ def _home_of(mission: Mission) -> EnuOrigin:
 
 @dataclass
 class _Vehicle:
-    """How to reach a vehicle: an embedded one (made fresh per flight) or a URL."""
+    """How to reach a vehicle: an embedded one (made fresh per flight, of the autopilot the plan is for) or a URL."""
 
     url: str | None
     home: EnuOrigin
@@ -219,6 +246,7 @@ class _Vehicle:
     launch_heading_rad: float
     signing_key: bytes | None
     connect_timeout_s: float = 10.0
+    autopilot: str = "ardupilot"
 
     def open(self, stack: ExitStack):
         """A connected VehicleLink (starting an embedded vehicle first when there is no URL), closed by ``stack``.
@@ -231,6 +259,7 @@ class _Vehicle:
         if self.url is not None:
             return stack.enter_context(connect(self.url, signing_key=self.signing_key,
                                                timeout_s=self.connect_timeout_s))
+        from mavlink_mission.autopilots import autopilot_named
         from sitl_bridge.flight_model import FlightParams
         from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
@@ -239,6 +268,7 @@ class _Vehicle:
             home=self.home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
             flight=FlightParams(wind_east=east, wind_north=north),
             launch_heading=self.launch_heading_rad, signing_key=self.signing_key,
+            autopilot=autopilot_named(self.autopilot),
         )
         vehicle = stack.enter_context(SimulatedVehicle(config))
         return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",
@@ -261,7 +291,8 @@ def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem 
     if telemetry_hook is not None:
         hooks.append(telemetry_hook)
     try:
-        log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"))
+        log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"),
+                            until_seq=plan.end_seq, until_count=plan.end_visit)
     finally:
         if telemetry_hook is not None:
             hooks.remove(telemetry_hook)
@@ -356,7 +387,7 @@ def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: flo
     items = list(plan.timed.mission.items)
     vehicle = _Vehicle(url=connect_url, home=flight.home, speedup=speedup, wind=wind, seed=seed,
                        launch_heading_rad=launch_heading_rad, signing_key=signing_key,
-                       connect_timeout_s=connect_timeout_s)
+                       connect_timeout_s=connect_timeout_s, autopilot=plan.timed.autopilot)
     bound = timeout_s if timeout_s is not None else _timeout_s(flight.optimized.planned_total_time_s, speedup)
     if viewer is not None:
         viewer.log_mission_plan(plan)

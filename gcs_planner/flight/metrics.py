@@ -62,7 +62,7 @@ class PlannedFlight:
 
     Attributes:
         label: e.g. "optimized" or "as drawn".
-        waypoint_seqs: original-mission seq of each checked waypoint (W,).
+        waypoint_seqs: each checked waypoint's number in the mission file (W,): ``Mission.number``.
         item_seqs: seq of each checked waypoint in the mission actually uploaded (W,), to match
             MISSION_ITEM_REACHED reports.
         waypoints_enu_m: (W, 2) waypoint positions, east/north metres.
@@ -70,6 +70,9 @@ class PlannedFlight:
         runs: the planned paths.
         planned_energy: planned lateral-acceleration energy (m^2/s^3), NaN if the plan has none (straight
             legs with corners).
+        visits: which pass of each checked waypoint it is (W,): 1, then 2, ... for a DO_JUMP loop.
+        end_seq / end_visit: the uploaded item whose ``end_visit``-th MISSION_ITEM_REACHED ends the flight
+            (None: the last item).
     """
 
     label: str
@@ -79,6 +82,9 @@ class PlannedFlight:
     planned_arrival_s: np.ndarray
     runs: tuple[PlannedPath, ...]
     planned_energy: float = math.nan
+    visits: tuple[int, ...] = ()
+    end_seq: int | None = None
+    end_visit: int = 1
 
     @property
     def planned_total_time_s(self) -> float:
@@ -88,7 +94,8 @@ class PlannedFlight:
 
 @dataclass(frozen=True)
 class WaypointResult:
-    """One checked waypoint: miss distance (m), arrival times (s since launch), the error flown - planned."""
+    """One checked waypoint: its number in the mission file and which pass, miss distance (m), arrival times
+    (s since launch), the error flown - planned."""
 
     seq: int
     east_m: float
@@ -96,6 +103,7 @@ class WaypointResult:
     miss_m: float
     planned_arrival_s: float
     flown_arrival_s: float
+    visit: int = 1
 
     @property
     def arrival_error_s(self) -> float:
@@ -256,6 +264,7 @@ def _waypoint_results(plan: PlannedFlight, flown: FlightLog, t_launch: float
         results.append(WaypointResult(
             seq=int(seq), east_m=float(plan.waypoints_enu_m[j, 0]), north_m=float(plan.waypoints_enu_m[j, 1]),
             miss_m=miss, planned_arrival_s=float(plan.planned_arrival_s[j]), flown_arrival_s=t - t_launch,
+            visit=plan.visits[j] if j < len(plan.visits) else 1,
         ))
     return results, indices
 

@@ -178,22 +178,27 @@ def launch_time(times_s: np.ndarray, positions_m: np.ndarray, velocities_m_s: np
     return float(max(times_s[i] - travelled / speed[i], times_s[i - 1]))
 
 
-def _done(rec: _Recorder, until_seq: int | None) -> bool:
+def _done(rec: _Recorder, until_seq: int | None, until_count: int = 1) -> bool:
     if not rec.launched() and not rec.reached:
         return False
     if rec.mission_state_complete:
         return True
-    return until_seq is not None and any(ev.seq >= until_seq for ev in rec.reached)
+    if until_seq is None:
+        return False
+    if until_count > 1:
+        return sum(1 for ev in rec.reached if ev.seq == until_seq) >= until_count
+    return any(ev.seq >= until_seq for ev in rec.reached)
 
 
-def record_flight(link, *, timeout_s: float, until_seq: int | None = None, start: bool = True,
-                  origin: EnuOrigin | None = None, tail_s: float = 2.0,
+def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until_count: int = 1,
+                  start: bool = True, origin: EnuOrigin | None = None, tail_s: float = 2.0,
                   progress: ProgressCallback | None = None) -> FlightLog:
     """Arm, set the mission mode and start (unless ``start`` is False), then record until the mission is complete.
 
     ``link`` is a :class:`gcs_planner.link.VehicleLink` with the mission already uploaded. ``until_seq``: the
     item (mission numbering, home excluded) whose MISSION_ITEM_REACHED ends the mission, default the last one
-    (from MISSION_CURRENT's total); a MISSION_STATE_COMPLETE report also ends it. ``tail_s``: vehicle seconds
+    (from MISSION_CURRENT's total), its ``until_count``-th report for an item flown in a DO_JUMP loop; a
+    MISSION_STATE_COMPLETE report also ends it. ``tail_s``: vehicle seconds
     recorded after completion. ``timeout_s``: wall-clock bound of the whole call (the log then says
     ``complete=False``). Link errors (a refused arm, a lost link) propagate.
     """
@@ -216,8 +221,8 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, start
             last = until_seq
             if last is None:
                 total = _mission_total(conn, info.system_id)
-                last = None if total is None else total - 1 - rec.seq_offset
-            return _done(rec, last)
+                last = None if total is None else total - 1
+            return _done(rec, last, until_count if until_seq is not None else 1)
 
         complete = _pump(conn, rec, until=finished, deadline=deadline)
         reason = "mission complete" if complete else f"timed out after {timeout_s:.1f} s (wall)"
@@ -232,7 +237,11 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, start
 
 
 def _mission_total(conn, system_id: int) -> int | None:
-    """The item count (wire numbering) the vehicle last reported in MISSION_CURRENT, or None."""
+    """The item count the vehicle last reported in MISSION_CURRENT, or None.
+
+    The MAVLink spec (MISSION_CURRENT.total) excludes a home the autopilot keeps at seq 0, so the last item is
+    ``total - 1`` in mission numbering on every autopilot (ArduPilot: wire seq ``total``; PX4: ``total - 1``).
+    """
     state = conn.sysid_state.get(system_id)
     msg = state.messages.get("MISSION_CURRENT") if state is not None else None
     total = getattr(msg, "total", 0) if msg is not None else 0

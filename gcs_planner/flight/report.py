@@ -29,7 +29,8 @@ def format_flight_header(flight: FlightPlan) -> str:
 
 
 def format_report(result: FlyResult, *, header: bool = True) -> str:
-    """The terminal table: per original waypoint miss and arrival times, then totals, optimized beside as drawn.
+    """The terminal table: per original waypoint (numbered as the mission file numbers it; each pass of a DO_JUMP
+    loop) miss and arrival times, then totals, optimized beside as drawn (its first pass).
 
     ``header``: start with ``format_plan_header`` (False when it was printed before the flight)."""
     opt = result.optimized.report
@@ -37,8 +38,10 @@ def format_report(result: FlyResult, *, header: bool = True) -> str:
     lines = [format_plan_header(result.mission_path, result.home, result.vehicle, result.planning)] if header else []
     lines.append("")
     cols = "   miss m  planned s  flown s  error s"
-    head = f"{'':>4} {'item':>4} |{'optimized':^38}|"
-    sub = f"{'wp':>4} {'seq':>4} |{cols} |"
+    loops = any(w.visit > 1 for w in opt.waypoints)
+    pass_column = "     " if loops else ""
+    head = f"{'':>4} {'':>4}{pass_column} |{'optimized':^38}|"
+    sub = f"{'wp':>4} {'item':>4}{' pass' if loops else ''} |{cols} |"
     if drawn is not None:
         head += f"{'as drawn':^38}|"
         sub += f"{cols} |"
@@ -48,10 +51,11 @@ def format_report(result: FlyResult, *, header: bool = True) -> str:
         return (f" {_f(w.miss_m, '8.2f')} {_f(w.planned_arrival_s, '10.2f')} {_f(w.flown_arrival_s, '8.2f')} "
                 f"{_f(w.arrival_error_s, '+8.2f')} |")
 
+    drawn_of = {(w.seq, w.visit): w for w in drawn.waypoints} if drawn is not None else {}
     for k, w in enumerate(opt.waypoints):
-        line = f"{k + 1:>4} {w.seq:>4} |{cells(w)}"
-        if drawn is not None and k < len(drawn.waypoints):
-            line += cells(drawn.waypoints[k])
+        line = f"{k + 1:>4} {w.seq:>4}{f' {w.visit:>4}' if loops else ''} |{cells(w)}"
+        if (w.seq, w.visit) in drawn_of:
+            line += cells(drawn_of[(w.seq, w.visit)])
         lines.append(line)
     lines.append("-" * len(sub))
 

@@ -31,8 +31,9 @@ from gcs_planner.link.vehicle_link import (
     mission_result_name,
     to_wire_items,
 )
+from gcs_planner.link.verification import FIELD_RULES
 
-__all__ = ["ACK_TIMEOUT_S", "CommandRejected", "ConnectionFailed", "DownloadedMission", "ITEM_TIMEOUT_S",
+__all__ = ["FIELD_RULES", "ACK_TIMEOUT_S", "CommandRejected", "ConnectionFailed", "DownloadedMission", "ITEM_TIMEOUT_S",
            "InvalidMissionInput", "ItemDifference", "LinkError", "LinkTimeout", "MAX_RETRIES", "MissionProtocolError",
            "MissionRejected", "NoHeartbeat", "UploadReport", "VehicleInfo", "VehicleLink", "VerificationFailed",
            "VerifiedUpload", "auto_mode_params", "connect", "first_difference", "from_wire_items",

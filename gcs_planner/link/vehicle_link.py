@@ -18,8 +18,6 @@ downloader strips seq 0 and shifts back. Callers always see items numbered 0..N-
 """
 from __future__ import annotations
 
-import math
-import struct
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -37,10 +35,19 @@ from gcs_planner.link.errors import (
     NoHeartbeat,
     VerificationFailed,
 )
+from gcs_planner.link.verification import (
+    FIELD_RULES,
+    ItemDifference,
+    centimetre_altitudes,
+    expected_items,
+    first_difference,
+)
+from mavlink_mission.autopilots import Autopilot, FlightMode, ItemRefused, autopilot_of_heartbeat
 from mavlink_mission.connection import open_connection
-from mavlink_mission.item import MissionItem, item_from_message, item_to_message
+from mavlink_mission.item import MissionItem, item_from_message, item_to_message, renumbered
 
 __all__ = [
+    "FIELD_RULES",
     "ACK_TIMEOUT_S",
     "ITEM_TIMEOUT_S",
     "MAX_RETRIES",
@@ -65,27 +72,17 @@ ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
 """QGroundControl's retry count (PlanManager::_maxRetryCount): the message is sent at most 1 + 5 times."""
 HEARTBEAT_PERIOD_S = 1.0
-Z_TOLERANCE_M = 1e-3
-"""Largest altitude difference accepted by the read-back comparison."""
 
 _MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
-_DO_JUMP = mavlink.MAV_CMD_DO_JUMP
-_COMPARED_FIELDS = ("frame", "command", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z",
-                    "mission_type")
 _INTEGER_FIELD_RANGES = (("frame", 0, 255), ("command", 0, 65535), ("current", 0, 255), ("autocontinue", 0, 255),
                          ("x", -2**31, 2**31 - 1), ("y", -2**31, 2**31 - 1))
-_FLOAT_FIELDS = frozenset({"param1", "param2", "param3", "param4"})
 _COPTER_TYPES = frozenset({
     mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_TYPE_OCTOROTOR,
     mavlink.MAV_TYPE_TRICOPTER, mavlink.MAV_TYPE_HELICOPTER, mavlink.MAV_TYPE_COAXIAL,
     mavlink.MAV_TYPE_DODECAROTOR, mavlink.MAV_TYPE_DECAROTOR, mavlink.MAV_TYPE_SUBMARINE,
 })
-# ArduPilot custom_mode numbers of AUTO: Copter (and Sub) 3; Plane, Rover, Boat, Tracker 10.
+# ArduCopter's (and Sub's) custom_mode number of AUTO; planes, rovers and boats use ArduPlane's table.
 _ARDUPILOT_AUTO_COPTER = 3
-_ARDUPILOT_AUTO_OTHER = 10
-# PX4 custom mode: main mode AUTO (4), sub mode AUTO_MISSION (4).
-_PX4_MAIN_AUTO = 4
-_PX4_SUB_MISSION = 4
 
 
 # --------------------------------------------------------------------------------------------- results
@@ -106,6 +103,11 @@ class VehicleInfo:
         return _enum_name("MAV_AUTOPILOT", self.autopilot)
 
     @property
+    def model(self) -> Autopilot:
+        """How this autopilot stores and flies items (``mavlink_mission.autopilots``; GENERIC if unknown)."""
+        return autopilot_of_heartbeat(self.autopilot)
+
+    @property
     def is_ardupilot(self) -> bool:
         return self.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
@@ -116,7 +118,7 @@ class VehicleInfo:
     @property
     def home_at_seq0(self) -> bool:
         """ArduPilot stores home as item 0 of the flight plan; PX4 and generic autopilots do not."""
-        return self.is_ardupilot
+        return self.model.home_at_seq0
 
 
 @dataclass(frozen=True)
@@ -156,22 +158,6 @@ class VerifiedUpload:
     duration_s: float
 
 
-@dataclass(frozen=True)
-class ItemDifference:
-    """The first place where the read-back differs from what was sent."""
-
-    seq: int | None
-    field: str
-    sent: object
-    received: object
-
-    def describe(self) -> str:
-        """One line, e.g. ``item 3 field z: sent 50.0, vehicle holds 55.0``."""
-        if self.seq is None:
-            return f"{self.field}: sent {self.sent}, vehicle holds {self.received}"
-        return f"item {self.seq} field {self.field}: sent {self.sent!r}, vehicle holds {self.received!r}"
-
-
 @dataclass
 class _UploadStats:
     requests: int = 0
@@ -204,12 +190,6 @@ def _placeholder_home(mission_type: int) -> MissionItem:
                        current=0, autocontinue=1, mission_type=mission_type)
 
 
-def _shift_item(item: MissionItem, offset: int) -> MissionItem:
-    """The item renumbered by ``offset``, with a DO_JUMP target (param1) moved along with it."""
-    param1 = item.param1 + offset if item.command == _DO_JUMP else item.param1
-    return replace(item, seq=item.seq + offset, param1=param1)
-
-
 def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_at_seq0: bool = False,
                   home: MissionItem | None = None) -> list[MissionItem]:
     """The items as they go on the wire.
@@ -231,7 +211,7 @@ def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_a
     if not (home_at_seq0 and mission_type == _MISSION_TYPE_MISSION):
         return list(items)
     head = replace(home if home is not None else _placeholder_home(mission_type), seq=0, mission_type=mission_type)
-    return [head] + [_shift_item(item, 1) for item in items]
+    return [head] + [renumbered(item, 1) for item in items]
 
 
 def from_wire_items(wire: Sequence[MissionItem], *, mission_type: int = 0,
@@ -239,53 +219,7 @@ def from_wire_items(wire: Sequence[MissionItem], *, mission_type: int = 0,
     """Inverse of :func:`to_wire_items`: (items numbered 0..N-1, home row or None)."""
     if not (home_at_seq0 and mission_type == _MISSION_TYPE_MISSION) or not wire:
         return list(wire), None
-    return [_shift_item(item, -1) for item in wire[1:]], wire[0]
-
-
-def _float32(value: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", value))[0]
-
-
-def _same_float32(sent: float, received: float) -> bool:
-    """Equal within float32 rounding (one float32 ulp of the larger magnitude); NaN matches NaN."""
-    if math.isnan(sent) or math.isnan(received):
-        return math.isnan(sent) and math.isnan(received)
-    if math.isinf(sent) or math.isinf(received):
-        return sent == received
-    a, b = _float32(sent), _float32(received)
-    return abs(a - b) <= max(abs(a), abs(b)) * 2.0 ** -23
-
-
-def _same_z(sent: float, received: float) -> bool:
-    if math.isnan(sent) or math.isnan(received):
-        return math.isnan(sent) and math.isnan(received)
-    return abs(sent - received) <= Z_TOLERANCE_M
-
-
-def _field_matches(name: str, sent: Any, received: Any) -> bool:
-    if name in _FLOAT_FIELDS:
-        return _same_float32(float(sent), float(received))
-    if name == "z":
-        return _same_z(float(sent), float(received))
-    return int(sent) == int(received)
-
-
-def first_difference(sent: Sequence[MissionItem], received: Sequence[MissionItem]) -> ItemDifference | None:
-    """The first difference between two missions, or None when they match.
-
-    Compared: the item count, each item's seq (must equal its index) and every MISSION_ITEM_INT field except
-    ``current`` (a vehicle reports its active item there). x/y exactly (degE7 integers), z within 1 mm,
-    param1-4 within float32 rounding (NaN equals NaN).
-    """
-    if len(sent) != len(received):
-        return ItemDifference(None, "item count", len(sent), len(received))
-    for index, (a, b) in enumerate(zip(sent, received)):
-        if b.seq != index:
-            return ItemDifference(index, "seq", index, b.seq)
-        for name in _COMPARED_FIELDS:
-            if not _field_matches(name, getattr(a, name), getattr(b, name)):
-                return ItemDifference(index, name, getattr(a, name), getattr(b, name))
-    return None
+    return [renumbered(item, -1) for item in wire[1:]], wire[0]
 
 
 def auto_mode_params(info: VehicleInfo) -> tuple[float, float, float]:
@@ -294,13 +228,9 @@ def auto_mode_params(info: VehicleInfo) -> tuple[float, float, float]:
     ArduPilot: custom mode AUTO (3 for copters and subs, 10 for planes, VTOLs, rovers, boats). PX4: main mode
     AUTO, sub mode MISSION. Any other autopilot: base mode MAV_MODE_FLAG_AUTO_ENABLED, no custom mode.
     """
-    custom = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    if info.is_ardupilot:
-        auto = _ARDUPILOT_AUTO_COPTER if info.mav_type in _COPTER_TYPES else _ARDUPILOT_AUTO_OTHER
-        return custom, float(auto), 0.0
-    if info.is_px4:
-        return custom, float(_PX4_MAIN_AUTO), float(_PX4_SUB_MISSION)
-    return float(mavlink.MAV_MODE_FLAG_AUTO_ENABLED), 0.0, 0.0
+    if info.is_ardupilot and info.mav_type in _COPTER_TYPES:
+        return float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(_ARDUPILOT_AUTO_COPTER), 0.0
+    return info.model.set_mode_params(FlightMode.AUTO)
 
 
 def _is_vehicle_heartbeat(msg: Any, own_system: int) -> bool:
@@ -568,15 +498,37 @@ class VehicleLink:
     def upload_and_verify(self, items: Sequence[MissionItem], *, mission_type: int = 0,
                           progress: Callable[[int, int], None] | None = None,
                           home: MissionItem | None = None) -> VerifiedUpload:
-        """Upload, read back, compare item by item; raise VerificationFailed at the first difference."""
+        """Upload, read back, compare item by item with what the autopilot should hold (``expected``); raise
+        VerificationFailed at the first difference (``gcs_planner.link.verification.FIELD_RULES``).
+
+        Before anything is sent, every item is checked against the autopilot's storage: one it would refuse
+        is InvalidMissionInput naming the item and the MAV_MISSION_RESULT, and the vehicle keeps its mission.
+        """
         started = time.monotonic()
+        expected = self.expected_readback(items, mission_type=mission_type, home=home)
         report = self.upload_mission(items, mission_type=mission_type, progress=progress, home=home)
         downloaded = self.download(mission_type)
-        difference = first_difference(items, downloaded.items)
+        difference = first_difference(expected, downloaded.items,
+                                      centimetre_altitude=centimetre_altitudes(self.info.model))
         if difference is not None:
             raise VerificationFailed(difference.describe(), seq=difference.seq, field=difference.field,
-                                     sent=difference.sent, received=difference.received)
+                                     sent=difference.expected, received=difference.received)
         return VerifiedUpload(upload=report, downloaded=downloaded, duration_s=time.monotonic() - started)
+
+    def expected_readback(self, items: Sequence[MissionItem], *, mission_type: int = 0,
+                          home: MissionItem | None = None) -> list[MissionItem]:
+        """``items`` (numbered 0..N-1) as this vehicle's autopilot stores them and a download returns them.
+
+        Raises InvalidMissionInput for an item the autopilot refuses (nothing has been sent).
+        """
+        wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0, home=home)
+        try:
+            stored = expected_items(wire, self.info.model)
+        except ItemRefused as refused:
+            seq = refused.seq - (len(wire) - len(items)) if refused.seq is not None else None
+            raise InvalidMissionInput(f"{self.info.model.label} would refuse item {seq}: {refused}; nothing was "
+                                      "sent") from None
+        return from_wire_items(stored, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0)[0]
 
     def clear_mission(self, mission_type: int = 0) -> None:
         """MISSION_CLEAR_ALL, retried until the vehicle's MISSION_ACK; raises MissionRejected on an error ack."""

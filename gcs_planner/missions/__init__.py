@@ -5,8 +5,14 @@
 """
 from mavlink_mission.item import MissionItem
 from gcs_planner.missions.errors import MissionFileError
-from gcs_planner.missions.files import format_mission_text, parse_mission_text, read_mission, write_mission
+from gcs_planner.missions.files import (
+    first_number_in_file,
+    format_mission_text,
+    parse_mission_text,
+    read_mission,
+    write_mission,
+)
 from gcs_planner.missions.mission import Mission, PlanInfo
 
-__all__ = ["Mission", "MissionFileError", "MissionItem", "PlanInfo", "format_mission_text", "parse_mission_text",
-           "read_mission", "write_mission"]
+__all__ = ["Mission", "MissionFileError", "MissionItem", "PlanInfo", "first_number_in_file", "format_mission_text",
+           "parse_mission_text", "read_mission", "write_mission"]

@@ -15,7 +15,8 @@ from gcs_planner.missions.mission import Mission
 from gcs_planner.missions.plan_file import format_plan, looks_like_plan, parse_plan
 from gcs_planner.missions.wpl_file import format_wpl, looks_like_wpl, parse_wpl
 
-__all__ = ["MissionFileError", "read_mission", "write_mission", "parse_mission_text", "format_mission_text"]
+__all__ = ["MissionFileError", "read_mission", "write_mission", "parse_mission_text", "format_mission_text",
+           "first_number_in_file"]
 
 PLAN_EXTENSIONS = (".plan",)
 WPL_EXTENSIONS = (".waypoints", ".txt", ".mission")
@@ -28,6 +29,15 @@ def _format_of_extension(path: Path) -> str | None:
     if suffix in WPL_EXTENSIONS:
         return "wpl"
     return None
+
+
+def first_number_in_file(mission: Mission, path: str | Path) -> int:
+    """The number ``mission``'s first item gets when written to ``path`` (see ``Mission.first_number``): 1 in a
+    .plan (QGroundControl's Mission Start is 0) or a WPL file with a home row, else 0."""
+    fmt = _format_of_extension(Path(path))
+    if fmt == "plan" or (fmt == "wpl" and mission.home is not None):
+        return 1
+    return 0
 
 
 def parse_mission_text(text: str, name: str, extension_hint: str = "") -> Mission:

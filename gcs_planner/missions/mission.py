@@ -33,6 +33,9 @@ class Mission:
 
     ``cruise_speed``/``hover_speed`` (m/s) are the planning defaults a .plan carries (None if absent);
     ``plan_info`` the .plan's own metadata; ``source`` the file the mission was read from (not compared).
+    ``first_number`` is the number the user sees on ``items[0]`` (not compared): 1 where a home row or
+    QGroundControl's Mission Start is number 0 (a .plan, a WPL file with a home row, a download from a vehicle
+    that keeps home at seq 0), else 0. Every message and table names items by :meth:`number`.
     """
 
     items: list[MissionItem] = field(default_factory=list)
@@ -43,6 +46,11 @@ class Mission:
     hover_speed: float | None = None
     plan_info: PlanInfo | None = None
     source: str | None = field(default=None, compare=False)
+    first_number: int = field(default=0, compare=False)
+
+    def number(self, index: int) -> int:
+        """The number the user's file (and QGroundControl, Mission Planner, MAVProxy) gives ``items[index]``."""
+        return index + self.first_number
 
     def validate(self) -> None:
         """Check the whole mission; raise ValueError (InvalidItemError for a bad field) naming list, index and field.

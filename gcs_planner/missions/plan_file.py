@@ -417,7 +417,7 @@ def parse_plan(text: str, name: str) -> Mission:
         items=items, home=home, fence=fence, rally=rally,
         cruise_speed=None if cruise is None else float(cruise),
         hover_speed=None if hover is None else float(hover),
-        plan_info=info, source=name,
+        plan_info=info, source=name, first_number=1,  # QGroundControl: Mission Start is 0, the first item 1
     )
 
 

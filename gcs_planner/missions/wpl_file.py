@@ -173,7 +173,7 @@ def parse_wpl(text: str, name: str) -> Mission:
                 raise MissionFileError(name, f"DO_JUMP target {target} is not a seq in this file",
                                        line=line_no, field="param1")
         items.append(_with_seq(item, item.seq - offset, -offset))
-    return Mission(items=items, home=home, source=name)
+    return Mission(items=items, home=home, source=name, first_number=offset)
 
 
 def _format_float(value: float) -> str:

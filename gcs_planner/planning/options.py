@@ -6,9 +6,10 @@ Every command (``plan``, ``upload-optimized-mission``, ``fly``) and every caller
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from gcs_planner.planning.errors import PlanningError
+from mavlink_mission.autopilots import AUTOPILOT_NAMES, Autopilot, autopilot_named
 
 DEFAULT_SPEED_M_S = 30.0
 """Airspeed of the vehicle when neither the mission nor the caller says otherwise (m/s)."""
@@ -30,6 +31,10 @@ DEFAULT_TOLERANCE_M = 2.0
 """Default largest distance (m) of the dense optimized path from the timed mission's polyline."""
 MIN_TOLERANCE_M = 0.05
 """Smallest decimation tolerance accepted (m)."""
+DEFAULT_AUTOPILOT = "ardupilot"
+"""The firmware a timed mission is made for when neither the caller nor the mission file says."""
+_AUTOPILOT_OF_FIRMWARE_TYPE = {3: "ardupilot", 12: "px4"}
+"""A .plan's firmwareType (QGroundControl writes MAV_AUTOPILOT) -> autopilot name."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,10 @@ class PlanningOptions:
             nearest bound, and the run's ``speed_source`` says so.
         anticipate_turns: inserted waypoints accept at the vehicle's turn radius (see ``timed_mission``).
         time_step_s: the node spacing aimed at (s).
+        autopilot: the firmware the timed mission is for (``mavlink_mission.autopilots``: ``ardupilot`` or
+            ``px4``): its items are emitted as that autopilot stores them, and its flight rules (acceptance,
+            loiter radius and exit, takeoff, speed types) are what the schedule predicts. None: the mission
+            file's (a .plan's firmwareType), else ``DEFAULT_AUTOPILOT`` (see ``for_mission``).
     """
 
     tolerance_m: float = DEFAULT_TOLERANCE_M
@@ -57,6 +66,19 @@ class PlanningOptions:
     airspeed_range_m_s: tuple[float, float] = DEFAULT_AIRSPEED_RANGE_M_S
     anticipate_turns: bool = True
     time_step_s: float = 0.1
+    autopilot: str | None = None
+
+    @property
+    def autopilot_model(self) -> Autopilot:
+        """The :class:`mavlink_mission.autopilots.Autopilot` named by ``autopilot`` (the default if None)."""
+        return autopilot_named(self.autopilot or DEFAULT_AUTOPILOT)
+
+    def for_mission(self, firmware_type: int | None) -> "PlanningOptions":
+        """These options with ``autopilot`` settled: as given, else the one a .plan's ``firmware_type``
+        (MAV_AUTOPILOT) names, else ``DEFAULT_AUTOPILOT``."""
+        if self.autopilot is not None:
+            return self
+        return replace(self, autopilot=_AUTOPILOT_OF_FIRMWARE_TYPE.get(firmware_type, DEFAULT_AUTOPILOT))
 
     def validate(self) -> None:
         """PlanningError naming the first option that no plan can be made with."""
@@ -73,6 +95,8 @@ class PlanningOptions:
         low, high = self.airspeed_range_m_s
         if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
             raise PlanningError(f"airspeed range must be 0 < min <= max, got {low!r}, {high!r} m/s")
+        if self.autopilot is not None and self.autopilot not in AUTOPILOT_NAMES:
+            raise PlanningError(f"unknown autopilot {self.autopilot!r}; choose one of {', '.join(AUTOPILOT_NAMES)}")
         if not (math.isfinite(self.tolerance_m) and self.tolerance_m >= MIN_TOLERANCE_M):
             raise PlanningError(f"decimation tolerance must be at least {MIN_TOLERANCE_M} m, got "
                                 f"{self.tolerance_m!r} m")

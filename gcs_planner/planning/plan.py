@@ -80,10 +80,13 @@ class LegSummary:
     drawn_length_m: float
 
 
-def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], None]] = None) -> Solution:
-    """Solve ``run.problem`` with C-PDDP; PlanningError naming the run's items unless every waypoint is met."""
+def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], None]] = None,
+              mission: Mission | None = None) -> Solution:
+    """Solve ``run.problem`` with C-PDDP; PlanningError naming the run's items (numbered as ``mission`` numbers
+    them) unless every waypoint is met."""
     solution = solver.solve(run.problem, method="cpddp", callback=callback)
-    items = ", ".join(str(i) for i in run.waypoint_items)
+    number = mission.number if mission is not None else (lambda index: index)
+    items = ", ".join(str(number(i)) for i in run.waypoint_items)
     if not solution.converged:
         raise PlanningError(
             f"items {items} (from {run.start_label}): no feasible turn-limited path found "
@@ -93,7 +96,7 @@ def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], No
     if errors.size and float(errors.max()) > WAYPOINT_TOLERANCE_M:
         worst = int(np.argmax(errors))
         raise PlanningError(
-            f"item {run.waypoint_items[worst]}: the optimized path misses it by {errors[worst]:.3f} m",
+            f"item {number(run.waypoint_items[worst])}: the optimized path misses it by {errors[worst]:.3f} m",
             [run.waypoint_items[worst]])
     return solution
 
@@ -110,7 +113,7 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
     solutions = []
     for index, run in enumerate(route.runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
-        solutions.append(solve_run(run, per_iteration))
+        solutions.append(solve_run(run, per_iteration, mission))
     return MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
 
 

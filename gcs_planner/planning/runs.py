@@ -8,16 +8,19 @@ What a run is
     Every other DO/condition item inside a run is transparent (kept in order by ``timed_mission``).
 
 Start state
-    The position before the run: home, the last positioned navigation item (takeoff/loiter/land position;
-    RTL returns home), the end of a takeoff's climb-out, or the previous run's last waypoint when a DO item
-    split the runs. A TAKEOFF climbs out straight: with a position the run starts there, on the vehicle's known
-    course or the course toward that point; without one the vehicle climbs on its course (its known course,
-    else toward the next positioned item) at its airspeed until it reaches the takeoff altitude, and the run
-    starts V * altitude / ``climb_rate_m_s`` further on, on that course, as ArduPlane and the simulated
-    vehicle fly it (``takeoff_climb_s``; the schedule gives the takeoff that long). The course there is the one the vehicle is known to have (the previous
-    run's final course after a split, the vehicle's live course when given), otherwise toward the run's first
-    waypoint. A :class:`VehicleStart` (the vehicle's live position and course) replaces home as the state the
-    mission starts from.
+    Where and on what course the vehicle is when the run begins, as its autopilot flies what comes before
+    (``gcs_planner.planning.passages``, one model per kind of item): home or the vehicle's live position
+    (:class:`VehicleStart`); the end of a takeoff's straight climb-out (ArduPlane climbs on its heading and
+    ignores the takeoff's position, PX4 climbs toward it; V * altitude / ``climb_rate_m_s`` on); the point
+    where the vehicle leaves a loiter circle, on its tangent (ArduPlane once lined up with the next waypoint);
+    home after an RTL; a land or other positioned item's position; the previous run's last waypoint, on its
+    final course, when a DO item split the runs. Without a known course (home, no takeoff) the run starts
+    toward its first waypoint.
+
+Autopilot
+    Items are read as the options' autopilot stores them (``MissionRoute.stored``): its loiter radius where an
+    item gives none, its reading of DO_CHANGE_SPEED (ArduPlane's ground-speed type is a minimum ground speed:
+    max(airspeed, that) in still air), its loiter exit. An item the autopilot would refuse is a PlanningError.
 
 Target
     The target must be *met*, not approached by the soft terminal cost. The run's last waypoint is therefore
@@ -35,13 +38,15 @@ Time bounds and discretization (per segment j of straight length d_j, speed V, l
 
 Refused, never changed
     Consecutive positions (start included) closer than ``MIN_SEPARATION_M``, waypoints without a usable global
-    position, a run with no known start position: ``PlanningError`` naming the items.
+    position, a run with no known start position: ``PlanningError`` naming the items as the user's file numbers
+    them (``Mission.number``: a .plan's or a WPL file's home row is 0).
 
 The route
     ``route_mission`` returns a :class:`MissionRoute`: the runs and, for every item of the mission, what the
     timed mission and its schedule need to know of it (a :class:`RoutedItem`: whether it is navigation, where
-    the vehicle flies for it, the airspeed in effect, how long a takeoff climbs or a loiter stays, which run
-    and leg it ends). The conversion back to a mission reads only the route and the solutions.
+    the vehicle flies for it, the airspeed in effect, how the autopilot flies it outside the runs (its
+    motion, and the passage of the mission's first pass), which run and leg it ends). The conversion back to a
+    mission and its schedule read only the route and the solutions.
 
 Units: SI inside (m, s, rad); degrees only where the mission carries them. Geodesy by
 ``gcs_planner.planning.geodesy`` with the origin at home (or, without home, the vehicle position or the first
@@ -50,7 +55,7 @@ positioned item).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -60,6 +65,8 @@ from gcs_planner.missions import Mission, MissionItem
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy
 from gcs_planner.planning.options import DEFAULT_SPEED_M_S, PlanningOptions
+from gcs_planner.planning.passages import Circle, GoTo, Loiter, Motion, Passage, Takeoff, fly_passage
+from mavlink_mission.autopilots import ARDUPLANE, Autopilot, ItemRefused
 from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES
 from mavlink_mission.geodesy import EnuOrigin, wrap_angle
 from mavlink_mission.item import MAV_CMD
@@ -73,6 +80,8 @@ EXTENSION_S = 1.0
 """The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
 TIME_MARGIN_S = 2.0
 """Added to each segment's upper time bound beyond the straight flight plus one full turn (s)."""
+LAND_ACCEPTANCE_M = 5.0
+"""A NAV_LAND's approach point counts as reached this close (m), before the descent."""
 
 NAV_WAYPOINT = mavlink2.MAV_CMD_NAV_WAYPOINT
 DO_CHANGE_SPEED = mavlink2.MAV_CMD_DO_CHANGE_SPEED
@@ -175,9 +184,9 @@ class RoutedItem:
         navigation: a MAV_CMD_NAV_* item (the vehicle flies or executes it as a navigation step).
         position_xy: where the vehicle flies for it, ENU metres (its position; home for RTL), None otherwise.
         speed_m_s: airspeed in effect while flying toward it (m/s).
-        climb_s: a NAV_TAKEOFF's climb time from the ground (s); 0 for every other item.
-        stay_s: time spent at the item after arriving (loiter time or turns, s); None if it never ends
-            (LOITER_UNLIM); 0 for items that do not stay.
+        motion: how the autopilot flies it when it is a navigation item outside the runs (a takeoff, loiter,
+            straight approach; ``gcs_planner.planning.passages``), None otherwise.
+        passage: that motion flown from where the vehicle is on the mission's first pass, None if unknown.
         run: index of the run whose waypoint it is, None if it is not a run waypoint.
         leg: index of the leg of that run it ends, None if it is not a run waypoint.
     """
@@ -186,8 +195,8 @@ class RoutedItem:
     navigation: bool
     position_xy: tuple[float, float] | None
     speed_m_s: float
-    climb_s: float = 0.0
-    stay_s: float | None = 0.0
+    motion: Motion | None = None
+    passage: Passage | None = None
     run: int | None = None
     leg: int | None = None
 
@@ -198,17 +207,23 @@ class MissionRoute:
 
     Attributes:
         mission: the mission as given.
+        stored: its items as the options' autopilot stores them (what the vehicle holds and flies).
         origin: the ENU origin (home, else the vehicle position, else the first positioned item); None when
             the mission has no position at all.
         start_xy: where the vehicle starts the mission (ENU m; home or its live position), None if unknown.
+        start_course_rad: its course then (rad, CCW from east), None if unknown.
+        cruise_m_s: the airspeed the vehicle flies until a speed item changes it (its own cruise speed).
         items: one RoutedItem per Mission.items entry, in order.
         runs: the planned runs, in mission order.
         options: what it was planned with.
     """
 
     mission: Mission
+    stored: tuple[MissionItem, ...]
     origin: EnuOrigin | None
     start_xy: tuple[float, float] | None
+    start_course_rad: float | None
+    cruise_m_s: float
     items: tuple[RoutedItem, ...]
     runs: tuple[PlannedRun, ...]
     options: PlanningOptions
@@ -272,22 +287,24 @@ def segment_timing(
 # --------------------------------------------------------------------------------------------- speed
 
 
-def speed_change(item: MissionItem, default_speed_m_s: float) -> float | None:
-    """The airspeed (m/s) a DO_CHANGE_SPEED item sets, or None if it leaves the cruise speed alone.
+def speed_change(item: MissionItem, default_speed_m_s: float, autopilot: Autopilot = ARDUPLANE,
+                 airspeed_m_s: float | None = None) -> float | None:
+    """The speed (m/s) flown after a DO_CHANGE_SPEED ``item`` (as ``autopilot`` stores it), None if unchanged.
 
-    param1 speed type 0 (airspeed) or 1 (ground speed, flown as airspeed: no wind in the plan); param2 > 0 the
-    speed, -2 back to the default; types 2/3 (climb/descent) and param2 -1 change nothing here.
+    The autopilot's reading of the request (``Autopilot.speed_request``): an airspeed target, back to the
+    default (speed -2), or ArduPlane's ground-speed type, a *minimum* ground speed: in still air the vehicle
+    then flies max(airspeed, that minimum), ``airspeed_m_s`` being the airspeed target in effect.
     """
-    if item.command != DO_CHANGE_SPEED:
+    request = autopilot.speed_request(item)
+    if request is None:
         return None
-    if math.isfinite(item.param1) and int(item.param1) not in (0, 1):
-        return None
-    if not math.isfinite(item.param2):
-        return None
-    if item.param2 > 0.0:
-        return float(item.param2)
-    if item.param2 == -2.0:
+    if request.to_default:
         return default_speed_m_s
+    if request.airspeed_m_s is not None:
+        return float(request.airspeed_m_s)
+    if request.min_groundspeed_m_s is not None:
+        current = default_speed_m_s if airspeed_m_s is None else airspeed_m_s
+        return max(float(request.min_groundspeed_m_s), current)
     return None
 
 
@@ -310,18 +327,22 @@ def flyable_speed(speed_m_s: float, source: str, airspeed_range_m_s: tuple[float
     return speed_m_s, source
 
 
-def speeds_in_effect(mission: Mission, options: PlanningOptions = PlanningOptions()) -> list[float]:
+def speeds_in_effect(mission: Mission, options: PlanningOptions = PlanningOptions(),
+                     stored: Sequence[MissionItem] | None = None) -> list[float]:
     """Airspeed (m/s) in effect while flying towards each item (index as Mission.items), in mission order.
 
-    DO jumps are not followed: the speed after a DO_CHANGE_SPEED holds for every later item. Speeds are those
-    the vehicle flies (clamped into the options' airspeed range).
+    ``stored``: the items as the options' autopilot stores them (default: stored here). DO jumps are not
+    followed: the speed after a DO_CHANGE_SPEED holds for every later item. Speeds are those the vehicle
+    flies (clamped into the options' airspeed range).
     """
+    autopilot = options.autopilot_model
+    items = stored if stored is not None else autopilot.stored_mission(mission.items)
     base, _ = default_speed(mission, options.speed_m_s)
     speed, _ = flyable_speed(base, "", options.airspeed_range_m_s)
     speeds = []
-    for item in mission.items:
+    for item in items:
         speeds.append(speed)
-        change = speed_change(item, base)
+        change = speed_change(item, base, autopilot, speed)
         if change is not None:
             speed, _ = flyable_speed(change, "", options.airspeed_range_m_s)
     return speeds
@@ -340,17 +361,34 @@ def takeoff_climb_s(item: MissionItem, home: MissionItem | None, climb_rate_m_s:
     return max(height, 0.0) / climb_rate_m_s
 
 
-def loiter_duration_s(item: MissionItem, speed_m_s: float, accel_limit_m_s2: float) -> float | None:
-    """Time (s) spent at a navigation item after arriving: loiter time or turns; None if it never ends."""
-    if item.command == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
-        return None
-    if item.command == mavlink2.MAV_CMD_NAV_LOITER_TIME and math.isfinite(item.param1):
-        return max(float(item.param1), 0.0)
-    if item.command == mavlink2.MAV_CMD_NAV_LOITER_TURNS and math.isfinite(item.param1):
-        radius = abs(item.param3) if math.isfinite(item.param3) and item.param3 != 0.0 else (
-            speed_m_s**2 / accel_limit_m_s2)
-        return abs(float(item.param1)) * 2.0 * math.pi * radius / speed_m_s
-    return 0.0
+def loiter_motion(stored: MissionItem, center_xy: tuple[float, float], speed_m_s: float, autopilot: Autopilot,
+                  next_xy: tuple[float, float] | None, climb_s: float = 0.0) -> Loiter:
+    """How ``autopilot`` flies the loiter ``stored`` (as it stores it) centred at ``center_xy``.
+
+    The circle is the autopilot's (``Autopilot.loiter_circle``: radius 0 is its default, WP_LOITER_RAD 60 m
+    on ArduPlane, NAV_LOITER_RAD 80 m on PX4); the hold is the turns (param1, 2 pi r N of arc at
+    ``speed_m_s``), the time (param1 s), None for LOITER_UNLIM; a loiter to altitude holds until its climb of
+    ``climb_s`` is over.
+    """
+    radius, direction = autopilot.loiter_circle(stored)
+    circle = Circle(center=center_xy, radius_m=radius, direction=direction)
+    command = stored.command
+    if command == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
+        hold: float | None = None
+    elif command == mavlink2.MAV_CMD_NAV_LOITER_TURNS:
+        turns = float(stored.param1) if math.isfinite(stored.param1) else 0.0
+        hold = max(turns, 0.0) * 2.0 * math.pi * radius / speed_m_s
+    elif command == mavlink2.MAV_CMD_NAV_LOITER_TIME:
+        hold = max(float(stored.param1), 0.0) if math.isfinite(stored.param1) else 0.0
+    else:
+        hold = 0.0
+    return Loiter(circle=circle, hold_s=hold, exit_on_heading=autopilot.loiter_exit_on_heading(stored),
+                  next_xy=next_xy, climb_s=max(climb_s, 0.0) if command == mavlink2.MAV_CMD_NAV_LOITER_TO_ALT else 0.0)
+
+
+LOITER_COMMANDS = frozenset({mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
+                             mavlink2.MAV_CMD_NAV_LOITER_TIME, mavlink2.MAV_CMD_NAV_LOITER_TO_ALT})
+"""The loiters: flown as :class:`gcs_planner.planning.passages.Loiter`."""
 
 
 # --------------------------------------------------------------------------------------------- runs
@@ -392,20 +430,20 @@ def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionIt
 def _check_waypoint(mission: Mission, index: int) -> None:
     item = mission.items[index]
     if not item.is_global:
-        raise PlanningError(f"item {index}: NAV_WAYPOINT in {item.frame_name}; only global frames can be planned",
+        raise PlanningError(f"item {mission.number(index)}: NAV_WAYPOINT in {item.frame_name}; only global frames can be planned",
                             [index])
     if (item.x, item.y) == (0, 0):
-        raise PlanningError(f"item {index}: NAV_WAYPOINT at latitude/longitude 0/0 has no position to plan", [index])
+        raise PlanningError(f"item {mission.number(index)}: NAV_WAYPOINT at latitude/longitude 0/0 has no position to plan", [index])
 
 
 def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: EnuOrigin,
               options: PlanningOptions) -> PlannedRun:
     """The PlannedRun of waypoint ``indices`` flown from ``cursor``."""
     if cursor.xy is None:
-        raise PlanningError(f"item {indices[0]}: no start position (mission has no home and nothing positioned "
+        raise PlanningError(f"item {mission.number(indices[0])}: no start position (mission has no home and nothing positioned "
                             "before this waypoint)", [indices[0]])
     points = [cursor.xy] + [item_xy(mission.items[i], origin) for i in indices]
-    labels = [cursor.label] + [f"item {i}" for i in indices]
+    labels = [cursor.label] + [f"item {mission.number(i)}" for i in indices]
     owners = [cursor.item] + indices
     for k in range(len(points) - 1):
         gap = math.dist(points[k], points[k + 1])
@@ -460,56 +498,74 @@ def _next_position(mission: Mission, index: int, origin: EnuOrigin) -> tuple[flo
     return None
 
 
-def _after_takeoff(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin, climb_s: float) -> None:
-    """Move ``cursor`` past a NAV_TAKEOFF: a straight climb-out, which leaves the vehicle on a known course.
-
-    With a position the climb-out ends there (the mission's takeoff point), on the course the vehicle had or,
-    if none is known, the course from the start to that point. Without one it runs V * ``climb_s`` along the
-    known course, else toward the next positioned item.
-    """
-    item = mission.items[index]
-    cursor.alt = (float(item.z), item.frame)
-    position = item_xy(item, origin) if has_position(item) else None
-    if position is not None and cursor.xy is not None and math.dist(cursor.xy, position) < TAKEOFF_AT_START_M:
-        position = None  # a takeoff placed where the vehicle stands (QGC's default) says nothing of the climb-out
+def _motion_of(stored: MissionItem, index: int, mission: Mission, cursor: _Cursor, origin: EnuOrigin | None,
+               home_xy: tuple[float, float] | None, options: PlanningOptions) -> Motion | None:
+    """How the options' autopilot flies navigation item ``index`` (``stored``: as it holds it) from ``cursor``."""
+    autopilot = options.autopilot_model
+    position = item_xy(stored, origin) if has_position(stored) and origin is not None else None
+    if stored.command == TAKEOFF:
+        climb = takeoff_climb_s(stored, mission.home, options.climb_rate_m_s)
+        toward = None
+        if autopilot.takeoff_uses_position and position is not None and (
+                cursor.xy is None or math.dist(cursor.xy, position) >= TAKEOFF_AT_START_M):
+            toward = position  # a takeoff placed where the vehicle stands (QGC's default) gives no direction
+        return Takeoff(climb_s=climb, toward_xy=toward, launch_xy=position)
+    if stored.command in LOITER_COMMANDS:
+        center = position if position is not None else cursor.xy
+        if center is None:
+            return None
+        climb = 0.0
+        if stored.command == mavlink2.MAV_CMD_NAV_LOITER_TO_ALT:
+            held = altitude_in_frame(cursor.alt, stored.frame, mission.home)
+            if held is not None and math.isfinite(stored.z):  # reached within the autopilot's tolerance
+                change = abs(float(stored.z) - held) - autopilot.loiter_altitude_tolerance_m
+                climb = max(change, 0.0) / options.climb_rate_m_s
+        ahead = _next_position(mission, index, origin) if origin is not None else None
+        return loiter_motion(stored, center, cursor.vehicle_speed, autopilot, ahead, climb)
+    if stored.command == RETURN_TO_LAUNCH:
+        return None if home_xy is None else GoTo(home_xy, reach_radius_m=autopilot.loiter_radius_m)
     if position is not None:
-        if cursor.course is None and cursor.xy is not None and math.dist(cursor.xy, position) >= MIN_SEPARATION_M:
-            cursor.course = course_between(cursor.xy, position)
-        cursor.xy = position
-        cursor.item = index
-        cursor.label = f"item {index}"
-        return
-    if cursor.xy is None:
-        return
-    course = cursor.course
-    if course is None:
-        ahead = _next_position(mission, index, origin)
-        if ahead is None or math.dist(ahead, cursor.xy) < MIN_SEPARATION_M:
-            return
-        course = course_between(cursor.xy, ahead)
-    distance = cursor.vehicle_speed * climb_s
-    cursor.xy = (cursor.xy[0] + distance * math.cos(course), cursor.xy[1] + distance * math.sin(course))
-    cursor.course = course
-    cursor.item = index
-    cursor.label = f"item {index} (end of the takeoff climb-out, {distance:.0f} m on)"
+        final = stored.command == mavlink2.MAV_CMD_NAV_LAND  # the mission ends on the touchdown
+        return GoTo(position, reach_radius_m=LAND_ACCEPTANCE_M if final else 0.0, final=final)
+    return None
 
 
-def _after_nav_item(cursor: _Cursor, mission: Mission, index: int, origin: EnuOrigin,
-                    home_xy: tuple[float, float] | None) -> None:
-    """Move ``cursor`` past navigation item ``index`` (not a run waypoint)."""
+def _pass_nav_item(cursor: _Cursor, index: int, motion: Motion | None, mission: Mission,
+                   origin: EnuOrigin | None, options: PlanningOptions) -> Passage | None:
+    """Fly ``motion`` from ``cursor`` and move the cursor to where the vehicle leaves the item."""
     item = mission.items[index]
-    if has_position(item):
-        cursor.xy = item_xy(item, origin)
-        cursor.course = None
-        cursor.item = index
-        cursor.label = f"item {index}"
-    elif item.command == RETURN_TO_LAUNCH:
-        cursor.xy = home_xy
-        cursor.course = None
-        cursor.item = index
-        cursor.label = f"item {index} (home)"
     if item.command in POSITIONED_NAV_COMMANDS and item.is_global:
         cursor.alt = (float(item.z), item.frame)
+    if motion is None:
+        return None
+    turn_radius = cursor.vehicle_speed**2 / options.accel_limit_m_s2
+    course = cursor.course
+    launch = cursor.xy if cursor.xy is not None else (motion.launch_xy if isinstance(motion, Takeoff) else None)
+    if isinstance(motion, Takeoff) and course is None and launch is not None and motion.toward_xy is None:
+        ahead = _next_position(mission, index, origin) if origin is not None else None
+        if ahead is not None and math.dist(ahead, launch) >= MIN_SEPARATION_M:
+            course = course_between(launch, ahead)  # ArduPlane climbs on its heading: toward what comes next
+    passage = fly_passage(motion, cursor.xy, course, cursor.vehicle_speed, turn_radius)
+    leave = passage
+    if isinstance(motion, Loiter) and motion.hold_s is None and cursor.xy is not None:
+        # a loiter without end: should the operator move the mission on, the vehicle leaves on its heading exit
+        leave = fly_passage(replace(motion, hold_s=0.0), cursor.xy, course, cursor.vehicle_speed, turn_radius)
+    if leave is None or leave.leave_xy is None:
+        return passage
+    number = mission.number(index)
+    cursor.xy = leave.leave_xy
+    cursor.course = leave.leave_course_rad
+    cursor.item = index
+    if isinstance(motion, Takeoff):
+        distance = cursor.vehicle_speed * motion.climb_s
+        cursor.label = f"item {number} (end of the takeoff climb-out, {distance:.0f} m on)"
+    elif isinstance(motion, Loiter):
+        cursor.label = f"item {number} (where the vehicle leaves the loiter circle)"
+    elif item.command == RETURN_TO_LAUNCH:
+        cursor.label = f"item {number} (home)"
+    else:
+        cursor.label = f"item {number}"
+    return passage
 
 
 def _home_xy(mission: Mission, origin: EnuOrigin | None) -> tuple[float, float] | None:
@@ -530,11 +586,20 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
                   start: VehicleStart = VehicleStart()) -> MissionRoute:
     """The route of ``mission``: one PlannedRun per run of NAV_WAYPOINT items, and what every item is.
 
-    ``options``: the vehicle and the planner's choices; ``start``: plan from the vehicle's live state instead of
-    home. Raises PlanningError naming the items for what cannot be planned; a mission without any
-    NAV_WAYPOINT has no runs (nothing to optimize).
+    ``options``: the vehicle, its autopilot and the planner's choices; ``start``: plan from the vehicle's live
+    state instead of home. Raises PlanningError naming the items (as the user's file numbers them) for what
+    cannot be planned, an item the autopilot would refuse among them; a mission without any NAV_WAYPOINT has
+    no runs (nothing to optimize).
     """
     options.validate()
+    options = options.for_mission(mission.plan_info.firmware_type if mission.plan_info is not None else None)
+    autopilot = options.autopilot_model
+    try:
+        stored = autopilot.stored_mission(mission.items)
+    except ItemRefused as refused:
+        index = refused.seq if refused.seq is not None else 0
+        raise PlanningError(f"item {mission.number(index)}: {autopilot.label} refuses it ({refused})",
+                            [index]) from None
     runs: list[PlannedRun] = []
     has_waypoints = any(item.command == NAV_WAYPOINT for item in mission.items)
     origin = origin_of(mission, start.position_deg) if has_waypoints else _origin_or_none(mission, start.position_deg)
@@ -556,7 +621,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
                                   airspeeds)
     cursor = _Cursor(xy=start_xy, course=start.course_rad, alt=alt, item=None, label=label,
                      speed=flown_speed, speed_source=flown_source, vehicle_speed=own_cruise)
-    speeds = speeds_in_effect(mission, options)
+    speeds = speeds_in_effect(mission, options, stored)
     pending: list[int] = []
     routed: list[RoutedItem] = []
 
@@ -573,7 +638,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
         cursor.xy = run.problem.waypoints[-1]
         cursor.course = run.problem.target[2]
         cursor.item = last
-        cursor.label = f"item {last}"
+        cursor.label = f"item {mission.number(last)}"
         cursor.alt = (float(mission.items[last].z), mission.items[last].frame)
         cursor.vehicle_speed = run.speed_m_s  # the timed mission starts each run with a speed item
         pending.clear()
@@ -587,23 +652,21 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
         elif item.command == DO_JUMP:
             close_run()
         elif item.command == DO_CHANGE_SPEED:
-            change = speed_change(item, base_speed)
+            change = speed_change(stored[index], base_speed, autopilot, cursor.vehicle_speed)
             if change is not None:
                 close_run()
-                cursor.speed, cursor.speed_source = flyable_speed(change, f"DO_CHANGE_SPEED item {index}", airspeeds)
+                cursor.speed, cursor.speed_source = flyable_speed(
+                    change, f"DO_CHANGE_SPEED item {mission.number(index)}", airspeeds)
                 cursor.vehicle_speed = cursor.speed
         elif is_navigation(item):
             close_run()
             position = item_xy(item, origin) if has_position(item) and origin is not None else (
                 home_xy if item.command == RETURN_TO_LAUNCH else None)
-            climb = takeoff_climb_s(item, mission.home, options.climb_rate_m_s) if item.command == TAKEOFF else 0.0
+            motion = _motion_of(stored[index], index, mission, cursor, origin, home_xy, options)
+            passage = _pass_nav_item(cursor, index, motion, mission, origin, options)
             routed[index] = RoutedItem(index=index, navigation=True, position_xy=position, speed_m_s=speeds[index],
-                                       climb_s=climb,
-                                       stay_s=loiter_duration_s(item, speeds[index], options.accel_limit_m_s2))
-            if item.command == TAKEOFF:
-                _after_takeoff(cursor, mission, index, origin, climb)
-            else:
-                _after_nav_item(cursor, mission, index, origin, home_xy)
+                                       motion=motion, passage=passage)
     close_run()
-    return MissionRoute(mission=mission, origin=origin, start_xy=start_xy, items=tuple(routed), runs=tuple(runs),
-                        options=options)
+    return MissionRoute(mission=mission, stored=tuple(stored), origin=origin, start_xy=start_xy,
+                        start_course_rad=start.course_rad, cruise_m_s=own_cruise, items=tuple(routed),
+                        runs=tuple(runs), options=options)

@@ -1,4 +1,4 @@
-"""From solved runs back to a mission any autopilot flies: the timed mission and its schedule.
+"""From solved runs back to a mission the autopilot flies: the timed mission.
 
 The timed mission is the original mission with, per optimized run:
 
@@ -9,33 +9,28 @@ The timed mission is the original mission with, per optimized run:
   *segment*, must lie within the tolerance, else the chord is split there). Every dense point is then within
   the tolerance of the polyline, curved parts get many items and straight parts none. The tolerance applied
   is ``tolerance_m - DEGE7_ROUNDING_M`` so that the degE7 rounding of the inserted positions cannot break it;
-* the original waypoint ending each leg, unchanged (same degE7 position, params and frame).
+* the original waypoint ending each leg, at its own position.
+
+Every item is emitted as the options' autopilot stores it (``Autopilot.storable_mission``): the saved file is
+then exactly what the vehicle holds and a download returns. For ArduPlane that means frames read back as
+GLOBAL / GLOBAL_RELATIVE_ALT, no hold time or yaw on a waypoint (0, not NaN), integer radii and altitudes on a
+centimetre; for PX4, the ``_INT`` frames and yaws in [0, 360). An item the autopilot refuses is a
+PlanningError naming it; so is a DO_JUMP that repeats forever on PX4 (it stores the count unsigned: -1 would
+read back 0 and the loop would not run).
 
 Inserted waypoints: the frame of the waypoint they lead to, altitude interpolated by path length between the
 leg's original altitudes (held at the leg end's altitude when the start's altitude is not known in that frame),
-hold 0, pass radius 0 (fly through), yaw NaN (no request) and, with ``anticipate_turns`` (the default), the
-acceptance radius V^2 / a_max, the vehicle's minimum turn radius (30 m at 30 m/s and 30 m/s^2): an L1 autopilot
-then switches to the next chord of the decimated path a turn radius early instead of overshooting each corner,
-as ArduPlane's own turn anticipation does (without it, 0: the autopilot's default). Measured on paper scenario 2
-(no wind, 2 m decimation, the simulated vehicle): with the vehicle's default 5 m the flown track lags the plan
-by 0.3-0.8 s and misses waypoints by up to 4 m; with 30 m it is within 0.1 s and 1 m. The mission's own
-waypoints keep their params. The altitude is rounded to the centimetre and stored as the float32 MAVLink carries, so the vehicle holds it exactly.
+hold 0, pass-by 0, no yaw request. Acceptance (ArduPlane only; ``acceptance``): with ``anticipate_turns`` (the
+default) each inserted waypoint gets a turn radius of look-ahead, short of the next waypoint, and each of the
+run's own waypoints whose param2 is 0 (the autopilot's default: up to 90 m early) a few metres; a waypoint's
+own radius is kept. PX4's fixed wing ignores param2; it is 0 there.
 
 Every other item is kept, in order; DO_JUMP targets (param1) are renumbered to the new sequence numbers of the
 items they pointed at (a jump to a run's waypoint lands on that waypoint, not on the items inserted before it,
-which belong to the approach from the run's start).
-
-Schedule: planned arrival time of every item, seconds from the mission start. Run items take the solution's
-node times. Between runs the vehicle is assumed to fly straight at the speed in effect to each positioned
-navigation item; a TAKEOFF lasts its altitude above home over the climb rate (the climb-out the next run
-starts after, see ``runs``); loiter-to-altitude climbs take no extra time; LOITER_TIME adds its param1 seconds
-and LOITER_TURNS its turns at radius |param3| (V^2/a if 0). A LOITER_UNLIM never ends, so every later item
-has no planned time (None, an empty CSV cell). Non-navigation items get the time of the preceding navigation
-item (DO items run when it completes). Times follow the mission in order: DO_JUMP loops are not unrolled.
+which belong to the approach from the run's start). The schedule is ``gcs_planner.planning.schedule``'s walk.
 """
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,48 +39,39 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs_planner.missions import Mission, MissionFileError, MissionItem, write_mission
+from gcs_planner.missions import Mission, MissionFileError, MissionItem, first_number_in_file, write_mission
+from gcs_planner.planning.acceptance import acceptance_radii_m
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.geodesy import xy_to_geodetic
 from gcs_planner.planning.options import DEFAULT_TOLERANCE_M
 from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun
+from gcs_planner.planning.schedule import ItemTiming, ScheduleRow, walk_schedule, write_schedule_csv
+from mavlink_mission.autopilots import ItemRefused
 
 if TYPE_CHECKING:
     from solver import Solution
 
 DEGE7_ROUNDING_M = 0.01
 """Bound on the horizontal shift (m) from rounding a position to degE7 (half a unit is <= 5.6 mm)."""
-SCHEDULE_COLUMNS = ("seq", "planned_time_s", "lat_deg", "lon_deg", "alt_m", "original_seq")
 
-
-@dataclass(frozen=True)
-class ScheduleRow:
-    """Planned arrival of one item of the timed mission.
-
-    ``planned_time_s``: seconds from the mission start (None when not known, after a LOITER_UNLIM).
-    ``lat_deg``/``lon_deg``/``alt_m``: the item's position (None for items without one, such as DO commands);
-    ``alt_m`` is in the item's frame. ``original_seq``: the item's index in the original mission, None if inserted.
-    """
-
-    seq: int
-    planned_time_s: float | None
-    lat_deg: float | None
-    lon_deg: float | None
-    alt_m: float | None
-    original_seq: int | None
-
-
+__all__ = ["ScheduleRow", "TimedMission", "build_timed_mission", "schedule_path", "write_timed_mission"]
 @dataclass
 class TimedMission:
-    """The timed mission, its schedule (one row per item, same order) and how it was made.
+    """The timed mission, its schedule and how it was made.
 
-    ``new_seq``: original item index -> seq in the timed mission. ``tolerance_m``: the decimation tolerance.
+    ``schedule``: one row per item (same order), its first visit; ``visits``: every visit in flight order
+    (DO_JUMP loops unrolled); ``notes``: what the schedule could not cover (a loop forever). ``new_seq``:
+    original item index -> seq in the timed mission. ``tolerance_m``: the decimation tolerance;
+    ``autopilot``: the autopilot it was made for.
     """
 
     mission: Mission
     schedule: list[ScheduleRow]
     new_seq: dict[int, int] = field(default_factory=dict)
     tolerance_m: float = DEFAULT_TOLERANCE_M
+    visits: list[ScheduleRow] = field(default_factory=list)
+    notes: tuple[str, ...] = ()
+    autopilot: str = "ardupilot"
 
     @property
     def inserted_waypoints(self) -> int:
@@ -99,23 +85,18 @@ class TimedMission:
         return sum(1 for row, item in zip(self.schedule, self.mission.items)
                    if row.original_seq is None and item.command == mavlink2.MAV_CMD_DO_CHANGE_SPEED)
 
-    def write_schedule_csv(self, path: str | Path) -> None:
-        """Write the schedule as CSV with columns seq,planned_time_s,lat_deg,lon_deg,alt_m,original_seq.
+    @property
+    def planned_end_s(self) -> float | None:
+        """The latest planned time of any visit (s), None if no item has one."""
+        times = [row.planned_time_s for row in self.visits if row.planned_time_s is not None]
+        return max(times) if times else None
 
-        Unknown values are empty cells; times to the millisecond, positions to 1e-7 degrees, altitude to 1 mm.
-        """
-        with open(path, "w", newline="", encoding="utf-8") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(SCHEDULE_COLUMNS)
-            for row in self.schedule:
-                writer.writerow([
-                    row.seq,
-                    "" if row.planned_time_s is None else f"{row.planned_time_s:.3f}",
-                    "" if row.lat_deg is None else f"{row.lat_deg:.7f}",
-                    "" if row.lon_deg is None else f"{row.lon_deg:.7f}",
-                    "" if row.alt_m is None else f"{row.alt_m:.3f}",
-                    "" if row.original_seq is None else row.original_seq,
-                ])
+    def write_schedule_csv(self, path: str | Path, first_number: int | None = None,
+                           original_first_number: int = 0) -> None:
+        """Write every visit as CSV (``schedule.SCHEDULE_COLUMNS``): ``seq`` numbered from ``first_number``
+        (default: the timed mission's own numbering), ``original_seq`` from ``original_first_number``."""
+        first = self.mission.first_number if first_number is None else first_number
+        write_schedule_csv(self.visits, path, first_number=first, original_first_number=original_first_number)
 
 
 def schedule_path(output: str | Path) -> Path:
@@ -192,33 +173,27 @@ def wire_altitude(alt_m: float) -> float:
 
 def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int,
                       acceptance_radius_m: float = 0.0) -> MissionItem:
-    """A pass-through NAV_WAYPOINT (hold 0, fly through, yaw NaN) at degE7 of the position.
+    """A pass-through NAV_WAYPOINT (hold 0, fly through, yaw NaN: no request) at degE7 of the position.
 
-    ``acceptance_radius_m`` is param2 (0: the autopilot's default)."""
+    ``acceptance_radius_m`` is param2 (0: the autopilot's default; ``acceptance`` sets it for ArduPlane)."""
     return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0,
                        param2=float(acceptance_radius_m),
                        param3=0.0, param4=math.nan, x=int(round(lat_deg * 1e7)), y=int(round(lon_deg * 1e7)),
                        z=wire_altitude(alt_m))
 
 
-def _position_of(item: MissionItem) -> tuple[float | None, float | None, float | None]:
-    if item.is_global and (item.x, item.y) != (0, 0):
-        return item.x / 1e7, item.y / 1e7, float(item.z)
-    return None, None, None
-
-
 @dataclass(frozen=True)
 class _Leg:
-    """The items a leg inserts before its end waypoint, and when the end is reached."""
+    """The waypoints a leg inserts before its end waypoint: items, node times from the run start, positions."""
 
     items: list[MissionItem]
     times_s: list[float]
+    xy: list[tuple[float, float]]
     end_time_s: float
 
 
-def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float,
-               start_time_s: float, acceptance_radius_m: float) -> _Leg:
-    """Decimated inserted waypoints of ``leg`` of ``run`` (times from ``start_time_s``)."""
+def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float) -> _Leg:
+    """Decimated inserted waypoints of ``leg`` of ``run`` (times from the run's start)."""
     first, last = run.leg_nodes(leg)
     dense = solution.states[first:last + 1, :2].copy()
     end_item = mission.items[run.waypoint_items[leg]]
@@ -235,10 +210,11 @@ def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, 
     else:
         alts = z_start + (z_end - z_start) * fraction[kept]
     lats, lons = xy_to_geodetic(dense[kept, 0], dense[kept, 1], run.origin)
-    items = [inserted_waypoint(float(la), float(lo), float(z), end_item.frame, acceptance_radius_m)
+    items = [inserted_waypoint(float(la), float(lo), float(z), end_item.frame)
              for la, lo, z in zip(lats, lons, alts)]
-    times = [start_time_s + float(solution.times[first + k]) for k in kept]
-    return _Leg(items=items, times_s=times, end_time_s=start_time_s + float(solution.times[last]))
+    times = [float(solution.times[first + k]) for k in kept]
+    xy = [(float(dense[k, 0]), float(dense[k, 1])) for k in kept]
+    return _Leg(items=items, times_s=times, xy=xy, end_time_s=float(solution.times[last]))
 
 
 def _check_inputs(route: MissionRoute, solutions: Sequence[Solution]) -> None:
@@ -252,87 +228,121 @@ def _check_inputs(route: MissionRoute, solutions: Sequence[Solution]) -> None:
                              f"expected {expected}")
 
 
+def _next_position_after(route: MissionRoute, index: int) -> tuple[float, float] | None:
+    """Where the vehicle flies after original item ``index``: the next item's position, if it has one."""
+    for routed in route.items[index + 1:]:
+        if routed.navigation:
+            return routed.position_xy
+    return None
+
+
+def _set_acceptance(items: list[MissionItem], timings: list[ItemTiming], run: PlannedRun, route: MissionRoute,
+                    waypoint_seqs: list[int]) -> None:
+    """Give the run's waypoints (inserted, and its own whose param2 is 0) their acceptance radius, in place."""
+    points = np.array([run.problem.start[:2]] + [timings[seq].xy for seq in waypoint_seqs], dtype=float)
+    own = np.array([timings[seq].original is not None for seq in waypoint_seqs])
+    radii = acceptance_radii_m(points, own, run.turn_radius_m, _next_position_after(route, run.target_item))
+    for seq, radius in zip(waypoint_seqs, radii):
+        item = items[seq]
+        inserted = timings[seq].original is None
+        own = route.stored[timings[seq].original] if not inserted else None
+        if inserted or (own is not None and own.param2 == 0.0):
+            items[seq] = replace(item, param2=float(radius))
+
+
+def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRoute, timed_first: int) -> PlanningError:
+    seq = exc.seq if exc.seq is not None else 0
+    autopilot = route.options.autopilot_model
+    original = originals[seq] if seq < len(originals) else None
+    what = (f"item {route.mission.number(original)}" if original is not None
+            else f"inserted item {seq + timed_first} of the timed mission")
+    return PlanningError(f"{what}: {autopilot.label} would refuse it ({exc})",
+                         [original] if original is not None else [])
+
+
 def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> TimedMission:
     """The timed mission of ``route.mission`` given the solutions of its runs (see the module docstring).
 
-    Reads only its inputs: the route says what every item is, where the vehicle flies for it, at what speed
-    and for how long; the solutions give the runs' paths and times; ``route.options`` the tolerance and
-    whether inserted waypoints anticipate turns.
+    Reads only its inputs: the route says what every item is (as the autopilot stores it), where the vehicle
+    flies for it, at what speed and how; the solutions give the runs' paths and times; ``route.options`` the
+    tolerance, the autopilot and whether waypoints anticipate turns.
     """
     _check_inputs(route, solutions)
     mission, runs, options = route.mission, route.runs, route.options
+    autopilot = options.autopilot_model
     tolerance_m = options.tolerance_m
     items: list[MissionItem] = []
-    times: list[float | None] = []
-    originals: list[int | None] = []
+    timings: list[ItemTiming] = []
     new_seq: dict[int, int] = {}
-    t: float | None = 0.0
-    run_start: dict[int, float | None] = {}
-    xy = route.start_xy
+    run_waypoints: dict[int, list[int]] = {}
 
-    def emit(item: MissionItem, time_s: float | None, original: int | None) -> None:
-        if original is not None:
-            new_seq[original] = len(items)
+    def emit(item: MissionItem, timing: ItemTiming) -> None:
+        if timing.original is not None:
+            new_seq[timing.original] = len(items)
         items.append(item)
-        times.append(time_s)
-        originals.append(original)
+        timings.append(timing)
 
-    for routed, item in zip(route.items, mission.items):
+    for routed, item in zip(route.items, route.stored):
         index = routed.index
-        if routed.run is not None:
-            r, j = routed.run, routed.leg
-            run, solution = runs[r], solutions[r]
-            if j == 0:
-                run_start[r] = t
-                emit(speed_item(run.speed_m_s), t, None)
-            start = run_start[r]
-            radius = run.turn_radius_m if options.anticipate_turns else 0.0
-            leg = _leg_items(run, solution, j, mission, tolerance_m, 0.0 if start is None else start, radius)
-            for inserted, time_s in zip(leg.items, leg.times_s):
-                emit(inserted, None if start is None else time_s, None)
-            t = None if start is None else leg.end_time_s
-            emit(item, t, index)
-            xy = routed.position_xy
+        if routed.run is None:
+            if item.command == DO_JUMP and autopilot.name == "px4" and mission.items[index].param2 < 0:
+                raise PlanningError(f"item {mission.number(index)}: DO_JUMP repeats forever (-1), which PX4 "
+                                    "cannot hold (it stores the count unsigned: it would read back 0 and never "
+                                    "jump); give a repeat count", [index])
+            emit(item, ItemTiming(original=index))
             continue
-        if routed.navigation:
-            target = routed.position_xy
-            if t is not None:
-                travel = math.dist(xy, target) / routed.speed_m_s if target is not None and xy is not None else 0.0
-                t += max(travel, routed.climb_s)
-            if target is not None:
-                xy = target
-            emit(item, t, index)
-            if t is not None:
-                t = None if routed.stay_s is None else t + routed.stay_s
-            continue
-        emit(item, t, index)
+        r, j = routed.run, routed.leg
+        run, solution = runs[r], solutions[r]
+        if j == 0:
+            emit(speed_item(run.speed_m_s), ItemTiming(original=None, run=r, run_time_s=0.0))
+        leg = _leg_items(run, solution, j, mission, tolerance_m)
+        for inserted, time_s, xy in zip(leg.items, leg.times_s, leg.xy):
+            run_waypoints.setdefault(r, []).append(len(items))
+            emit(inserted, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
+        last = j == run.num_legs - 1
+        run_waypoints.setdefault(r, []).append(len(items))
+        emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
+                              leave_course_rad=run.problem.target[2] if last else None))
 
+    if options.anticipate_turns and autopilot.uses_item_acceptance:
+        for r, seqs in run_waypoints.items():
+            _set_acceptance(items, timings, runs[r], route, seqs)
+
+    originals = [timing.original for timing in timings]
     renumbered = []
     for seq, item in enumerate(items):
         item = replace(item, seq=seq)
         if item.command == DO_JUMP and originals[seq] is not None:
             target = int(item.param1)
             if target not in new_seq:
-                raise PlanningError(f"item {originals[seq]}: DO_JUMP target {target} is not an item", [originals[seq]])
+                raise PlanningError(f"item {mission.number(originals[seq])}: DO_JUMP target "
+                                    f"{mission.number(target)} is not an item", [originals[seq]])
             item = replace(item, param1=float(new_seq[target]))
         renumbered.append(item)
-    timed = replace(mission, items=renumbered)
+    try:
+        stored = autopilot.storable_mission(renumbered)
+    except ItemRefused as exc:
+        raise _refused(exc, originals, route, mission.first_number) from None
+    timed = replace(mission, items=stored)
     timed.source = None
     timed.validate()
-    schedule = []
-    for seq, item in enumerate(renumbered):
-        lat, lon, alt = _position_of(item)
-        schedule.append(ScheduleRow(seq=seq, planned_time_s=times[seq], lat_deg=lat, lon_deg=lon, alt_m=alt,
-                                    original_seq=originals[seq]))
-    return TimedMission(mission=timed, schedule=schedule, new_seq=new_seq, tolerance_m=tolerance_m)
+    schedule = walk_schedule(stored, timings, route)
+    return TimedMission(mission=timed, schedule=schedule.rows, new_seq=new_seq, tolerance_m=tolerance_m,
+                        visits=schedule.visits, notes=schedule.notes, autopilot=autopilot.name)
 
 
-def write_timed_mission(timed: TimedMission, path: str | Path) -> Path:
-    """Write the timed mission to ``path`` (format by extension) and its schedule beside it; returns the CSV path."""
+def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:
+    """Write the timed mission to ``path`` (format by extension) and its schedule beside it; returns the CSV path.
+
+    The schedule numbers ``seq`` as the written file does and ``original_seq`` as the original file did
+    (``original_first_number``, default the timed mission's own ``first_number``, which it inherits).
+    """
     write_mission(timed.mission, path)
     csv_path = schedule_path(path)
+    original = timed.mission.first_number if original_first_number is None else original_first_number
     try:
-        timed.write_schedule_csv(csv_path)
+        timed.write_schedule_csv(csv_path, first_number=first_number_in_file(timed.mission, path),
+                                 original_first_number=original)
     except OSError as exc:
         raise MissionFileError(str(csv_path), f"cannot write: {exc.strerror or exc}") from None
     return csv_path

@@ -19,6 +19,7 @@ import math
 import threading
 import time
 import uuid
+from typing import Any
 from urllib.parse import quote
 
 import numpy as np

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from mavlink_mission.autopilots import ARDUPLANE, autopilot_named
 from pymavlink.dialects.v20 import ardupilotmega as m2
 
 from gcs_planner import cli
@@ -52,8 +54,16 @@ def circuit():
 
 
 def _key(item):
-    """An item as the timed mission must keep it: all but its seq (and a DO_JUMP's renumbered target)."""
-    return replace(item, seq=0, current=0, param1=0.0 if item.command == m2.MAV_CMD_DO_JUMP else item.param1)
+    """An item as the timed mission must keep it: all but its seq, a DO_JUMP's renumbered target and a
+    waypoint's acceptance radius (the planner sets it where the mission left the autopilot's default)."""
+    return replace(item, seq=0, current=0, param1=0.0 if item.command == m2.MAV_CMD_DO_JUMP else item.param1,
+                   param2=0.0 if item.command == m2.MAV_CMD_NAV_WAYPOINT else item.param2)
+
+
+def _stored(mission):
+    """The mission's items as the autopilot it is planned for stores them (a .plan's firmwareType, else ArduPlane)."""
+    firmware = mission.plan_info.firmware_type if mission.plan_info is not None else None
+    return autopilot_named("px4" if firmware == m2.MAV_AUTOPILOT_PX4 else "ardupilot").stored_mission(mission.items)
 
 
 @pytest.mark.parametrize("path", ALL_FILES, ids=file_id)
@@ -63,10 +73,11 @@ def test_plan_every_mission(path, tmp_path):
     assert code == 0, err
     assert err == ""
     timed, original = read_mission(out), read_mission(path)
-    # every original item is in the timed mission, in order, unchanged: exact degE7 position, frame, altitude, params
+    # every original item is in the timed mission, in order, as the autopilot stores it: exact degE7 position,
+    # frame, altitude, params
     keys = [_key(i) for i in timed.items]
     kept, at = [], -1
-    for item in original.items:
+    for item in _stored(original):
         at = keys.index(_key(item), at + 1)
         kept.append(at)
     inserted = [i for seq, i in enumerate(timed.items) if seq not in kept]
@@ -75,7 +86,7 @@ def test_plan_every_mission(path, tmp_path):
     runs = re.findall(r"^run (\d+)/(\d+): .*?, ([\d.]+) m/s \(", stdout, flags=re.M)
     assert runs and [int(k) for k, _, _ in runs] == list(range(1, int(runs[0][1]) + 1))
     total, originals, waypoints, speeds = map(int, re.search(
-        r"timed mission: (\d+) items \((\d+) original, (\d+) inserted waypoints, (\d+) speed items?\)", stdout).groups())
+        r"timed mission for [\w ]+: (\d+) items \((\d+) original, (\d+) inserted waypoints, (\d+) speed items?\)", stdout).groups())
     assert (total, originals) == (len(timed.items), len(original.items))
     assert total == originals + waypoints + speeds and speeds == len(runs) == sum(
         i.command == m2.MAV_CMD_DO_CHANGE_SPEED for i in inserted)
@@ -87,13 +98,16 @@ def test_plan_every_mission(path, tmp_path):
             time_s, length_m, drawn_s, drawn_m = map(float, row)
             assert length_m == pytest.approx(time_s * speed, abs=0.05 + 0.005 * speed)  # both printed rounded
             assert length_m >= drawn_m - 0.1
-    # the schedule beside it: one row per item, times never decreasing, the originals numbered in order
+    # the schedule beside it: a row per visit, times never decreasing; on the first pass one row per item,
+    # numbered as the .plan written (first item 1) and the originals as their own file numbers them
     with open(tmp_path / "timed.plan.schedule.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert [int(r["seq"]) for r in rows] == list(range(len(timed.items)))
+    first = [r for r in rows if r["visit"] == "1"]
+    assert sorted(int(r["seq"]) for r in first) == list(range(1, len(timed.items) + 1))
     times = [float(r["planned_time_s"]) for r in rows if r["planned_time_s"]]
     assert times and times == sorted(times) and times[0] >= 0.0
-    assert [int(r["original_seq"]) for r in rows if r["original_seq"]] == list(range(len(original.items)))
+    assert sorted(int(r["original_seq"]) for r in first if r["original_seq"]) == [
+        original.number(i) for i in range(len(original.items))]
     planned = float(re.search(r"planned time ([\d.]+) s", stdout).group(1))
     assert planned == pytest.approx(max(times), abs=0.05)
 
@@ -105,7 +119,10 @@ def test_plan_table_numbers(circuit, tmp_path):
     lines = stdout.splitlines()
     header = next(i for i, line in enumerate(lines) if line.strip().startswith("leg"))
     rows = [line.split() for line in lines[header + 1:header + 6]]
-    assert [int(r[1]) for r in rows] == [1, 2, 3, 4, 5]
+    # the waypoints as the file numbers them (its seq column; the home row is 0)
+    file_seqs = [int(line.split()[0]) for line in Path(circuit).read_text().splitlines()[1:]
+                 if line.strip() and int(line.split()[3]) == m2.MAV_CMD_NAV_WAYPOINT and int(line.split()[0]) > 0]
+    assert [int(r[1]) for r in rows] == file_seqs[:5]
     for r in rows:
         planned_s, length_m, error_m, drawn_s, drawn_m = map(float, (r[2], r[3], r[4], r[7], r[8]))
         assert length_m == pytest.approx(planned_s * 30.0, abs=0.2)  # constant 30 m/s (printed rounded)
@@ -156,7 +173,8 @@ def _mission_file(tmp_path, points, name="m.plan"):
 def test_close_waypoints_one_line_planning_error(tmp_path):
     path = _mission_file(tmp_path, [(300, 0), (300.5, 0.1), (600, 200)])
     code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "x.plan")])
-    assert_one_line_error(code, err, "item 0 and item 1 are 0.5", "m apart (less than 1 m)")
+    # numbered as QGroundControl numbers the .plan: Mission Start 0, the first waypoint 1
+    assert_one_line_error(code, err, "item 1 and item 2 are 0.5", "m apart (less than 1 m)")
     assert not (tmp_path / "x.plan").exists()
 
 
@@ -321,7 +339,7 @@ def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(source, tmp_pa
     home = read_mission(source).home
     port = free_port()
     config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
-                           speedup=50.0, autopilot=m2.MAV_AUTOPILOT_ARDUPILOTMEGA, signing_key=key)
+                           speedup=50.0, autopilot=ARDUPLANE, signing_key=key)
     saved = tmp_path / "timed.waypoints"
     url = f"udpin:127.0.0.1:{port}"
     with SimulatedVehicle(config):
@@ -333,6 +351,8 @@ def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(source, tmp_pa
             held = link.download_mission()
     timed = read_mission(saved).items
     assert first_difference(timed, held) is None
+    # the saved timed file is what the vehicle holds: a download equals it field for field
+    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in timed]
     jump = next(i for i in held if i.command == m2.MAV_CMD_DO_JUMP)
     assert held[int(jump.param1)].x == read_mission(source).items[1].x  # still jumps to original item 1
 
@@ -363,7 +383,8 @@ def test_airspeed_range_decides_what_a_speed_request_plans_at(speeds, tmp_path, 
     assert f"asks {asked} m/s, raised to the vehicle's minimum airspeed" in stdout  # 15-45 m/s by default
     code, stdout, err = run_cli(["plan", str(speeds), "-o", str(tmp_path / "t.plan"), "--airspeed-range", "8,40"])
     assert code == 0, err
-    assert "raised" not in stdout and f" {asked} m/s (DO_CHANGE_SPEED item 1)" in stdout
+    # the request is named as the file numbers it: its seq column, the home row being 0
+    assert "raised" not in stdout and f" {asked} m/s (DO_CHANGE_SPEED item 2)" in stdout
     assert run_cli(["plan", str(speeds), "-o", "x.plan", "--airspeed-range", "40,8"])[0] == 2
     assert "0 < MIN <= MAX" in capsys.readouterr().err
 
@@ -382,7 +403,8 @@ def test_a_mission_with_nothing_to_fly_is_refused_and_the_vehicle_keeps_its_own(
     assert_one_line_error(code, err, path.name, "nothing to fly", "nothing was sent", "--clear")
     assert "kept as it is" not in stdout
     held = _vehicle_items(url)
-    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in original.items]
+    kept = ARDUPLANE.stored_mission(original.items)  # what the (ArduPlane) vehicle held before: untouched
+    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in kept]
     code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "out.plan")])
     assert_one_line_error(code, err, "nothing to fly")
     assert not (tmp_path / "out.plan").exists()

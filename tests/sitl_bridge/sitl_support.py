@@ -10,14 +10,19 @@ from loopback import free_port  # noqa: F401 - re-exported for the vehicle tests
 HOME = EnuOrigin(47.397742, 8.545594, 488.0)
 
 
-def mission_items(points, alt=50.0, target=(1, 1)):
-    """MISSION_ITEM_INT waypoints at ENU ``points`` (m) around HOME, relative altitude ``alt``."""
+def mission_items(points, alt=50.0, target=(1, 1), home_row=True, acceptance_m=0.0):
+    """MISSION_ITEM_INT waypoints at ENU ``points`` (m) around HOME, relative altitude ``alt``, acceptance
+    radius (param2) ``acceptance_m``; with ``home_row`` (ArduPilot numbering) a home item comes first, at seq 0."""
     items = []
-    for i, (e, n) in enumerate(points):
+    if home_row:
+        items.append(m2.MAVLink_mission_item_int_message(
+            target[0], target[1], 0, m2.MAV_FRAME_GLOBAL, m2.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
+            round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7), HOME.alt_m, 0))
+    for e, n in points:
         lat, lon, _ = enu_to_geodetic(e, n, alt, HOME)
         items.append(m2.MAVLink_mission_item_int_message(
-            target[0], target[1], i, m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m2.MAV_CMD_NAV_WAYPOINT, 0, 1,
-            0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), alt, 0))
+            target[0], target[1], len(items), m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m2.MAV_CMD_NAV_WAYPOINT, 0, 1,
+            0.0, acceptance_m, 0.0, 0.0, round(float(lat) * 1e7), round(float(lon) * 1e7), alt, 0))
     return items
 
 

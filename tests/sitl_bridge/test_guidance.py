@@ -5,6 +5,7 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
+from mavlink_mission.autopilots import ARDUPLANE, PX4_FIXED_WING
 from sitl_bridge.guidance import (CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower,
                                   l1_distance, l1_track_accel, leg_complete)
 from mavlink_mission.geodesy import enu_to_geodetic, EnuOrigin
@@ -25,8 +26,10 @@ def do(seq, command, **params):
     return MissionItem(seq, m2.MAV_FRAME_MISSION, command, **params)
 
 
-def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams()):
-    follower = MissionFollower(tuple(items), HOME, guidance, flight)
+def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams(), autopilot=ARDUPLANE):
+    """Fly ``items`` as the autopilot stores them (no home row: the follower starts at item 0)."""
+    stored = tuple(autopilot.store(item, len(items) + 1) for item in items)
+    follower = MissionFollower(stored, HOME, autopilot, guidance, flight)
     state = state or FlightState(z=100.0)
     follower.start(state)
     track, events = [state], []
@@ -38,9 +41,10 @@ def fly(items, seconds, flight=FlightParams(), state=None, guidance=GuidancePara
     return follower, track, events
 
 
-def fly_timed(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams()):
+def fly_timed(items, seconds, flight=FlightParams(), state=None, guidance=GuidanceParams(), autopilot=ARDUPLANE):
     """As ``fly``, with every event paired with the state the vehicle was in when the event was raised."""
-    follower = MissionFollower(tuple(items), HOME, guidance, flight)
+    stored = tuple(autopilot.store(item, len(items) + 1) for item in items)
+    follower = MissionFollower(stored, HOME, autopilot, guidance, flight)
     state = state or FlightState(z=100.0)
     follower.start(state)
     track, timed = [state], []
@@ -75,7 +79,8 @@ def test_leg_complete_by_radius_or_finish_line():
 
 
 def test_square_without_wind_passes_every_waypoint_closely():
-    items = [wp(i, e, n) for i, (e, n) in enumerate(SQUARE)]
+    # a 2 m acceptance radius (param2): ArduPlane turns only at the finish line, so each corner is flown
+    items = [wp(i, e, n, param2=2.0) for i, (e, n) in enumerate(SQUARE)]
     follower, track, events = fly(items, 100.0)
     assert follower.complete
     assert [e.seq for e in events if isinstance(e, ItemReached)] == [0, 1, 2, 3]
@@ -87,7 +92,7 @@ def test_square_without_wind_passes_every_waypoint_closely():
 @pytest.mark.parametrize("wind", [(5.0, 0.0), (0.0, -5.0), (-3.5, 3.5)])
 def test_square_with_5ms_wind_within_10m(wind):
     flight = FlightParams(wind_east=wind[0], wind_north=wind[1])
-    items = [wp(i, e, n) for i, (e, n) in enumerate(SQUARE)]
+    items = [wp(i, e, n, param2=2.0) for i, (e, n) in enumerate(SQUARE)]
     follower, track, _ = fly(items, 110.0, flight=flight)
     assert follower.complete
     for point in SQUARE:
@@ -115,7 +120,8 @@ def test_acceptance_radius_from_param2(radius):
     reached = [(s, e) for s, e in events if isinstance(e, ItemReached)]
     assert [e.seq for _, e in reached][:1] == [0]
     state, _ = reached[0]
-    accept = radius or GuidanceParams().default_acceptance_radius  # 0: the vehicle's default, 5 m
+    # 0: ArduPlane's default, turn_distance(WP_RADIUS 90 m, 90 deg turn) = min(90 m, L1 distance at 30 m/s)
+    accept = radius or min(90.0, 0.75 * GuidanceParams().l1_period * 30.0 / math.pi)
     # flying east along y = 0 at 30 m/s from the origin: reached at the first step within the radius, on the leg
     to_corner = math.hypot(state.x - 500.0, state.y)
     assert accept - 30.0 * DT < to_corner <= accept + 1e-6
@@ -128,13 +134,44 @@ def test_acceptance_radius_from_param2(radius):
         assert miss(track, (500.0, 0.0)) < accept
 
 
-def test_do_change_speed_and_skipped_do_items():
+def test_without_param2_arduplane_turns_a_turn_distance_early():
+    """param2 = 0: ArduPlane accepts at turn_distance(WP_RADIUS, turn) = min(90 m, L1 50 m) for a 90 deg turn,
+    so the corner is cut: the track comes no closer than about L1 (1 - 1/sqrt 2) to it."""
+    items = tuple(ARDUPLANE.store(item, 3) for item in (wp(0, 600.0, 0.0), wp(1, 600.0, 600.0)))
+    follower = MissionFollower(items, HOME, ARDUPLANE)
+    state = FlightState(z=100.0)
+    follower.start(state)
+    track, reached_at = [state], None
+    for _ in range(int(40.0 / DT)):
+        command, events = follower.update(state)
+        if reached_at is None and any(isinstance(e, ItemReached) for e in events):
+            reached_at = (state.x, state.y)
+        state = step(state, command, DT, FlightParams())
+        track.append(state)
+    l1 = l1_distance(30.0, GuidanceParams())
+    assert math.hypot(reached_at[0] - 600.0, reached_at[1]) == pytest.approx(l1, abs=1.0)  # at the L1 distance
+    assert 0.2 * l1 < miss(track, (600.0, 0.0)) < l1
+
+
+def test_do_change_speed_and_skipped_do_items_are_not_reported_reached():
     items = [do(0, m2.MAV_CMD_DO_CHANGE_SPEED, param1=0.0, param2=22.0), do(1, m2.MAV_CMD_DO_SET_SERVO),
              wp(2, 600.0, 0.0)]
     follower, track, events = fly(items, 10.0)
-    assert [e.seq for e in events if isinstance(e, ItemReached)][:2] == [0, 1]
+    assert [e.seq for e in events if isinstance(e, ItemReached)] == []  # DO items never are; the waypoint later
     assert follower.airspeed == 22.0
     assert track[-1].airspeed == pytest.approx(22.0)
+
+
+def test_arduplane_ground_speed_type_is_a_minimum_not_a_target():
+    """DO_CHANGE_SPEED type 1 (ground speed) 35 m/s into a 10 m/s headwind: the airspeed rises until the
+    ground speed reaches 35; in still air (30 m/s ground speed at 30 m/s cruise) it rises to 35 as well, and
+    with a 10 m/s tailwind (40 m/s over the ground) it stays at cruise."""
+    for wind_east, expect_air in ((-10.0, 45.0), (10.0, 30.0)):
+        flight = FlightParams(wind_east=wind_east)
+        items = [do(0, m2.MAV_CMD_DO_CHANGE_SPEED, param1=1.0, param2=35.0), wp(1, 3000.0, 0.0, param2=2.0)]
+        follower, track, _ = fly(items, 30.0, flight=flight)
+        assert follower.min_groundspeed == 35.0 and follower.airspeed == 30.0
+        assert track[-1].airspeed == pytest.approx(expect_air, abs=0.5)
 
 
 def test_end_of_mission_loiter_around_last_waypoint():
@@ -143,7 +180,7 @@ def test_end_of_mission_loiter_around_last_waypoint():
     assert any(isinstance(e, MissionComplete) for e in events)
     late = track[-2000:]
     d = [math.hypot(s.x - 300.0, s.y) for s in late]
-    r = GuidanceParams().default_loiter_radius
+    r = ARDUPLANE.loiter_radius_m
     assert max(d) < r + 8.0 and min(d) > r - 8.0
 
 
@@ -177,20 +214,22 @@ def test_land_touches_down_at_the_point():
     # at the land point (within the 5 m acceptance radius and one step), on the ground (within the 2 m
     # altitude tolerance, not below it), after the 1195 m to it at 30 m/s
     params = GuidanceParams()
-    assert math.hypot(down.x - 1200.0, down.y) <= params.default_acceptance_radius + 30.0 * DT
+    assert math.hypot(down.x - 1200.0, down.y) <= params.landing_acceptance_radius + 30.0 * DT
     assert -0.5 <= down.z <= params.altitude_tolerance
-    assert down.time == pytest.approx((1200.0 - params.default_acceptance_radius) / 30.0, abs=2 * DT)
+    assert down.time == pytest.approx((1200.0 - params.landing_acceptance_radius) / 30.0, abs=2 * DT)
     # it descended on the final leg (from 30 m after the first waypoint), not circling down over the point
     before = [s for s in track if s.time <= down.time]
     assert max(abs(s.y) for s in before) < 1.0 and max(s.x for s in before) <= 1200.0
     assert min(s.z for s in before if s.x < 590.0) >= 29.5
 
 
-def test_do_jump_repeats():
+def test_do_jump_repeats_and_is_never_reported_reached():
     items = [wp(0, 400.0, 0.0), wp(1, 400.0, 400.0), do(2, m2.MAV_CMD_DO_JUMP, param1=0.0, param2=1.0)]
-    follower, _, events = fly(items, 200.0)
+    follower, _, events = fly(items, 200.0, autopilot=PX4_FIXED_WING)  # PX4: no home row, a jump to 0 is stored
     reached = [e.seq for e in events if isinstance(e, ItemReached)]
-    assert reached == [0, 1, 2, 0, 1, 2]
+    assert reached == [0, 1, 0, 1]
+    current = [e.seq for e in events if isinstance(e, CurrentChanged)]
+    assert current == [0, 1, 2, 0, 1, 2]  # the jump is the current item, then it hands over
     assert follower.complete
 
 
@@ -202,6 +241,6 @@ def test_current_changed_events_follow_progress():
 
 def test_home_row_skipped_for_ardupilot_style():
     items = [wp(0, 0.0, 0.0), wp(1, 500.0, 0.0)]
-    follower = MissionFollower(tuple(items), HOME, first_item=1)
+    follower = MissionFollower(tuple(items), HOME, ARDUPLANE, first_item=1)
     follower.start(FlightState(z=100.0))
     assert follower.current == 1

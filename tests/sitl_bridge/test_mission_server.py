@@ -42,8 +42,30 @@ def test_upload_swaps_in_on_completion_and_acks():
     outs = srv.handle(item_int(2), 0.0, GCS)
     assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_ACCEPTED
     assert [it.seq for it in srv.items()] == [0, 1, 2]
-    assert srv.items()[1] == MissionItem(1, 6, 16, 0, 1, 0.0, 5.0, 0.0, 0.0, LAT + 1000, LON + 1000, 51.0, 0)
+    # stored as ArduPlane stores it: the relative frame's _INT variant reads back as GLOBAL_RELATIVE_ALT (3)
+    assert srv.items()[1] == MissionItem(1, 3, 16, 0, 1, 0.0, 5.0, 0.0, 0.0, LAT + 1000, LON + 1000, 51.0, 0)
     assert srv.revision == 1 and srv.current_seq == 0
+
+
+def test_an_item_the_autopilot_refuses_ends_the_upload_with_its_result_and_keeps_the_old_plan():
+    srv = MissionServer()
+    upload(srv, 2)
+    old = srv.items()
+    srv.handle(count(3), 1.0, GCS)
+    srv.handle(item_int(0), 1.0, GCS)
+    bad = item_int(1)
+    bad.x = 95 * 10**7  # latitude 95 deg
+    outs = srv.handle(bad, 1.0, GCS)
+    assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_INVALID_PARAM5_X
+    assert srv.items() == old and not srv.uploading
+
+
+def test_download_of_seq_0_returns_the_vehicles_home_on_ardupilot():
+    home = MissionItem(0, 0, 16, x=LAT - 5, y=LON - 5, z=488.0)
+    srv = MissionServer(home_row=lambda: home)
+    upload(srv, 3)
+    outs = srv.handle(m2.MAVLink_mission_request_int_message(1, 1, 0, 0), 2.0, GCS)
+    assert (outs[0].message.x, outs[0].message.y, outs[0].message.z) == (LAT - 5, LON - 5, 488.0)
 
 
 def test_failed_upload_keeps_old_mission_and_cancels_after_retries():

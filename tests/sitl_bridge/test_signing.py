@@ -42,7 +42,7 @@ def test_unsigned_and_wrongly_signed_ignored_signed_accepted():
             unsigned.setup_signing(KEY, sign_outgoing=True)
             ack = upload(unsigned, items)
             assert ack is not None and ack.type == m2.MAV_MISSION_ACCEPTED
-            assert len(vehicle.mission_items) == 2
+            assert len(vehicle.mission_items) == len(items)
             assert command(unsigned, m2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == m2.MAV_RESULT_ACCEPTED
             assert vehicle.armed
             assert vehicle.bad_frames > 0

@@ -9,8 +9,9 @@ from pymavlink.dialects.v20 import common as m2
 from sitl_support import HOME, command, download, free_port, mission_items, recv, upload
 from sitl_bridge.flight_model import FlightParams
 from sitl_bridge.mission_server import Peer
-from sitl_bridge.modes import Mode
+from mavlink_mission.autopilots import FlightMode as Mode
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig, open_link
+from mavlink_mission.autopilots import autopilot_named
 
 SQUARE = [(400.0, 0.0), (400.0, 400.0), (0.0, 400.0)]
 
@@ -20,18 +21,28 @@ def config(*endpoints, **kw):
     return VehicleConfig(home=HOME, endpoints=tuple(endpoints), **kw)
 
 
-def test_upload_download_arm_start_and_every_item_reached(gcs_udp):
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_upload_download_arm_start_and_every_item_reached(gcs_udp, name):
+    """Each personality numbers, stores, reports and flies the square as its firmware does: ArduPilot with a
+    home row at seq 0 (read back as the vehicle's home), frames read back GLOBAL_RELATIVE_ALT (ArduPilot) or
+    GLOBAL_RELATIVE_ALT_INT (PX4), MISSION_CURRENT.total without home; a 2 m acceptance radius makes ArduPlane
+    fly every corner, while PX4 ignores it and switches an L1 distance early."""
     port, gcs = gcs_udp
-    items = mission_items(SQUARE)
-    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}")) as vehicle:
+    autopilot = autopilot_named(name)
+    items = mission_items(SQUARE, home_row=autopilot.home_at_seq0, acceptance_m=2.0)
+    first = 1 if autopilot.home_at_seq0 else 0
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", autopilot=autopilot)) as vehicle:
         hb = recv(gcs, ["HEARTBEAT"])
-        assert hb is not None and hb.type == m2.MAV_TYPE_FIXED_WING
+        assert hb is not None and hb.type == m2.MAV_TYPE_FIXED_WING and hb.autopilot == autopilot.mav_autopilot
         assert not hb.base_mode & m2.MAV_MODE_FLAG_SAFETY_ARMED
         ack = upload(gcs, items)
         assert ack is not None and ack.type == m2.MAV_MISSION_ACCEPTED
         back = download(gcs)
-        assert [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in back] == \
-               [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in items]
+        frame = m2.MAV_FRAME_GLOBAL_RELATIVE_ALT if name == "ardupilot" else m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        assert [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in back[first:]] == \
+               [(m.seq, frame, m.command, m.x, m.y, m.z) for m in items[first:]]
+        if autopilot.home_at_seq0:
+            assert (back[0].x, back[0].y, back[0].frame) == (round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7), 0)
         assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == m2.MAV_RESULT_ACCEPTED
         hb = recv(gcs, ["HEARTBEAT"], condition=lambda m: m.base_mode & m2.MAV_MODE_FLAG_SAFETY_ARMED)
         assert hb is not None
@@ -42,18 +53,19 @@ def test_upload_download_arm_start_and_every_item_reached(gcs_udp):
             msg = recv(gcs, ["MISSION_ITEM_REACHED"], timeout=2.0)
             if msg is not None:
                 reached.append(msg.seq)
-        assert reached == [0, 1, 2]
+        assert reached == list(range(first, len(items)))
         current = recv(gcs, ["MISSION_CURRENT"], condition=lambda m: m.mission_state == m2.MISSION_STATE_COMPLETE)
-        assert current is not None and current.total == 3
-        # the flown track passed every waypoint closely (vehicle-side record, tests only); the last one is
-        # reached 5 m (acceptance radius) before the closest approach, so let the vehicle fly on a little
+        assert current is not None and current.total == len(SQUARE)  # home is not counted
         t_reached = vehicle.sim_time
         deadline = time.monotonic() + 5.0
         while vehicle.sim_time < t_reached + 3.0 and time.monotonic() < deadline:
             time.sleep(0.02)
         track = vehicle.flown_track
-        for e, n in SQUARE:
-            assert min(math.hypot(p.x - e, p.y - n) for p in track) < 3.0
+        misses = [min(math.hypot(p.x - e, p.y - n) for p in track) for e, n in SQUARE[:-1]]
+        if name == "ardupilot":
+            assert max(misses) < 3.0
+        else:
+            assert all(5.0 < miss < 40.0 for miss in misses)  # the corners cut by an L1 distance
         assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0) == m2.MAV_RESULT_DENIED  # in flight
 
 
@@ -162,17 +174,18 @@ def test_synchronous_use_is_deterministic_for_a_seed():
         v = SimulatedVehicle(VehicleConfig(home=HOME, seed=seed,
                                            flight=FlightParams(wind_east=3.0, gust_sigma=1.5)))
         peer = Peer(255, 190, 0)
-        v.handle_message(m2.MAVLink_mission_count_message(1, 1, 2, 0), peer)
-        for item in mission_items(SQUARE[:2]):
+        items = mission_items(SQUARE[:2])  # home row + 2 waypoints
+        v.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
+        for item in items:
             v.handle_message(item, peer)
-        assert len(v.mission_items) == 2
+        assert len(v.mission_items) == 3
         assert v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0]) == 0
         assert v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0]) == 0
         assert v.flying and v.mode == Mode.AUTO
         v.run_for(40.0)
         return v
     a, b, c = run(3), run(3), run(4)
-    assert a.reached == [0, 1] and a.mission_complete
+    assert a.reached == [1, 2] and a.mission_complete
     ta, tb, tc = a.flown_track, b.flown_track, c.flown_track
     assert [(p.x, p.y) for p in ta] == [(p.x, p.y) for p in tb]
     assert (ta[-1].x, ta[-1].y) != (tc[-1].x, tc[-1].y)
@@ -182,8 +195,10 @@ def test_synchronous_use_is_deterministic_for_a_seed():
 def test_rtl_and_loiter_modes():
     v = SimulatedVehicle(VehicleConfig(home=HOME))
     peer = Peer(255, 190, 0)
-    v.handle_message(m2.MAVLink_mission_count_message(1, 1, 1, 0), peer)
-    v.handle_message(mission_items([(3000.0, 0.0)])[0], peer)
+    items = mission_items([(3000.0, 0.0)])
+    v.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
+    for item in items:
+        v.handle_message(item, peer)
     v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
     v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
     v.run_for(20.0)
@@ -191,5 +206,5 @@ def test_rtl_and_loiter_modes():
     assert v.command(m2.MAV_CMD_NAV_RETURN_TO_LAUNCH, [0, 0, 0, 0]) == 0
     v.run_for(60.0)
     assert math.hypot(v.state.x, v.state.y) < 80.0
-    assert v.command(m2.MAV_CMD_DO_SET_MODE, [float(m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), 4.0, 3.0, 0]) == 0
+    assert v.command(m2.MAV_CMD_DO_SET_MODE, [float(m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), 12.0, 0.0, 0]) == 0
     assert v.mode == Mode.LOITER

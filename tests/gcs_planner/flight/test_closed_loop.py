@@ -42,7 +42,7 @@ def scenario2_no_wind():
 def test_scenario2_no_wind_meets_the_waypoint_and_timing_floors(scenario2_no_wind):
     report = scenario2_no_wind.optimized.report
     assert report.mission_complete
-    assert [w.seq for w in report.waypoints] == [0, 1, 2]
+    assert [w.seq for w in report.waypoints] == [1, 2, 3]  # as QGroundControl numbers the .plan (Mission Start 0)
     for w in report.waypoints:
         assert w.miss_m <= 3.0, w
         assert abs(w.arrival_error_s) <= 0.5, w
@@ -178,7 +178,7 @@ def test_fly_prints_the_table_and_writes_the_report(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "optimized" in text and "miss m" in text and "wind 3 m/s from 90 deg" in text
     data = json.loads(out.read_text())
-    assert [w["seq"] for w in data["optimized"]["waypoints"]] == [0, 1, 2]
+    assert [w["seq"] for w in data["optimized"]["waypoints"]] == [1, 2, 3]  # numbered as in the .plan
     assert data["as_drawn"] is None
     assert data["optimized"]["max_miss_m"] <= 10.0
 

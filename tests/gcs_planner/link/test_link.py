@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gcs_planner import link
+from mavlink_mission.autopilots import ARDUPLANE, GENERIC, Autopilot
 from gcs_planner.link.errors import (
     CommandRejected,
     ConnectionFailed,
@@ -35,9 +36,11 @@ def _jump(seq: int, target: int, repeat: int = 2) -> MissionItem:
                        param1=float(target), param2=float(repeat))
 
 
-def _same(received: list[MissionItem], sent: list[MissionItem]) -> bool:
-    """Equal as the verifier sees it (float32 params, NaN equals NaN, ``current`` ignored)."""
-    return link.first_difference(sent, received) is None
+def _same(received: list[MissionItem], sent: list[MissionItem], model: Autopilot = GENERIC) -> bool:
+    """``received`` is ``sent`` as ``model`` stores it (``current`` ignored), the verifier's comparison."""
+    count = len(sent) + (1 if model.home_at_seq0 else 0)
+    expected = [model.store(item, count) for item in sent]
+    return link.first_difference(expected, received) is None
 
 
 # ------------------------------------------------------------------------------- pure functions
@@ -75,22 +78,26 @@ def test_items_out_of_order_or_of_another_type_are_refused() -> None:
         link.to_wire_items([items[0], replace(items[1], x=2**31)])
 
 
-def test_comparison_tolerances() -> None:
+def test_comparison_is_exactly_as_strict_as_the_storage() -> None:
+    """A read-back one storage unit off is caught in every field; one that equals the stored form passes."""
     a = waypoints(2)
-    assert link.first_difference(a, a) is None
-    assert link.first_difference(a, [replace(a[0], current=0), replace(a[1], current=1)]) is None
-    f32 = [replace(i, param2=float(np.float32(i.param2))) for i in a]
-    assert link.first_difference(a, f32) is None
-    assert link.first_difference(a, [a[0], replace(a[1], z=a[1].z + 0.0009)]) is None
-    d = link.first_difference(a, [a[0], replace(a[1], z=a[1].z + 0.002)])
-    assert (d.seq, d.field) == (1, "z")
-    d = link.first_difference(a, [a[0], replace(a[1], x=a[1].x + 1)])
-    assert (d.seq, d.field) == (1, "x")
-    d = link.first_difference(a, [a[0], replace(a[1], param4=0.0)])  # NaN sent, 0 back
-    assert (d.seq, d.field) == (1, "param4")
-    d = link.first_difference(a, [a[0], replace(a[1], param2=a[1].param2 * (1 + 1e-5))])
-    assert (d.seq, d.field) == (1, "param2")
-    assert link.first_difference(a, a[:1]).field == "item count"
+    stored = [replace(i, param1=float(np.float32(i.param1)), param2=float(np.float32(i.param2)),
+                      z=float(np.float32(i.z))) for i in a]
+    assert link.first_difference(stored, stored) is None
+    assert link.first_difference(stored, [replace(stored[0], current=0), replace(stored[1], current=1)]) is None
+    one_ulp = float(np.nextafter(np.float32(stored[1].z), np.float32(1e9)))
+    for field, value in [("z", one_ulp), ("x", stored[1].x + 1), ("y", stored[1].y - 1), ("param4", 0.0),
+                         ("param2", float(np.nextafter(np.float32(stored[1].param2), np.float32(0.0)))),
+                         ("frame", mavlink.MAV_FRAME_GLOBAL_INT), ("autocontinue", 0)]:
+        d = link.first_difference(stored, [stored[0], replace(stored[1], **{field: value})])
+        assert (d.seq, d.field) == (1, field), field
+    # ArduPilot keeps centimetres: the same centimetre matches, the next one does not
+    cm = replace(stored[1], seq=0, z=50.25)
+    assert link.first_difference([cm], [replace(cm, z=float(np.float32(50.25)))], centimetre_altitude=True) is None
+    d = link.first_difference([cm], [replace(cm, z=50.26)], centimetre_altitude=True)
+    assert (d.seq, d.field) == (0, "z")
+    assert link.first_difference(stored, stored[:1]).field == "item count"
+    assert set(link.FIELD_RULES) >= {"x", "y", "z", "param1", "param2", "param3", "param4", "frame", "command"}
 
 
 def test_auto_mode_per_autopilot() -> None:
@@ -265,14 +272,14 @@ def test_read_back_that_differs_fails_verification_naming_item_and_field() -> No
 
     with FakeVehicle(Behaviour(corrupt_readback=corrupt)) as vehicle, \
             link.connect(vehicle.url, timeout_s=5) as gcs:
-        with pytest.raises(VerificationFailed, match=r"item 4 field z: sent 51\.0, vehicle holds 56\.0") as caught:
+        with pytest.raises(VerificationFailed, match=r"item 4 field z: expected 51\.0, vehicle holds 56\.0") as caught:
             gcs.upload_and_verify(waypoints(8))
     assert (caught.value.seq, caught.value.field) == (4, "z")
 
 
 def test_read_back_with_fewer_items_fails_verification() -> None:
     with FakeVehicle(Behaviour(readback_limit=3)) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
-        with pytest.raises(VerificationFailed, match="item count: sent 4, vehicle holds 3"):
+        with pytest.raises(VerificationFailed, match="item count: expected 4, vehicle holds 3"):
             gcs.upload_and_verify(waypoints(4))
 
 
@@ -295,7 +302,7 @@ def test_ardupilot_home_at_seq0_and_do_jump_remap() -> None:
     assert wire[0] == home
     assert [w.seq for w in wire] == list(range(len(items) + 1))
     assert wire[5].command == mavlink.MAV_CMD_DO_JUMP and wire[5].param1 == 2.0 and wire[5].param2 == 3.0
-    assert _same(result.downloaded.items, items)  # stripped and shifted back
+    assert _same(result.downloaded.items, items, ARDUPLANE)  # stripped and shifted back, as ArduPlane stores them
     assert result.downloaded.home.x == VEHICLE_HOME.x  # the vehicle's own home, not what we sent
 
 

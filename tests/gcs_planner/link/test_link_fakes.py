@@ -1,7 +1,8 @@
 """Test doubles for the link tests: a scripted fake vehicle and a lossy UDP proxy (plus tests of the doubles).
 
 ``FakeVehicle`` is the vehicle side of the mission and command protocols on its own pymavlink connection, in a
-thread, with knobs for the faults the ground station must survive or report. ``LossyUdpProxy`` sits between
+thread, with knobs for the faults the ground station must survive or report. Downloads return items as the
+autopilot it reports stores them (``mavlink_mission.autopilots``), not verbatim. ``LossyUdpProxy`` sits between
 ground station and vehicle on loopback and drops a seeded fraction of the datagrams in each direction.
 Both stop by themselves (``stop()``/context manager) and never spin: every wait is a bounded select.
 """
@@ -20,6 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_planner import link  # noqa: E402  (also makes sure the dialect is MAVLink 2 whatever the import order)
+from mavlink_mission.autopilots import autopilot_of_heartbeat
 from mavlink_mission.item import MissionItem, item_from_message
 from loopback import free_port
 
@@ -258,10 +260,13 @@ class FakeVehicle:
     # ------------------------------------------------------------------ download (vehicle sends)
 
     def _readback(self, mission_type: int) -> list[MissionItem]:
+        """What a download returns: the items as the reported autopilot stores them (ArduPilot's seq 0: its
+        own home). ``missions`` keeps them exactly as received."""
         with self._lock:
             items = list(self.missions.get(mission_type, []))
-        ardupilot = self.behaviour.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-        if ardupilot and mission_type == mavlink.MAV_MISSION_TYPE_MISSION and items:
+        model = autopilot_of_heartbeat(self.behaviour.autopilot)
+        items = [model.store(item, len(items)) for item in items]
+        if model.home_at_seq0 and mission_type == mavlink.MAV_MISSION_TYPE_MISSION and items:
             items[0] = replace(VEHICLE_HOME, seq=0)
         if self.behaviour.readback_limit is not None:
             items = items[:self.behaviour.readback_limit]

@@ -4,6 +4,7 @@ from __future__ import annotations
 import pytest
 
 from gcs_planner import link
+from mavlink_mission.autopilots import ARDUPLANE, GENERIC
 from mavlink_mission.item import MissionItem
 from test_link_fakes import Behaviour, FakeVehicle, LossyUdpProxy, waypoints
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -25,8 +26,9 @@ def test_upload_of_100_items_completes_and_verifies_with_10_percent_loss(seed: i
     with FakeVehicle() as vehicle, LossyUdpProxy(vehicle.port, loss=0.1, seed=seed) as proxy:
         with link.connect(proxy.url, timeout_s=10) as gcs:
             result = gcs.upload_and_verify(items)
-    assert link.first_difference(items, vehicle.missions[0]) is None
-    assert link.first_difference(items, result.downloaded.items) is None
+    expected = [GENERIC.store(item, len(items)) for item in items]
+    assert link.first_difference(expected, vehicle.missions[0]) is None
+    assert link.first_difference(expected, result.downloaded.items) is None
     # the proxy did drop traffic both ways, and the link recovered from it
     assert proxy.dropped["up"] >= 5 and proxy.dropped["down"] >= 5
     assert result.upload.rerequests + result.upload.item_resends + result.downloaded.item_retries > 0
@@ -40,4 +42,5 @@ def test_ardupilot_upload_with_loss_and_invalid_sequence_acks() -> None:
             result = gcs.upload_and_verify(items)
     assert result.upload.home_inserted
     assert vehicle.missions[0][items[50].seq + 1].param1 == 4.0  # DO_JUMP to item 3 is wire seq 4
-    assert link.first_difference(items, result.downloaded.items) is None
+    expected = [ARDUPLANE.store(item, len(items) + 1) for item in items]  # as ArduPlane stores them
+    assert link.first_difference(expected, result.downloaded.items, centimetre_altitude=True) is None

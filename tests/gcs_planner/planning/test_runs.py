@@ -110,7 +110,8 @@ def test_speeds_from_do_change_speed_items(path):
     assert [(r.waypoint_items, r.speed_m_s) for r in runs] == own_or_real(
         path, own=[((0,), 30.0), ((2, 3), 11.0), ((5,), 24.0), ((7, 8), 18.0)],
         real=[((0,), 30.0), ((2,), 10.0), ((4,), 20.0), ((6, 7), 15.0)])
-    assert runs[1].speed_source == "DO_CHANGE_SPEED item 1"
+    # named as the file numbers it: the WPL home row is 0, so Mission.items[1] is item 2
+    assert runs[1].speed_source == "DO_CHANGE_SPEED item 2"
     assert all(r.problem.speed_m_s == r.speed_m_s for r in runs)
 
 
@@ -120,8 +121,8 @@ def test_speeds_the_vehicle_cannot_hold_are_planned_at_its_limit_and_said_so(pat
     runs = route_mission(mission).runs  # the SwitchBlade-class default: 15-45 m/s
     assert [r.speed_m_s for r in runs] == own_or_real(path, own=[30.0, 15.0, 24.0, 18.0], real=[30.0, 15.0, 20.0, 15.0])
     asked = own_or_real(path, own=11, real=10)
-    assert runs[1].speed_source == f"DO_CHANGE_SPEED item 1 asks {asked} m/s, raised to the vehicle's minimum airspeed"
-    assert runs[2].speed_source == own_or_real(path, own="DO_CHANGE_SPEED item 4", real="DO_CHANGE_SPEED item 3")
+    assert runs[1].speed_source == f"DO_CHANGE_SPEED item 2 asks {asked} m/s, raised to the vehicle's minimum airspeed"
+    assert runs[2].speed_source == own_or_real(path, own="DO_CHANGE_SPEED item 5", real="DO_CHANGE_SPEED item 4")
     assert speeds_in_effect(mission)[2] == 15.0  # toward item 2, after the request below the minimum
     fast = route_mission(mission, PlanningOptions(speed_m_s=60.0)).runs[0]
     assert fast.speed_m_s == 45.0 and "lowered to the vehicle's maximum airspeed" in fast.speed_source
@@ -167,18 +168,43 @@ def test_takeoff_climbs_out_on_the_known_course():
     assert plan.timed.schedule[plan.timed.new_seq[0]].planned_time_s == pytest.approx(15.0)
 
 
-def test_takeoff_and_loiter_start_runs_at_their_positions():
-    mission = mission_of([
+def _takeoff_loiter_mission():
+    return mission_of([
         waypoint_at(0, 100, 0, command=m2.MAV_CMD_NAV_TAKEOFF),
         waypoint_at(0, 400, 100), waypoint_at(0, 700, 0),
         waypoint_at(0, 900, 300, command=m2.MAV_CMD_NAV_LOITER_TIME),
         waypoint_at(0, 600, 600), waypoint_at(0, 300, 500),
         waypoint_at(0, 0, 0, alt=0.0, command=m2.MAV_CMD_NAV_LAND),
     ])
-    runs = route_mission(mission).runs
+
+
+def test_arduplane_takeoff_ignores_its_position_and_the_run_after_a_loiter_starts_where_it_is_left():
+    """ArduPlane: the takeoff climbs on the heading (east here) and ignores its lat/lon; a LOITER_TIME flies
+    WP_LOITER_RAD (60 m) clockwise and is left once the course points within 10 deg at the next waypoint."""
+    runs = route_mission(_takeoff_loiter_mission(), PlanningOptions(autopilot="ardupilot"),
+                         VehicleStart(course_rad=0.0)).runs
     assert [(r.waypoint_items, r.start_item) for r in runs] == [((1, 2), 0), ((4, 5), 3)]
-    assert runs[1].problem.start[:2] == pytest.approx((900.0, 300.0), abs=0.01)  # degE7 rounding
+    # 50 m at 5 m/s: 10 s of climb at 30 m/s on the heading, 300 m east of home
+    assert runs[0].problem.start == pytest.approx((300.0, 0.0, 0.0), abs=0.01)
     assert runs[0].start_alt_m == 50.0  # the takeoff altitude, same frame
+    x, y, course = runs[1].problem.start
+    center = item_xy(_takeoff_loiter_mission().items[3], HOME)
+    assert math.dist((x, y), center) == pytest.approx(60.0, abs=0.01)  # on the circle
+    radial = math.atan2(y - center[1], x - center[0])
+    assert math.cos(course - (radial - math.pi / 2)) == pytest.approx(1.0, abs=1e-9)  # clockwise tangent
+    to_next = math.atan2(600 - y, 600 - x)
+    assert abs(math.remainder(to_next - course, 2 * math.pi)) <= math.radians(10.0) + 1e-6
+
+
+def test_px4_takeoff_climbs_toward_its_position_and_leaves_a_loiter_where_the_time_ends():
+    """PX4: the takeoff tracks toward its position; LOITER_TIME flies NAV_LOITER_RAD (80 m) and is left where
+    its time is up, wherever the heading points."""
+    mission = _takeoff_loiter_mission()
+    runs = route_mission(mission, PlanningOptions(autopilot="px4"), VehicleStart(course_rad=math.pi / 2)).runs
+    assert runs[0].problem.start[:2] == pytest.approx((300.0, 0.0), abs=0.01)  # 300 m along home -> (100, 0)
+    x, y, _ = runs[1].problem.start
+    center = item_xy(mission.items[3], HOME)
+    assert math.dist((x, y), center) == pytest.approx(80.0, abs=0.01)
 
 
 def test_mission_without_waypoints_has_no_runs():
@@ -203,8 +229,10 @@ def test_first_waypoint_on_home_is_refused():
 
 def test_local_frame_waypoint_is_refused():
     item = MissionItem(seq=0, frame=m2.MAV_FRAME_LOCAL_NED, command=m2.MAV_CMD_NAV_WAYPOINT, x=1000, y=0, z=-50)
-    with pytest.raises(PlanningError, match="item 0: NAV_WAYPOINT in MAV_FRAME_LOCAL_NED"):
+    with pytest.raises(PlanningError, match="item 0: ArduPlane refuses it .*MAV_FRAME_LOCAL_NED"):
         route_mission(Mission(items=[item], home=home_item())).runs
+    with pytest.raises(PlanningError, match="item 0: PX4 .*refuses it .*MAV_FRAME_LOCAL_NED"):
+        route_mission(Mission(items=[item], home=home_item()), PlanningOptions(autopilot="px4")).runs
 
 
 def test_unconverged_solve_is_a_planning_error(monkeypatch):

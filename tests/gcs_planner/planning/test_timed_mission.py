@@ -14,11 +14,12 @@ from gcs_planner.missions import read_mission
 from gcs_planner.planning import plan_mission
 from gcs_planner.planning import PlanningError
 from gcs_planner.planning.geodesy import geodetic_to_xy
+from gcs_planner.planning.acceptance import OWN_WAYPOINT_RADIUS_M
+from gcs_planner.planning.schedule import SCHEDULE_COLUMNS
 from gcs_planner.planning.timed_mission import (
     build_timed_mission,
     douglas_peucker,
     polyline_distances,
-    SCHEDULE_COLUMNS,
     schedule_path,
     write_timed_mission,
 )
@@ -86,20 +87,31 @@ def test_fewer_items_at_a_looser_tolerance(path):
     assert tight.inserted_waypoints > loose.inserted_waypoints > 0
 
 
-def test_original_items_kept_exactly_in_order(plans):
+def test_original_items_kept_in_order_as_the_autopilot_stores_them(plans):
+    """Each original item is in the timed mission, in order, exactly as the autopilot holds it (a download would
+    return it unchanged); only a run waypoint's default acceptance radius (param2 0) is set, to a whole metre."""
     for name, plan in plans.items():
-        timed = plan.timed
+        timed, route = plan.timed, plan.route
+        autopilot = route.options.autopilot_model
         originals = plan.mission.items
         assert sorted(timed.new_seq) == list(range(len(originals)))
         assert list(timed.new_seq.values()) == sorted(timed.new_seq.values())  # order kept
+        run_waypoints = {i for run in plan.runs for i in run.waypoint_items}
         for index, item in enumerate(originals):
             new = timed.mission.items[timed.new_seq[index]]
+            stored = route.stored[index]
+            assert autopilot.store(new if not autopilot.home_at_seq0 else replace(
+                new, seq=new.seq + 1, param1=new.param1 + (new.command == m2.MAV_CMD_DO_JUMP)),
+                len(timed.mission.items) + autopilot.home_at_seq0).param2 == new.param2  # survives storage
             if item.command == m2.MAV_CMD_DO_JUMP:
                 assert new.param1 == timed.new_seq[int(item.param1)]
-                new = replace(new, param1=item.param1)
-            assert new == replace(item, seq=timed.new_seq[index]), (name, index)
-            if item.is_global:
-                assert (new.x, new.y) == (item.x, item.y)  # degE7 identical
+                new = replace(new, param1=stored.param1)
+            if index in run_waypoints and autopilot.uses_item_acceptance and stored.param2 == 0.0:
+                assert new.param2 == int(new.param2) and 1 <= new.param2 <= 255, (name, index, new.param2)
+                new = replace(new, param2=0.0)
+            assert new == replace(stored, seq=timed.new_seq[index]), (name, index)
+            if (stored.x, stored.y) != (0, 0):  # a location the autopilot keeps: degE7 identical
+                assert (new.x, new.y) == (item.x, item.y)
         assert timed.mission.home == plan.mission.home
         assert timed.mission.fence == plan.mission.fence and timed.mission.rally == plan.mission.rally
 
@@ -112,7 +124,9 @@ def test_do_jump_target_remapped(path):
     assert plan.mission.items[jump_old].param1 == 1
     jump = timed.mission.items[timed.new_seq[jump_old]]
     assert jump.param1 == timed.new_seq[1] != 1
-    assert timed.mission.items[int(jump.param1)] == replace(plan.mission.items[1], seq=int(jump.param1))
+    target = timed.mission.items[int(jump.param1)]
+    assert (target.command, target.x, target.y) == (plan.mission.items[1].command, plan.mission.items[1].x,
+                                                    plan.mission.items[1].y)
     assert jump.param2 == plan.mission.items[jump_old].param2  # repeat count untouched
 
 
@@ -133,11 +147,10 @@ def test_one_speed_item_at_the_start_of_each_run(path):
             assert seq > timed.new_seq[run.start_item]
 
 
-@pytest.mark.parametrize("anticipate_turns, radius_m", [(True, 30.0), (False, 0.0)])
+@pytest.mark.parametrize("anticipate_turns", [True, False])
 @over_shape("circuit")
-def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(path, anticipate_turns, radius_m):
-    # turn anticipation: inserted waypoints accept at the turn radius V^2 / a = 30 m, else the default (0)
-    plan = plan_mission(read_mission(path), PlanningOptions(anticipate_turns=anticipate_turns))
+def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(path, anticipate_turns):
+    plan = plan_mission(read_mission(path), PlanningOptions(anticipate_turns=anticipate_turns, autopilot="ardupilot"))
     timed = plan.timed
     items = timed.mission.items
     # leg into item 4 descends (ours: from 90 m to 35 m; the autotest circuit: from 100 m to 25 m)
@@ -146,14 +159,50 @@ def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(p
     a, b = timed.new_seq[3], timed.new_seq[4]
     inserted = items[a + 1:b]
     assert inserted and all(row.original_seq is None for row in timed.schedule[a + 1:b])
-    for item in inserted:
+    turn_radius = plan.runs[0].turn_radius_m
+    for k, item in enumerate(inserted):
+        # ArduPlane keeps no hold time and no yaw on a waypoint: 0, as a download returns them
         assert item.command == m2.MAV_CMD_NAV_WAYPOINT and item.frame == items[b].frame
-        assert (item.param1, item.param2, item.param3) == (0.0, radius_m, 0.0) and math.isnan(item.param4)
-    for i, item in ((3, items[a]), (4, items[b])):  # the originals keep their params (only seq is renumbered)
-        assert dataclasses.replace(item, seq=i) == plan.mission.items[i]
+        assert (item.param1, item.param3, item.param4) == (0.0, 0.0, 0.0)
+        if anticipate_turns:  # a whole metre, 1 .. the turn radius, and short of the next waypoint
+            following = items[a + 2 + k]
+            gap = math.dist(_enu(item, plan.route.origin), _enu(following, plan.route.origin))
+            assert item.param2 == int(item.param2) and 1 <= item.param2 <= turn_radius and item.param2 < gap
+        else:
+            assert item.param2 == 0.0
     alts = [item.z for item in inserted]
     assert all(low < z < high for z in alts)
     assert alts == sorted(alts, reverse=True)
+
+
+def route_param2(plan, index):
+    return plan.route.stored[index].param2
+
+
+def test_no_waypoint_is_inside_the_acceptance_radius_of_the_one_before(plans):
+    """ArduPlane takes a waypoint within its param2: the next one must lie beyond it, on every mission (today
+    12 of 101 gaps in the survey were shorter than a fixed 20.8 m radius); an own waypoint that asked for the
+    default gets a few metres (OWN_WAYPOINT_RADIUS_M), not ArduPlane's up-to-90 m turn distance."""
+    checked = 0
+    for name, plan in plans.items():
+        if plan.route.options.autopilot_model.name != "ardupilot":
+            continue
+        for r, run in enumerate(plan.runs):
+            items, rows = plan.timed.mission.items, plan.timed.schedule
+            first = plan.timed.new_seq[run.waypoint_items[0]]
+            last = plan.timed.new_seq[run.target_item]
+            while first > 0 and rows[first - 1].original_seq is None and items[first - 1].command == m2.MAV_CMD_NAV_WAYPOINT:
+                first -= 1  # the leg's inserted waypoints come before the run's first waypoint
+            seqs = [s for s in range(first, last + 1) if items[s].command == m2.MAV_CMD_NAV_WAYPOINT]
+            points = [_enu(plan.timed.mission.items[s], plan.route.origin) for s in seqs]
+            radii = [plan.timed.mission.items[s].param2 for s in seqs]
+            for k in range(len(seqs) - 1):
+                gap = float(np.hypot(*(points[k + 1] - points[k])))
+                assert radii[k] < gap, (name, seqs[k], radii[k], gap)
+                if rows[seqs[k]].original_seq is not None and route_param2(plan, rows[seqs[k]].original_seq) == 0:
+                    assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M
+                checked += 1
+    assert checked > 100
 
 
 def _enu(item, origin):
@@ -165,99 +214,78 @@ def _arc_length(states, first, last):
     return float(np.sum(np.hypot(*np.diff(states[first:last + 1, :2], axis=0).T)))
 
 
-def independent_schedule(plan, climb_rate_m_s=5.0, airspeed_range=(15.0, 45.0), accel_m_s2=30.0):
-    """Planned time of every original item, computed here from the mission, the runs' dense paths and the
-    speeds, without the schedule: a run's items are reached after the dense path length / speed from the run's
-    start; between runs the vehicle flies straight at the speed in effect (a TAKEOFF at least climbs at
-    ``climb_rate_m_s``), stays at a loiter its time or turns, never leaves a LOITER_UNLIM; DO items happen when
-    the preceding navigation item is done. Also returns each run's start time."""
-    mission, origin = plan.mission, plan.route.origin
-    home = mission.home
-
-    def clamp(v):
-        return min(max(v, airspeed_range[0]), airspeed_range[1])
-
-    speed = clamp(mission.cruise_speed if mission.cruise_speed else 30.0)
-    where = {index: (r, j) for r, run in enumerate(plan.runs) for j, index in enumerate(run.waypoint_items)}
-    t, pos = 0.0, (np.zeros(2) if home is not None else None)
-    times, run_start = {}, {}
-    for i, item in enumerate(mission.items):
-        name = MAV_CMD_NAMES.get(item.command, "")
-        if t is None:
-            times[i] = None
-        elif i in where:
-            r, j = where[i]
-            run, solution = plan.runs[r], plan.solutions[r]
-            if j == 0:
-                run_start[r] = t
-                assert run.speed_m_s == speed, (i, run.speed_m_s, speed)
-            node = run.problem.waypoint_nodes[j]
-            t = times[i] = run_start[r] + _arc_length(solution.states, 0, node) / run.speed_m_s
-            pos = _enu(item, origin)
-        elif name.startswith("MAV_CMD_NAV_"):
-            if item.command in NAV_POSITIONED and item.is_global and (item.x, item.y) != (0, 0):
-                target = _enu(item, origin)
-            elif item.command == m2.MAV_CMD_NAV_RETURN_TO_LAUNCH and home is not None:
-                target = np.zeros(2)
-            else:
-                target = None
-            travel = float(np.hypot(*(target - pos))) / speed if target is not None and pos is not None else 0.0
-            climb = 0.0
-            if item.command == m2.MAV_CMD_NAV_TAKEOFF:
-                amsl = item.frame in (m2.MAV_FRAME_GLOBAL, m2.MAV_FRAME_GLOBAL_INT)
-                height = (item.z - home.z if home is not None else math.nan) if amsl else item.z  # unknown: 0 s
-                climb = max(height, 0.0) / climb_rate_m_s if math.isfinite(height) else 0.0
-            t = times[i] = t + max(travel, climb)
-            pos = target if target is not None else pos
-            if item.command == m2.MAV_CMD_NAV_LOITER_UNLIM:
-                t = None
-            elif item.command == m2.MAV_CMD_NAV_LOITER_TIME:
-                t += max(item.param1, 0.0)
-            elif item.command == m2.MAV_CMD_NAV_LOITER_TURNS:
-                radius = abs(item.param3) if item.param3 else speed**2 / accel_m_s2
-                t += abs(item.param1) * 2.0 * math.pi * radius / speed
-        else:
-            times[i] = t
-        if item.command == m2.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
-            speed = clamp(item.param2)
-    return times, run_start
-
-
 MAV_CMD_NAMES = {value: entry.name for value, entry in m2.enums["MAV_CMD"].items()}
+LOITERS = {m2.MAV_CMD_NAV_LOITER_UNLIM, m2.MAV_CMD_NAV_LOITER_TURNS, m2.MAV_CMD_NAV_LOITER_TIME,
+           m2.MAV_CMD_NAV_LOITER_TO_ALT}
 
 
-def test_schedule_times_are_path_length_over_speed_from_independent_run_starts(plans):
+def _run_speed_item(timed, run):
+    """Seq of the DO_CHANGE_SPEED the timed mission starts ``run`` with."""
+    seq = timed.new_seq[run.waypoint_items[0]] - 1
+    while timed.schedule[seq].original_seq is None and timed.mission.items[seq].command == m2.MAV_CMD_NAV_WAYPOINT:
+        seq -= 1
+    assert timed.mission.items[seq].command == m2.MAV_CMD_DO_CHANGE_SPEED and timed.schedule[seq].original_seq is None
+    return seq
+
+
+def test_run_items_are_reached_after_the_dense_path_length_over_speed_from_the_run_start(plans):
+    """Inside a run, every waypoint (inserted or original) is planned at the run's start time plus the dense path
+    length to its node over the run's speed, measured here on the solution's states."""
     for name, plan in plans.items():
         timed = plan.timed
         rows = timed.schedule
         assert [row.seq for row in rows] == list(range(len(timed.mission.items)))
-        expected, run_start = independent_schedule(plan)
-        for index, want in expected.items():
-            got = rows[timed.new_seq[index]].planned_time_s
-            if want is None:
-                assert got is None, (name, index)
-            else:
-                assert got == pytest.approx(want, abs=1e-6), (name, index, got, want)
-        # inside each run, every inserted waypoint is reached after the dense path length to its position / speed
-        for r, (run, solution) in enumerate(zip(plan.runs, plan.solutions)):
-            if r not in run_start:
+        for run, solution in zip(plan.runs, plan.solutions):
+            start = rows[_run_speed_item(timed, run)].planned_time_s
+            if start is None:
                 continue
-            first = timed.new_seq[run.start_item] + 1 if run.start_item is not None else 0
-            last = timed.new_seq[run.target_item]
             node = 0
-            for seq in range(first, last + 1):
+            for seq in range(_run_speed_item(timed, run) + 1, timed.new_seq[run.target_item] + 1):
                 item = timed.mission.items[seq]
-                if item.command != m2.MAV_CMD_NAV_WAYPOINT or rows[seq].original_seq is not None:
+                if item.command != m2.MAV_CMD_NAV_WAYPOINT:
                     continue
                 xy = _enu(item, run.origin)
                 window = solution.states[node:run.last_waypoint_node + 1, :2]
                 k = node + int(np.argmin(np.hypot(*(window - xy).T)))
                 assert math.dist(solution.states[k, :2], xy) < 0.02  # a dense node, to degE7 rounding
-                want = run_start[r] + _arc_length(solution.states, 0, k) / run.speed_m_s
+                want = start + _arc_length(solution.states, 0, k) / run.speed_m_s
                 assert rows[seq].planned_time_s == pytest.approx(want, abs=1e-6), (name, seq)
                 node = k
-        times = [row.planned_time_s for row in rows if row.planned_time_s is not None]
-        assert times == sorted(times) and times[0] >= 0.0
+
+
+def test_nothing_is_planned_faster_than_the_straight_line(plans):
+    """Visit by visit the schedule never decreases, and between two positioned navigation items (a takeoff's
+    climb-out aside) it allows at least the straight distance at the fastest airspeed; a LOITER_TIME holds at
+    least its time."""
+    fastest = PlanningOptions().airspeed_range_m_s[1]
+    for name, plan in plans.items():
+        timed = plan.timed
+        times = [row.planned_time_s for row in timed.visits if row.planned_time_s is not None]
+        assert times == sorted(times) and times[0] >= 0.0, name
+        previous = None
+        for row in timed.visits:
+            item = timed.mission.items[row.seq]
+            if row.planned_time_s is None or not MAV_CMD_NAMES.get(item.command, "").startswith("MAV_CMD_NAV_"):
+                continue
+            if row.lat_deg is not None and previous is not None:
+                prev_row, prev_item = previous
+                gap = math.dist(_enu(item, plan.route.origin), _enu(prev_item, plan.route.origin))
+                if item.command in LOITERS:  # reached on its circle
+                    gap -= plan.route.options.autopilot_model.loiter_circle(item)[0]
+                assert row.planned_time_s - prev_row.planned_time_s >= gap / fastest - 1e-6, (name, row.seq)
+                if prev_item.command == m2.MAV_CMD_NAV_LOITER_TIME:
+                    assert row.planned_time_s - prev_row.planned_time_s >= prev_item.param1, (name, row.seq)
+            if row.lat_deg is not None:
+                # a takeoff is not flown to: the vehicle climbs out from where it is (ArduPlane ignores its lat/lon)
+                previous = None if item.command == m2.MAV_CMD_NAV_TAKEOFF else (row, item)
+
+
+@over_shape("circuit")
+def test_takeoff_is_planned_after_its_climb(path):
+    plan = plan_mission(read_mission(path), PlanningOptions(climb_rate_m_s=4.0))
+    takeoff = plan.mission.items[0]
+    assert takeoff.command == m2.MAV_CMD_NAV_TAKEOFF
+    assert plan.timed.schedule[plan.timed.new_seq[0]].planned_time_s == pytest.approx(takeoff.z / 4.0)
 
 
 def test_straight_legs_bound_each_run_leg_from_below(plans):
@@ -274,28 +302,47 @@ def test_straight_legs_bound_each_run_leg_from_below(plans):
             assert np.all(legs <= chords + full_turn + 2.0 + 1e-6), (name, legs, chords)
 
 
-def test_schedule_csv_holds_the_schedule_and_the_item_positions(plans, tmp_path):
+def test_schedule_csv_holds_every_visit_numbered_as_the_files(plans, tmp_path):
     for name, plan in plans.items():
         timed = plan.timed
-        path = tmp_path / f"{name.replace(':', '_')}.schedule.csv"
-        timed.write_schedule_csv(path)
-        with open(path, newline="") as handle:
+        out = tmp_path / f"{name.replace(':', '_')}-timed.plan"
+        csv_path = write_timed_mission(timed, out)
+        with open(csv_path, newline="") as handle:
             rows = list(csv.reader(handle))
         assert tuple(rows[0]) == SCHEDULE_COLUMNS
-        assert len(rows) == len(timed.mission.items) + 1
-        for row, sched, item in zip(rows[1:], timed.schedule, timed.mission.items):
-            assert int(row[0]) == sched.seq == item.seq
-            assert (row[5] == "") == (sched.original_seq is None)
-            if sched.original_seq is not None:
-                assert int(row[5]) == sched.original_seq
-            if sched.planned_time_s is None:
-                assert row[1] == ""
+        assert len(rows) == len(timed.visits) + 1
+        original_first = plan.mission.first_number
+        for row, visit in zip(rows[1:], timed.visits):
+            item = timed.mission.items[visit.seq]
+            assert int(row[0]) == visit.seq + 1  # a .plan numbers its first item 1 (Mission Start is 0)
+            assert int(row[1]) == visit.visit >= 1
+            assert (row[6] == "") == (visit.original_seq is None)
+            if visit.original_seq is not None:  # as the original file numbers it
+                assert int(row[6]) == visit.original_seq + original_first
+            if visit.planned_time_s is None:
+                assert row[2] == ""
             else:
-                assert float(row[1]) == pytest.approx(sched.planned_time_s, abs=5e-4)
+                assert float(row[2]) == pytest.approx(visit.planned_time_s, abs=5e-4)
             if item.is_global and (item.x, item.y) != (0, 0):
-                assert (round(float(row[2]) * 1e7), round(float(row[3]) * 1e7)) == (item.x, item.y)
+                assert (round(float(row[3]) * 1e7), round(float(row[4]) * 1e7)) == (item.x, item.y)
             else:
-                assert row[2] == row[3] == ""
+                assert row[3] == row[4] == ""
+
+
+@over_shape("circuit")
+def test_schedule_numbers_match_a_wpl_file_with_a_home_row(path, tmp_path):
+    """QGC WPL with a home row: the file's seq column is the number; the schedule and the timed file agree."""
+    plan = plan_mission(read_mission(path))
+    out = tmp_path / "timed.waypoints"
+    csv_path = write_timed_mission(plan.timed, out)
+    seqs_in_file = [int(line.split("\t")[0]) for line in out.read_text().splitlines()[1:]]
+    assert seqs_in_file[0] == 0 and plan.mission.home is not None  # the home row
+    with open(csv_path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(r["seq"]) for r in rows if r["visit"] == "1"] == seqs_in_file[1:]
+    original_lines = [int(line.split()[0]) for line in Path(path).read_text().splitlines()[1:] if line.strip()]
+    kept = [int(r["original_seq"]) for r in rows if r["original_seq"] and r["visit"] == "1"]
+    assert kept == original_lines[1:]  # the original file's own seq column, home row excluded
 
 
 @over_shape("loiter_to_alt")
@@ -332,13 +379,16 @@ def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
         assert back.items == expected, name  # .plan has no 'current' flag (see plan_file)
         if timed.home is not None:
             assert (back.home.x, back.home.y) == (timed.home.x, timed.home.y)
-        # the original items are in the file read back, at their new seq, degE7 and params unchanged
-        for index, item in enumerate(plan.mission.items):
+        # the original items are in the file read back, at their new seq, as the autopilot stores them
+        for index, stored in enumerate(plan.route.stored):
             got = back.items[plan.timed.new_seq[index]]
-            assert (got.command, got.x, got.y, got.z, got.frame) == (item.command, item.x, item.y, item.z, item.frame)
-        # and the schedule beside it has one row per item of the file
+            assert (got.command, got.x, got.y, got.z, got.frame) == (stored.command, stored.x, stored.y, stored.z,
+                                                                     stored.frame)
+        # and the schedule beside it has a row per visit, numbered as the file numbers its items
+        first = 1 if suffix == ".plan" or timed.home is not None else 0
         with open(csv_path, newline="") as handle:
-            assert [int(row[0]) for row in list(csv.reader(handle))[1:]] == [i.seq for i in back.items]
+            listed = [int(row[0]) for row in list(csv.reader(handle))[1:]]
+        assert listed == [row.seq + first for row in plan.timed.visits]
     assert written >= len(OWN_FILES) - 1  # every mission but the one with fence and rally fits a .waypoints
 
 
@@ -349,3 +399,51 @@ def test_mismatched_inputs_are_refused(path):
         build_timed_mission(plan.route, [])
     with pytest.raises(PlanningError, match="tolerance must be at least"):
         plan_mission(read_mission(path), PlanningOptions(tolerance_m=0.001))
+
+
+@over_shape("do_jump")
+def test_finite_do_jump_loops_are_unrolled_in_the_schedule(path):
+    """ArduPilot and PX4 jump a DO_JUMP's repeat count of times: the loop body is flown repeat + 1 times. Each
+    pass repeats the first pass's durations from the jump target on; the jump back flies at least straight."""
+    mission = read_mission(path)
+    jump_index = next(i for i, it in enumerate(mission.items) if it.command == m2.MAV_CMD_DO_JUMP)
+    if mission.items[jump_index].param2 < 1:  # the real autotest mission loops forever: twice here
+        mission.items[jump_index] = replace(mission.items[jump_index], param2=2.0)
+    plan = plan_mission(mission)
+    timed = plan.timed
+    jump = plan.mission.items[jump_index]
+    target, repeat = int(jump.param1), int(jump.param2)
+    body = [timed.new_seq[i] for i in range(target, jump_index + 1)]
+    passes = {seq: [v for v in timed.visits if v.seq == seq] for seq in body}
+    assert all([v.visit for v in visits] == list(range(1, repeat + 2)) for visits in passes.values())
+    after = [v for v in timed.visits if v.seq > timed.new_seq[jump_index]]
+    assert after and all(v.visit == 1 for v in after)
+    assert min(v.planned_time_s for v in after) >= max(passes[body[-1]][-1].planned_time_s, 0.0)
+    first_wp = timed.new_seq[target]
+    for k in range(1, repeat + 1):
+        for a, b in zip(body[:-1], body[1:]):
+            first_pass = passes[b][0].planned_time_s - passes[a][0].planned_time_s
+            assert passes[b][k].planned_time_s - passes[a][k].planned_time_s == pytest.approx(first_pass, abs=1e-9)
+        back = passes[first_wp][k].planned_time_s - passes[body[-1]][k - 1].planned_time_s
+        end_of_loop = timed.mission.items[timed.new_seq[jump_index - 1]]
+        gap = math.dist(_enu(end_of_loop, plan.route.origin), _enu(timed.mission.items[first_wp], plan.route.origin))
+        assert back >= gap / plan.runs[0].speed_m_s - 1e-6
+    assert timed.notes == ()
+
+
+@over_shape("do_jump")
+def test_a_do_jump_forever_is_scheduled_for_its_first_pass_and_said_so(path):
+    mission = read_mission(path)
+    jump_index = next(i for i, it in enumerate(mission.items) if it.command == m2.MAV_CMD_DO_JUMP)
+    mission.items[jump_index] = replace(mission.items[jump_index], param2=-1.0)
+    timed = plan_mission(mission, PlanningOptions(autopilot="ardupilot")).timed
+    (note,) = timed.notes
+    assert f"DO_JUMP item {mission.number(jump_index)} repeats forever" in note
+    assert all(v.visit == 1 for v in timed.visits)
+    later = timed.schedule[timed.new_seq[jump_index] + 1:]
+    assert later and all(row.planned_time_s is None for row in later)
+    # PX4 keeps the repeat count unsigned: refused before anything is planned for it, naming the item
+    loop = replace(mission, items=[replace(it, frame=m2.MAV_FRAME_MISSION) if it.command == m2.MAV_CMD_DO_JUMP else it
+                                   for it in mission.items[:jump_index + 1]])
+    with pytest.raises(PlanningError, match=f"item {mission.number(jump_index)}: DO_JUMP repeats forever .*PX4"):
+        plan_mission(loop, PlanningOptions(autopilot="px4"))

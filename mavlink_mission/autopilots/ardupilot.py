@@ -1,0 +1,346 @@
+"""ArduPlane: how it stores, numbers and flies a mission (read from the firmware, cited by function).
+
+Sources (ArduPilot/ardupilot): ``libraries/AP_Mission/AP_Mission.cpp`` at 000acc46
+(``sanity_check_params``, ``mavlink_int_to_mission_cmd``, ``mission_cmd_to_mavlink_int``, ``stored_in_location``),
+``libraries/AP_Mission/AP_Mission.h`` (the stored field types), ``libraries/GCS_MAVLink/MissionItemProtocol*.cpp``
+(``append_item``: DO_JUMP checks; ``get_item``: seq 0 always readable, ``autocontinue`` read back 1),
+``ArduPlane/commands_logic.cpp`` at 010714cb (``verify_nav_wp``, ``do_takeoff``/``verify_takeoff``,
+``verify_loiter_*``, ``do_change_speed``) and ``libraries/AP_L1_Control`` (``turn_distance``).
+
+Storage, per field (each one named normalization; the table below gives it per command):
+
+- ``seq`` 0 is home: the vehicle keeps its own home there and a download returns that home, whatever was sent;
+- positions of the commands ``stored_in_location``: lat/lon int32 degE7 as sent; altitude int32 centimetres,
+  ``(int32)(z * 100.0f)`` (a float32 product truncated toward zero), read back ``alt / 100.0f``; the frame
+  becomes a flag and reads back as MAV_FRAME_GLOBAL (0), GLOBAL_RELATIVE_ALT (3) or GLOBAL_TERRAIN_ALT (10),
+  whatever ``_INT`` variant (or MAV_FRAME_MISSION: absolute) was sent;
+- every other command keeps no position: x, y, z and the frame read back 0;
+- params: what ``mavlink_int_to_mission_cmd`` keeps, in the C type it keeps it in; the rest reads back 0;
+- ``autocontinue`` reads back 1, ``current`` 0 (1 on the item being flown);
+- refused: NaN in any param but param4 of NAV_WAYPOINT/LAND/TAKEOFF/VTOL_TAKEOFF (and param3 of VTOL_LAND)
+  or any infinite param (INVALID_PARAMn); |lat| > 90 deg (INVALID_PARAM5_X), |lon| > 180 deg (INVALID_PARAM6_Y),
+  NaN or |alt| >= 83 km (INVALID_PARAM7); a frame other than the above (UNSUPPORTED_FRAME); a command not in
+  the table (UNSUPPORTED); a DO_JUMP to seq 0 or beyond the upload (MAV_MISSION_ERROR).
+
+Flying (fixed wing):
+
+- NAV_WAYPOINT param2 (an integer 0..255) is the acceptance radius; 0 means ``turn_distance(WP_RADIUS, turn)``:
+  min(WP_RADIUS, L1 distance), scaled by turn / 90 deg for turns under 90 deg; param3 (0..255) is the pass-by
+  distance: the vehicle aims that far beyond the waypoint along the leg and accepts it only at the finish line;
+  any waypoint is also reached once the vehicle crosses the finish line through it.
+- NAV_TAKEOFF climbs on the vehicle's heading, ignoring the item's lat/lon, until its altitude; the next leg then
+  starts from where the takeoff ended.
+- Loiters: radius 0 means WP_LOITER_RAD (60 m by default); LOITER_TIME always flies WP_LOITER_RAD (it has no
+  room for a radius); negative radius = counter-clockwise. A finished loiter is left when the heading points at
+  the next waypoint (``verify_loiter_heading``).
+- DO_CHANGE_SPEED type 0 (airspeed) sets the airspeed target (ARSPD_FBW_MIN/MAX clamp it); type 1 (ground
+  speed) sets a *minimum* ground speed (MIN_GNDSPD), not a target; speed -2 returns to the default.
+- MISSION_CURRENT.total does not count home; MISSION_ITEM_REACHED names navigation items only.
+- Capacity: ``num_commands_max`` = the mission storage area / 15 bytes a command; 724 on a 16 KiB-storage board
+  (the Pixhawk/Cube class; ArduPilot's wiki: "up to 724 waypoints"), which is the default here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Callable
+
+from mavlink_mission.autopilots.model import (
+    Autopilot,
+    FlightMode,
+    ItemRefused,
+    R,
+    SpeedRequest,
+    c_bool,
+    c_signed,
+    c_unsigned,
+    f32,
+    zeroed,
+)
+from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES, TERRAIN_FRAMES
+from mavlink_mission.item import MissionItem
+
+WP_RADIUS_M = 90.0
+"""ArduPlane's WP_RADIUS default (m)."""
+WP_LOITER_RAD_M = 60.0
+"""ArduPlane's WP_LOITER_RAD default (m)."""
+LOCATION_ALT_MAX_M = 83000.0
+"""AP_Common's LOCATION_ALT_MAX_M: altitudes at or beyond this are refused (m)."""
+LOITER_HEADING_TOLERANCE_DEG = 10.0
+"""A finished loiter is left once the heading is within this of the bearing to the next waypoint (deg)."""
+
+Codec = Callable[[float], float]
+
+
+def _zero(_value: float) -> float:
+    return 0.0
+
+
+def _float(value: float) -> float:
+    return f32(value)
+
+
+def _u8(value: float) -> float:
+    return float(c_unsigned(value, 8))
+
+
+def _u16(value: float) -> float:
+    return float(c_unsigned(value, 16))
+
+
+def _i8(value: float) -> float:
+    return float(c_signed(value, 8))
+
+
+def _i16(value: float) -> float:
+    return float(c_signed(value, 16))
+
+
+def _byte_of_u16(value: float) -> float:
+    """``MIN(0xFF, (uint16_t)param)``: NAV_WAYPOINT's acceptance and pass-by distances (one byte each)."""
+    return float(min(c_unsigned(value, 16), 0xFF))
+
+
+def _minus_one_or_one(value: float) -> float:
+    """A sign kept as a flag (``is_negative``), read back -1 or 1."""
+    return -1.0 if f32(value) < 0.0 else 1.0
+
+
+def _signed_radius(value: float) -> float:
+    """A loiter radius kept as ``(uint16_t)fabsf(param)`` plus a counter-clockwise flag (``param < 0``)."""
+    radius = float(c_unsigned(abs(f32(value)), 16))
+    return -radius if f32(value) < 0.0 else radius
+
+
+def _times_100_u16_over_100(value: float) -> float:
+    """``p1 = param * 100`` (uint16) read back ``p1 / 100.0f`` (PAYLOAD_PLACE, DO_ENGINE_CONTROL height)."""
+    return f32(c_unsigned(f32(value) * f32(100.0), 16) / f32(100.0))
+
+
+_P = tuple[Codec, Codec, Codec, Codec]
+Z, F = _zero, _float
+
+# command -> (param1..4 codecs, stored in location). The commands ``mavlink_int_to_mission_cmd`` knows.
+TABLE: dict[int, tuple[_P, bool]] = {
+    R.MAV_CMD_NAV_WAYPOINT: ((Z, _byte_of_u16, _byte_of_u16, Z), True),
+    R.MAV_CMD_NAV_LOITER_UNLIM: ((Z, Z, _signed_radius, Z), True),
+    R.MAV_CMD_NAV_LOITER_TURNS: ((Z, Z, Z, Z), True),  # packed: see _store_loiter_turns
+    R.MAV_CMD_NAV_LOITER_TIME: ((_u16, Z, _minus_one_or_one, c_bool), True),
+    R.MAV_CMD_NAV_RETURN_TO_LAUNCH: ((Z, Z, Z, Z), False),
+    R.MAV_CMD_NAV_LAND: ((_u16, Z, Z, _minus_one_or_one), True),
+    R.MAV_CMD_NAV_TAKEOFF: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_NAV_LOITER_TO_ALT: ((Z, _signed_radius, Z, c_bool), True),
+    R.MAV_CMD_NAV_SPLINE_WAYPOINT: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_NAV_GUIDED_ENABLE: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_NAV_DELAY: ((F, _i8, _i8, _i8), False),
+    R.MAV_CMD_CONDITION_DELAY: ((F, Z, Z, Z), False),
+    R.MAV_CMD_CONDITION_DISTANCE: ((F, Z, Z, Z), False),
+    R.MAV_CMD_CONDITION_YAW: ((F, F, _i8, _u8), False),
+    R.MAV_CMD_DO_SET_MODE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_JUMP: ((_u16, _i16, Z, Z), False),
+    R.MAV_CMD_DO_CHANGE_SPEED: ((_u8, F, F, Z), False),
+    R.MAV_CMD_DO_SET_HOME: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_DO_SET_RELAY: ((_u8, _u8, Z, Z), False),
+    R.MAV_CMD_DO_REPEAT_RELAY: ((_u8, _i16, F, Z), False),
+    R.MAV_CMD_DO_SET_SERVO: ((_u8, _u16, Z, Z), False),
+    R.MAV_CMD_DO_REPEAT_SERVO: ((_u8, _u16, _i16, F), False),
+    R.MAV_CMD_DO_LAND_START: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_DO_GO_AROUND: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_DO_SET_ROI: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_DO_MOUNT_CONTROL: ((F, F, F, Z), False),
+    R.MAV_CMD_DO_SET_CAM_TRIGG_DIST: ((F, Z, Z, Z), False),
+    R.MAV_CMD_DO_FENCE_ENABLE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_PARACHUTE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_INVERTED_FLIGHT: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_GRIPPER: ((_u8, _u8, Z, Z), False),
+    R.MAV_CMD_DO_GUIDED_LIMITS: ((_u16, F, F, F), False),
+    R.MAV_CMD_DO_AUTOTUNE_ENABLE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_NAV_ALTITUDE_WAIT: ((F, F, _u8, Z), False),
+    R.MAV_CMD_NAV_VTOL_TAKEOFF: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_NAV_VTOL_LAND: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_DO_VTOL_TRANSITION: ((_u8, Z, Z, Z), False),
+    R.MAV_CMD_DO_SET_REVERSE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_ENGINE_CONTROL: ((c_bool, c_bool, _times_100_u16_over_100, Z), False),
+    R.MAV_CMD_NAV_PAYLOAD_PLACE: ((_times_100_u16_over_100, Z, Z, Z), True),
+    R.MAV_CMD_NAV_SET_YAW_SPEED: ((F, F, _u8, Z), False),
+    R.MAV_CMD_DO_WINCH: ((_u8, _u8, F, F), False),
+    R.MAV_CMD_DO_SET_RESUME_REPEAT_DIST: ((_u16, Z, Z, Z), False),
+}
+
+# sanity_check_params: which params may be NaN (1-based), per command; every other NaN is refused
+_NAN_ALLOWED = {R.MAV_CMD_NAV_WAYPOINT: {4}, R.MAV_CMD_NAV_LAND: {4}, R.MAV_CMD_NAV_TAKEOFF: {4},
+                R.MAV_CMD_NAV_VTOL_TAKEOFF: {4}, R.MAV_CMD_NAV_VTOL_LAND: {3, 4}}
+_INVALID_PARAM = (R.MAV_MISSION_INVALID_PARAM1, R.MAV_MISSION_INVALID_PARAM2, R.MAV_MISSION_INVALID_PARAM3,
+                  R.MAV_MISSION_INVALID_PARAM4)
+_LOITERS = frozenset({R.MAV_CMD_NAV_LOITER_UNLIM, R.MAV_CMD_NAV_LOITER_TURNS, R.MAV_CMD_NAV_LOITER_TIME,
+                      R.MAV_CMD_NAV_LOITER_TO_ALT})
+# ArduPlane's mode numbers (ArduPlane/mode.h: MANUAL 0, AUTO 10, RTL 11, LOITER 12)
+_MODES = {FlightMode.MANUAL: 0, FlightMode.AUTO: 10, FlightMode.RTL: 11, FlightMode.LOITER: 12}
+
+
+def stored_altitude_m(z: float) -> float:
+    """An altitude as AP_Mission keeps it: ``(int32)(z * 100.0f)`` centimetres, read back ``alt / 100.0f``."""
+    centimetres = c_signed(f32(f32(z) * f32(100.0)), 32)
+    return f32(f32(centimetres) / f32(100.0))
+
+
+def storable_altitude_m(z: float) -> float:
+    """The float32 altitude nearest ``z`` that AP_Mission stores and returns unchanged (a fixed point of
+    ``stored_altitude_m``): the centimetre of ``z``, else the next one up or down that has such a float32."""
+    centimetres = round(f32(z) * 100.0)
+    for c in (centimetres, centimetres + 1, centimetres - 1, centimetres + 2, centimetres - 2):
+        candidate = f32(f32(c) / f32(100.0))
+        if stored_altitude_m(candidate) == candidate:
+            return candidate
+    return stored_altitude_m(z)
+
+
+def _check_params(item: MissionItem) -> None:
+    allowed = _NAN_ALLOWED.get(item.command, set())
+    for k, value in enumerate((item.param1, item.param2, item.param3, item.param4), start=1):
+        if math.isinf(value) or (math.isnan(value) and k not in allowed):
+            raise ItemRefused(_INVALID_PARAM[k - 1], f"param{k} = {value!r} is not a number ArduPilot stores")
+
+
+def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
+    """(x, y, z, frame) as ``mavlink_int_to_mission_cmd`` keeps a location and ``mission_cmd_to_mavlink_int``
+    returns it; ItemRefused for what it refuses."""
+    if abs(item.x) > 90 * 10**7:
+        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM5_X, f"latitude {item.x / 1e7:g} is outside [-90, 90] deg")
+    if abs(item.y) > 180 * 10**7:
+        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {item.y / 1e7:g} is outside [-180, 180] deg")
+    if math.isnan(item.z) or abs(f32(item.z)) >= LOCATION_ALT_MAX_M:
+        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM7, f"altitude {item.z!r} m is not one ArduPilot stores")
+    if item.frame in AMSL_FRAMES or item.frame == R.MAV_FRAME_MISSION:
+        frame = R.MAV_FRAME_GLOBAL
+    elif item.frame in RELATIVE_ALT_FRAMES:
+        frame = R.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    elif item.frame in TERRAIN_FRAMES:
+        frame = R.MAV_FRAME_GLOBAL_TERRAIN_ALT
+    else:
+        raise ItemRefused(R.MAV_MISSION_UNSUPPORTED_FRAME, f"{item.frame_name} is not a frame ArduPilot stores")
+    return item.x, item.y, stored_altitude_m(item.z), frame
+
+
+def _store_loiter_turns(item: MissionItem, stored: MissionItem) -> MissionItem:
+    """LOITER_TURNS packs turns (low byte) and radius (high byte) into one uint16, a flag for the direction."""
+    turns = c_unsigned(item.param1, 16) & 0xFF
+    radius = c_unsigned(abs(f32(item.param3)), 16) & 0xFF  # (radius << 8) in a uint16 keeps its low byte
+    signed = -float(radius) if f32(item.param3) < 0.0 else float(radius)
+    return zeroed(stored, param1=float(turns), param3=signed, param4=c_bool(item.param4), x=stored.x, y=stored.y,
+                  z=stored.z, frame=stored.frame)
+
+
+class ArduPlane(Autopilot):
+    """ArduPlane's AP_Mission storage and fixed-wing flight rules (see the module docstring)."""
+
+    name = "ardupilot"
+    label = "ArduPlane"
+    mav_autopilot = R.MAV_AUTOPILOT_ARDUPILOTMEGA
+    home_at_seq0 = True
+    mission_capacity = 724
+    fence_capacity = 84  # AC_PolyFence_loader on a 16 KiB board: 1 kB / 12 bytes a point
+    rally_capacity = 50
+    loiter_radius_m = WP_LOITER_RAD_M
+    takeoff_uses_position = False
+    uses_item_acceptance = True
+    loiter_altitude_tolerance_m = 5.0  # verify_loiter_to_alt: labs(target alt - current alt) < 500 cm
+    mission_current_counts_home = False
+    sends_wind = True
+    wp_radius_m = WP_RADIUS_M
+
+    def store(self, item: MissionItem, count: int) -> MissionItem:
+        if item.mission_type != R.MAV_MISSION_TYPE_MISSION:
+            return _store_plain(item)  # fence and rally points: kept as sent (AC_PolyFence_loader, AP_Rally)
+        entry = TABLE.get(item.command)
+        if entry is None:
+            raise ItemRefused(R.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a command ArduPilot stores")
+        _check_params(item)
+        codecs, in_location = entry
+        if item.command == R.MAV_CMD_DO_JUMP:
+            target = c_unsigned(item.param1, 16)
+            if target == 0 or target >= count:
+                raise ItemRefused(R.MAV_MISSION_ERROR, f"DO_JUMP to seq {target} (the upload has {count} items)")
+        x = y = 0
+        z = 0.0
+        frame = R.MAV_FRAME_GLOBAL
+        if in_location:
+            x, y, z, frame = _stored_location(item)
+        p = [codec(value) for codec, value in zip(codecs, (item.param1, item.param2, item.param3, item.param4))]
+        stored = zeroed(item, param1=p[0], param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z, frame=frame)
+        if item.command == R.MAV_CMD_NAV_LOITER_TURNS:
+            stored = _store_loiter_turns(item, stored)
+        return stored
+
+    def storable(self, item: MissionItem, count: int) -> MissionItem:
+        stored = super().storable(item, count)
+        if stored.z != 0.0 and TABLE.get(item.command, ((), False))[1]:
+            fixed = replace(stored, z=storable_altitude_m(item.z))
+            return super().storable(fixed, count)
+        return stored
+
+    def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
+        """``write_home_to_storage``: a NAV_WAYPOINT at home, absolute altitude, in AP_Mission's centimetres."""
+        return MissionItem(seq=0, frame=R.MAV_FRAME_GLOBAL, command=R.MAV_CMD_NAV_WAYPOINT, x=int(lat_e7),
+                           y=int(lon_e7), z=stored_altitude_m(alt_m))
+
+    def waypoint_acceptance_m(self, stored: MissionItem, turn_deg: float, l1_distance_m: float) -> float:
+        if stored.param2 > 0.0:
+            return stored.param2
+        if stored.param3 > 0.0:
+            return 0.0  # a pass-by waypoint is accepted at its (moved) finish line only
+        distance = min(self.wp_radius_m, l1_distance_m)
+        turn = abs(turn_deg)
+        return distance * turn / 90.0 if turn < 90.0 else distance
+
+    def waypoint_pass_by_m(self, stored: MissionItem) -> float:
+        return stored.param3 if stored.command == R.MAV_CMD_NAV_WAYPOINT else 0.0
+
+    def loiter_circle(self, stored: MissionItem) -> tuple[float, int]:
+        if stored.command == R.MAV_CMD_NAV_LOITER_TIME:  # "mission radius is always aparm.loiter_radius"
+            signed = self.loiter_radius_m * (-1.0 if stored.param3 < 0.0 else 1.0)
+        elif stored.command == R.MAV_CMD_NAV_LOITER_TO_ALT:
+            signed = stored.param2
+        else:
+            signed = stored.param3
+        radius = abs(signed) if abs(signed) >= 1.0 else self.loiter_radius_m
+        return radius, (1 if signed < 0.0 else -1)
+
+    def loiter_exit_on_heading(self, stored: MissionItem) -> bool:
+        return stored.command in _LOITERS and stored.command != R.MAV_CMD_NAV_LOITER_UNLIM
+
+    def speed_request(self, stored: MissionItem) -> SpeedRequest | None:
+        if stored.command != R.MAV_CMD_DO_CHANGE_SPEED:
+            return None
+        speed_type, speed = int(stored.param1), stored.param2
+        if speed == -2.0:
+            return SpeedRequest(to_default=True)
+        if speed <= 0.0:
+            return None
+        if speed_type == 0:
+            return SpeedRequest(airspeed_m_s=speed)
+        if speed_type == 1:
+            return SpeedRequest(min_groundspeed_m_s=speed)
+        return None
+
+    def custom_mode(self, mode: FlightMode) -> int:
+        return _MODES[mode]
+
+    def set_mode_params(self, mode: FlightMode) -> tuple[float, float, float]:
+        return float(R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(_MODES[mode]), 0.0
+
+    def mode_of(self, base_mode: float, custom: float, sub: float) -> FlightMode | None:
+        if not int(base_mode) & R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return FlightMode.AUTO if int(base_mode) & R.MAV_MODE_FLAG_AUTO_ENABLED else None
+        return next((mode for mode, number in _MODES.items() if number == int(custom)), None)
+
+
+def _store_plain(item: MissionItem) -> MissionItem:
+    """A fence or rally item as a float32 round trip keeps it (``current`` 0)."""
+    return zeroed(item, param1=f32(item.param1), param2=f32(item.param2), param3=f32(item.param3),
+                  param4=f32(item.param4), x=item.x, y=item.y, z=f32(item.z), frame=item.frame,
+                  autocontinue=item.autocontinue)
+
+
+ARDUPLANE = ArduPlane()

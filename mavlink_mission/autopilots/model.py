@@ -1,0 +1,230 @@
+"""The shape of an autopilot personality, and the C conversions its storage tables are written in.
+
+An :class:`Autopilot` says how a firmware stores an uploaded item (``store``: the item exactly as a download
+returns it, or :class:`ItemRefused` with the MAV_MISSION_RESULT the firmware answers), how it numbers a
+mission (home at seq 0 or not), and how it flies the items the planner must predict: waypoint acceptance,
+loiter radius and exit, takeoff, speed requests, flight modes.
+
+Storage is emulated at the level of the C code: a float parameter travels as a float32; a field of another C
+type is the C conversion of that float32 (truncation toward zero; out of range saturates to the 32-bit range
+then keeps the low bits, as GCC's ``vcvt`` + truncation does on the ARM flight controllers). See
+:func:`c_unsigned` and :func:`c_signed`.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from mavlink_mission.item import MissionItem, renumbered
+
+R = mavlink2
+
+
+class FlightMode(enum.Enum):
+    """What a flying vehicle does: hold wings level, fly the mission, circle here, return home."""
+
+    MANUAL = "MANUAL"
+    AUTO = "AUTO"
+    LOITER = "LOITER"
+    RTL = "RTL"
+
+
+class ItemRefused(ValueError):
+    """An item the autopilot does not store: ``result`` is the MAV_MISSION_RESULT it answers, ``reason`` why."""
+
+    def __init__(self, result: int, reason: str) -> None:
+        name = R.enums["MAV_MISSION_RESULT"][result].name if result in R.enums["MAV_MISSION_RESULT"] else str(result)
+        super().__init__(f"{name}: {reason}")
+        self.result = result
+        self.result_name = name
+        self.reason = reason
+        self.seq: int | None = None  # wire seq of the refused item, when known
+
+
+@dataclass(frozen=True)
+class SpeedRequest:
+    """What a DO_CHANGE_SPEED asks of the vehicle (m/s; None where it leaves a setting alone).
+
+    ``airspeed_m_s``: the new airspeed target; ``min_groundspeed_m_s``: a floor on the ground speed (ArduPlane's
+    ground-speed type); ``to_default``: go back to the default cruise airspeed.
+    """
+
+    airspeed_m_s: float | None = None
+    min_groundspeed_m_s: float | None = None
+    to_default: bool = False
+
+
+def f32(value: float) -> float:
+    """``value`` as the float32 MAVLink carries (NaN stays NaN)."""
+    return float(np.float32(value))
+
+
+def c_unsigned(value: float, bits: int) -> int:
+    """The C conversion of float32 ``value`` to an unsigned integer field of ``bits`` bits.
+
+    Truncation toward zero; NaN and negatives give 0 and values beyond 2^32 - 1 saturate (ARM ``vcvt.u32.f32``),
+    then the low ``bits`` bits are kept (the store into the narrower field).
+    """
+    v = f32(value)
+    if math.isnan(v) or v <= 0.0:
+        return 0
+    return min(int(v), 2**32 - 1) & ((1 << bits) - 1)
+
+
+def c_signed(value: float, bits: int) -> int:
+    """The C conversion of float32 ``value`` to a signed integer field of ``bits`` bits (two's complement)."""
+    v = f32(value)
+    if math.isnan(v):
+        return 0
+    n = max(min(int(v), 2**31 - 1), -(2**31)) & ((1 << bits) - 1)
+    return n - (1 << bits) if n >= 1 << (bits - 1) else n
+
+
+def c_bool(value: float) -> float:
+    """A C ``(param > 0)`` flag read back as a float: 1.0 or 0.0."""
+    return 1.0 if f32(value) > 0.0 else 0.0
+
+
+class Autopilot:
+    """A firmware's mission storage and flight rules. Subclasses fill the class attributes and the methods.
+
+    Attributes:
+        name: the personality's name (``--autopilot NAME``).
+        label: the firmware in words.
+        mav_autopilot: the MAV_AUTOPILOT its HEARTBEAT reports.
+        home_at_seq0: the flight plan's seq 0 is the home position (ArduPilot).
+        mission_capacity: items the flight plan holds by default (see the subclass for the source).
+        fence_capacity / rally_capacity: items of a fence / rally plan.
+        loiter_radius_m: the loiter radius used where an item gives none.
+        takeoff_uses_position: NAV_TAKEOFF climbs toward the item's position (else on the vehicle's heading).
+        mission_current_counts_home: MISSION_CURRENT.total includes the home row.
+        sends_wind: the vehicle reports WIND (#168) as well as WIND_COV (#231).
+        uses_item_acceptance: a NAV_WAYPOINT's param2 sets where the vehicle takes it as reached (ArduPlane;
+            PX4's fixed wing ignores it).
+        loiter_altitude_tolerance_m: a LOITER_TO_ALT's altitude counts as reached this close (m).
+    """
+
+    name: str = ""
+    label: str = ""
+    mav_autopilot: int = R.MAV_AUTOPILOT_GENERIC
+    home_at_seq0: bool = False
+    mission_capacity: int = 0
+    fence_capacity: int = 0
+    rally_capacity: int = 0
+    loiter_radius_m: float = 0.0
+    takeoff_uses_position: bool = False
+    mission_current_counts_home: bool = False
+    sends_wind: bool = False
+    uses_item_acceptance: bool = False
+    loiter_altitude_tolerance_m: float = 5.0
+
+    # ------------------------------------------------------------------ storage
+    def store(self, item: MissionItem, count: int) -> MissionItem:
+        """``item`` (of an upload of ``count`` items, wire numbering) as stored and read back; ItemRefused if not.
+
+        ``current`` reads back 0 (the vehicle sets it on the item it flies).
+        """
+        raise NotImplementedError
+
+    def store_all(self, items: Sequence[MissionItem]) -> list[MissionItem]:
+        """Every item of a wire-numbered upload as stored; ItemRefused (with ``seq``) at the first refused."""
+        stored = []
+        for item in items:
+            try:
+                stored.append(self.store(item, len(items)))
+            except ItemRefused as exc:
+                exc.seq = item.seq
+                raise
+        return stored
+
+    def storable(self, item: MissionItem, count: int) -> MissionItem:
+        """The item nearest ``item`` that a download returns unchanged: ``store(storable(x)) == storable(x)``.
+
+        What the planner sends, so that the saved timed mission is exactly what the vehicle then holds. The
+        stored form repeated until it no longer changes (ItemRefused if not storable at all); ``current`` is kept.
+        """
+        stored = self.store(item, count)
+        for _ in range(4):
+            again = self.store(stored, count)
+            if again == stored:
+                break
+            stored = again
+        return replace(stored, current=item.current)
+
+    def stored_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
+        """A mission numbered 0..N-1 without a home row, item by item as a download returns it, same numbering.
+
+        On an autopilot that keeps home at seq 0 the items are stored as wire items 1..N (DO_JUMP targets
+        shifted along). ItemRefused (``seq`` the item's index in ``items``) at the first item refused.
+        """
+        return self._each(items, self.store)
+
+    def storable_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
+        """As :meth:`stored_mission` with :meth:`storable`: what to send so that a download returns it unchanged."""
+        return self._each(items, self.storable)
+
+    def _each(self, items: Sequence[MissionItem], keep) -> list[MissionItem]:
+        offset = 1 if self.home_at_seq0 and items and items[0].mission_type == R.MAV_MISSION_TYPE_MISSION else 0
+        count = len(items) + offset
+        out = []
+        for index, item in enumerate(items):
+            try:
+                out.append(renumbered(keep(renumbered(item, offset), count), -offset))
+            except ItemRefused as exc:
+                exc.seq = index
+                raise
+        return out
+
+    def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
+        """The seq 0 a home-at-seq-0 autopilot returns for a home at (degE7, degE7, m AMSL)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ flying
+    def waypoint_acceptance_m(self, stored: MissionItem, turn_deg: float, l1_distance_m: float) -> float:
+        """Distance (m) from a NAV_WAYPOINT at which the vehicle takes it as reached (it also takes it once past
+        the finish line through it): ``turn_deg`` the turn onto the next leg, ``l1_distance_m`` its L1 distance."""
+        raise NotImplementedError
+
+    def waypoint_pass_by_m(self, stored: MissionItem) -> float:
+        """Distance (m) the vehicle flies on past a NAV_WAYPOINT along its leg before turning (0: none)."""
+        return 0.0
+
+    def loiter_circle(self, stored: MissionItem) -> tuple[float, int]:
+        """(radius m, direction: +1 counter-clockwise, -1 clockwise) a loiter item is flown at."""
+        raise NotImplementedError
+
+    def loiter_exit_on_heading(self, stored: MissionItem) -> bool:
+        """A finished loiter is left only once the heading points at the next waypoint."""
+        raise NotImplementedError
+
+    def speed_request(self, stored: MissionItem) -> SpeedRequest | None:
+        """What a DO_CHANGE_SPEED item asks, None for any other item or a request the autopilot ignores."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ modes
+    def custom_mode(self, mode: FlightMode) -> int:
+        """HEARTBEAT custom_mode of ``mode``."""
+        raise NotImplementedError
+
+    def set_mode_params(self, mode: FlightMode) -> tuple[float, float, float]:
+        """MAV_CMD_DO_SET_MODE param1 (base mode), param2 (custom mode), param3 (custom sub mode) for ``mode``."""
+        raise NotImplementedError
+
+    def mode_of(self, base_mode: float, custom: float, sub: float) -> FlightMode | None:
+        """The mode a MAV_CMD_DO_SET_MODE asks for, None if this autopilot has no such mode."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<autopilot {self.name}>"
+
+
+def zeroed(item: MissionItem, **fields) -> MissionItem:
+    """``item`` with ``current`` 0, every param, x, y, z and frame 0, then ``fields`` set (a read-back skeleton)."""
+    base = replace(item, current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=0, y=0,
+                   z=0.0, frame=R.MAV_FRAME_GLOBAL)
+    return replace(base, **fields)
