@@ -1,8 +1,10 @@
 """ArduPlane: how it stores, numbers and flies a mission (read from the firmware, cited by function).
 
-Sources (ArduPilot/ardupilot): ``libraries/AP_Mission/AP_Mission.cpp`` at 000acc46
-(``sanity_check_params``, ``mavlink_int_to_mission_cmd``, ``mission_cmd_to_mavlink_int``, ``stored_in_location``),
-``libraries/AP_Mission/AP_Mission.h`` (the stored field types), ``libraries/GCS_MAVLink/MissionItemProtocol*.cpp``
+Sources: ``libraries/AP_Mission/AP_Mission.cpp`` of a current ArduPilot (4.6/4.7-dev: the public index holds
+no recent upstream copy; read from the CarbonixUAV/cxpilot-core fork at f8a8cd3f and checked against two
+other current forks, whose ``sanity_check_params``, ``mavlink_int_to_mission_cmd`` and ``stored_in_location``
+are identical) for ``sanity_check_params``, ``mavlink_int_to_mission_cmd``, ``mission_cmd_to_mavlink_int``,
+``stored_in_location``; ``AP_Mission.h`` (the stored field types; andyp1per/ardupilot at 9fa99e61), ``libraries/GCS_MAVLink/MissionItemProtocol*.cpp``
 (``append_item``: DO_JUMP checks; ``get_item``: seq 0 always readable, ``autocontinue`` read back 1),
 ``ArduPlane/commands_logic.cpp`` at 010714cb (``verify_nav_wp``, ``do_takeoff``/``verify_takeoff``,
 ``verify_loiter_*``, ``do_change_speed``) and ``libraries/AP_L1_Control`` (``turn_distance``).
@@ -11,16 +13,18 @@ Storage, per field (each one named normalization; the table below gives it per c
 
 - ``seq`` 0 is home: the vehicle keeps its own home there and a download returns that home, whatever was sent;
 - positions of the commands ``stored_in_location``: lat/lon int32 degE7 as sent; altitude int32 centimetres,
-  ``(int32)(z * 100.0f)`` (a float32 product truncated toward zero), read back ``alt / 100.0f``; the frame
-  becomes a flag and reads back as MAV_FRAME_GLOBAL (0), GLOBAL_RELATIVE_ALT (3) or GLOBAL_TERRAIN_ALT (10),
+  ``(int32)(z * 100.0f)`` (a float32 product truncated toward zero), read back as ``alt * 0.01f`` (5 cm reads
+  back 0.049999997); the frame becomes a flag and reads back as MAV_FRAME_GLOBAL (0), GLOBAL_RELATIVE_ALT (3) or GLOBAL_TERRAIN_ALT (10),
   whatever ``_INT`` variant (or MAV_FRAME_MISSION: absolute) was sent;
-- every other command keeps no position: x, y, z and the frame read back 0;
+- every other command keeps no position: x, y, z and the frame read back 0, but for the few that keep x, y or
+  z as plain fields (``XYZ_TABLE``: DIGICAM_CONFIGURE/CONTROL, MOUNT_CONTROL, gimbal and script commands);
 - params: what ``mavlink_int_to_mission_cmd`` keeps, in the C type it keeps it in; the rest reads back 0;
 - ``autocontinue`` reads back 1, ``current`` 0 (1 on the item being flown);
-- refused: NaN in any param but param4 of NAV_WAYPOINT/LAND/TAKEOFF/VTOL_TAKEOFF (and param3 of VTOL_LAND)
-  or any infinite param (INVALID_PARAMn); |lat| > 90 deg (INVALID_PARAM5_X), |lon| > 180 deg (INVALID_PARAM6_Y),
+- refused: NaN in any param but param4 of NAV_WAYPOINT/LOITER_UNLIM/LAND/TAKEOFF/VTOL_TAKEOFF (and param3 of
+  VTOL_LAND) or any infinite param (INVALID_PARAMn; checked before the command); |lat| > 90 deg (INVALID_PARAM5_X), |lon| > 180 deg (INVALID_PARAM6_Y),
   NaN or |alt| >= 83 km (INVALID_PARAM7); a frame other than the above (UNSUPPORTED_FRAME); a command not in
-  the table (UNSUPPORTED); a DO_JUMP to seq 0 or beyond the upload (MAV_MISSION_ERROR).
+  the table (UNSUPPORTED: SPLINE_WAYPOINT on a plane, DO_SET_MODE); a DO_JUMP to seq 0 or beyond the upload
+  (MAV_MISSION_ERROR).
 
 Flying (fixed wing):
 
@@ -42,6 +46,7 @@ Flying (fixed wing):
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import replace
 from typing import Callable
 
@@ -112,65 +117,179 @@ def _signed_radius(value: float) -> float:
     return -radius if f32(value) < 0.0 else radius
 
 
-def _times_100_u16_over_100(value: float) -> float:
-    """``p1 = param * 100`` (uint16) read back ``p1 / 100.0f`` (PAYLOAD_PLACE, DO_ENGINE_CONTROL height)."""
-    return f32(c_unsigned(f32(value) * f32(100.0), 16) / f32(100.0))
+def _times_100_u16_times_001(value: float) -> float:
+    """``p1 = param*100`` (float32 product -> uint16) read back ``p1*0.01f`` (DO_ENGINE_CONTROL height_delay_cm;
+    NAV_PAYLOAD_PLACE from 4.6 on, which 4.5 read back ``p1/100.0f``)."""
+    return f32(f32(c_unsigned(f32(f32(value) * f32(100.0)), 16)) * f32(0.01))
+
+
+FLT_EPSILON = 1.1920928955078125e-07
+"""C's FLT_EPSILON (2**-23)."""
+
+
+def _minus_one_if_is_negative(value: float) -> float:
+    """NAV_LAND param4: ``if (!isnan(p4)) loiter_ccw = is_negative(p4)`` (``(float)p4 <= -1.0*FLT_EPSILON``), read
+    back ``loiter_ccw ? -1 : 1``: a NaN or a negative above -FLT_EPSILON reads back 1."""
+    v = f32(value)
+    return -1.0 if (not math.isnan(v) and v <= -FLT_EPSILON) else 1.0
+
+
+def _engine_options(value: float) -> float:
+    """DO_ENGINE_CONTROL param4: ``(((uint32_t)param4) & ENGINE_CONTROL_OPTIONS_ALLOW_START_WHILE_DISARMED) != 0``,
+    read back 1 (ENGINE_CONTROL_OPTIONS_ALLOW_START_WHILE_DISARMED) or 0."""
+    return float(c_unsigned(value, 32) & 1)
+
+
+def _float16(value: float) -> float:
+    """``Float16_t::set(param)`` then ``get()`` (AP_Common/float16.cpp, libcanard's algorithm): NAV_SCRIPT_TIME
+    arg1/arg2. Ties round away from zero (2049 -> 2050, not IEEE's 2048); |value| >= 65520 reads back +-inf."""
+    u = _f32_bits(value)
+    sign = u & 0x80000000
+    u ^= sign
+    u &= 0xFFFFF000                                                  # round_mask (value is finite: sanity check)
+    u = (_f32_bits(f32(_bits_f32(u)) * f32(_bits_f32(15 << 23))) + 0x1000) & 0xFFFFFFFF   # *= magic; -= round_mask
+    v16 = (min(u, 31 << 23) >> 13) | (sign >> 16)
+    out = _f32_bits(f32(_bits_f32((v16 & 0x7FFF) << 13)) * f32(_bits_f32((254 - 15) << 23)))
+    if _bits_f32(out) >= _bits_f32((127 + 16) << 23):
+        out |= 255 << 23
+    return _bits_f32(out | ((v16 & 0x8000) << 16))
+
+
+def _f32_bits(value: float) -> int:
+    return struct.unpack("<I", struct.pack("<f", f32(value)))[0]
+
+
+def _bits_f32(bits: int) -> float:
+    return struct.unpack("<f", struct.pack("<I", bits & 0xFFFFFFFF))[0]
+
+
+def _u16_clamped(value: float) -> float:
+    """NAV_ATTITUDE_TIME time_sec: ``constrain_float(param1, 0, UINT16_MAX)`` into a uint16."""
+    return float(c_unsigned(min(max(f32(value), 0.0), 65535.0), 16))
+
+
+def _within(low: float, high: float, bits: int) -> Codec:
+    """NAV_ATTITUDE_TIME angles: ``(low <= param && param <= high) ? param : 0`` into an int``bits``_t."""
+    def codec(value: float) -> float:
+        v = f32(value)
+        return float(c_signed(v, bits)) if low <= v <= high else 0.0
+    return codec
+
+
+XCodec = Callable[[int], int]
+ZCodec = Callable[[float], float]
+
+
+def _x_zero(_value: int) -> int:
+    return 0
+
+
+def _x_u8(value: int) -> int:
+    """An int32 x/y kept in a uint8_t (``uint8_t f = packet.x``): modulo 256."""
+    return value & 0xFF
+
+
+def _x_i16(value: int) -> int:
+    """An int32 x/y kept in an int16_t (``int16_t(packet.x)``): two's complement, modulo 2**16."""
+    return ((value + 0x8000) & 0xFFFF) - 0x8000
+
+
+def _z_u8(value: float) -> float:
+    """A float z kept in a uint8_t (``gimbal_id = packet.z``)."""
+    return float(c_unsigned(value, 8))
+
+
+def _z_mount_mode(_value: float) -> float:
+    """DO_MOUNT_CONTROL read back ``packet.z = MAV_MOUNT_MODE_MAVLINK_TARGETING`` (2), whatever was sent."""
+    return float(R.MAV_MOUNT_MODE_MAVLINK_TARGETING)
 
 
 _P = tuple[Codec, Codec, Codec, Codec]
 Z, F = _zero, _float
 
-# command -> (param1..4 codecs, stored in location). The commands ``mavlink_int_to_mission_cmd`` knows.
+# command -> (param1..4 codecs, stored in location). The commands ``mavlink_int_to_mission_cmd`` knows (ArduPlane
+# build: NAV_SPLINE_WAYPOINT is refused UNSUPPORTED; DO_SET_MODE is no longer a case, so UNSUPPORTED too).
 TABLE: dict[int, tuple[_P, bool]] = {
     R.MAV_CMD_NAV_WAYPOINT: ((Z, _byte_of_u16, _byte_of_u16, Z), True),
     R.MAV_CMD_NAV_LOITER_UNLIM: ((Z, Z, _signed_radius, Z), True),
     R.MAV_CMD_NAV_LOITER_TURNS: ((Z, Z, Z, Z), True),  # packed: see _store_loiter_turns
     R.MAV_CMD_NAV_LOITER_TIME: ((_u16, Z, _minus_one_or_one, c_bool), True),
     R.MAV_CMD_NAV_RETURN_TO_LAUNCH: ((Z, Z, Z, Z), False),
-    R.MAV_CMD_NAV_LAND: ((_u16, Z, Z, _minus_one_or_one), True),
+    R.MAV_CMD_NAV_LAND: ((_u16, Z, Z, _minus_one_if_is_negative), True),
     R.MAV_CMD_NAV_TAKEOFF: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_NAV_LOITER_TO_ALT: ((Z, _signed_radius, Z, c_bool), True),
-    R.MAV_CMD_NAV_SPLINE_WAYPOINT: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_NAV_GUIDED_ENABLE: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_NAV_DELAY: ((F, _i8, _i8, _i8), False),
     R.MAV_CMD_CONDITION_DELAY: ((F, Z, Z, Z), False),
     R.MAV_CMD_CONDITION_DISTANCE: ((F, Z, Z, Z), False),
     R.MAV_CMD_CONDITION_YAW: ((F, F, _i8, _u8), False),
-    R.MAV_CMD_DO_SET_MODE: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_DO_JUMP: ((_u16, _i16, Z, Z), False),
+    R.MAV_CMD_DO_JUMP_TAG: ((_u16, _i16, Z, Z), False),
+    R.MAV_CMD_JUMP_TAG: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_DO_CHANGE_SPEED: ((_u8, F, F, Z), False),
     R.MAV_CMD_DO_SET_HOME: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_DO_SET_RELAY: ((_u8, _u8, Z, Z), False),
     R.MAV_CMD_DO_REPEAT_RELAY: ((_u8, _i16, F, Z), False),
     R.MAV_CMD_DO_SET_SERVO: ((_u8, _u16, Z, Z), False),
     R.MAV_CMD_DO_REPEAT_SERVO: ((_u8, _u16, _i16, F), False),
+    R.MAV_CMD_DO_RETURN_PATH_START: ((Z, Z, Z, Z), True),
     R.MAV_CMD_DO_LAND_START: ((Z, Z, Z, Z), True),
     R.MAV_CMD_DO_GO_AROUND: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_DO_PAUSE_CONTINUE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_SET_ROI_LOCATION: ((_u16, Z, Z, Z), True),
+    R.MAV_CMD_DO_SET_ROI_NONE: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_DO_SET_ROI: ((_u16, Z, Z, Z), True),
-    R.MAV_CMD_DO_MOUNT_CONTROL: ((F, F, F, Z), False),
-    R.MAV_CMD_DO_SET_CAM_TRIGG_DIST: ((F, Z, Z, Z), False),
+    R.MAV_CMD_DO_DIGICAM_CONFIGURE: ((_u8, _u16, _u8, _u16), False),  # + x, y, z: XYZ_TABLE
+    R.MAV_CMD_DO_DIGICAM_CONTROL: ((_u8, _u8, _i8, _u8), False),  # + x, y: XYZ_TABLE
+    R.MAV_CMD_DO_MOUNT_CONTROL: ((F, F, F, Z), False),  # z reads back 2: XYZ_TABLE
+    R.MAV_CMD_DO_SET_CAM_TRIGG_DIST: ((F, Z, _u8, Z), False),
     R.MAV_CMD_DO_FENCE_ENABLE: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_DO_PARACHUTE: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_DO_INVERTED_FLIGHT: ((_u16, Z, Z, Z), False),
-    R.MAV_CMD_DO_GRIPPER: ((_u8, _u8, Z, Z), False),
+    R.MAV_CMD_DO_GRIPPER: ((_u8, _u8, Z, Z), False),  # #if AP_GRIPPER_ENABLED
+    R.MAV_CMD_DO_SPRAYER: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_DO_SEND_SCRIPT_MESSAGE: ((_u16, F, F, F), False),
+    R.MAV_CMD_DO_AUX_FUNCTION: ((_u16, _u8, Z, Z), False),
     R.MAV_CMD_DO_GUIDED_LIMITS: ((_u16, F, F, F), False),
     R.MAV_CMD_DO_AUTOTUNE_ENABLE: ((_u16, Z, Z, Z), False),
     R.MAV_CMD_NAV_ALTITUDE_WAIT: ((F, F, _u8, Z), False),
     R.MAV_CMD_NAV_VTOL_TAKEOFF: ((Z, Z, Z, Z), True),
-    R.MAV_CMD_NAV_VTOL_LAND: ((Z, Z, Z, Z), True),
+    R.MAV_CMD_NAV_VTOL_LAND: ((_u16, Z, Z, Z), True),
     R.MAV_CMD_DO_VTOL_TRANSITION: ((_u8, Z, Z, Z), False),
     R.MAV_CMD_DO_SET_REVERSE: ((_u16, Z, Z, Z), False),
-    R.MAV_CMD_DO_ENGINE_CONTROL: ((c_bool, c_bool, _times_100_u16_over_100, Z), False),
-    R.MAV_CMD_NAV_PAYLOAD_PLACE: ((_times_100_u16_over_100, Z, Z, Z), True),
+    R.MAV_CMD_DO_ENGINE_CONTROL: ((c_bool, c_bool, _times_100_u16_times_001, _engine_options), False),
+    R.MAV_CMD_NAV_PAYLOAD_PLACE: ((_times_100_u16_times_001, Z, Z, Z), True),  # #if ..._NAV_PAYLOAD_PLACE_ENABLED
     R.MAV_CMD_NAV_SET_YAW_SPEED: ((F, F, _u8, Z), False),
     R.MAV_CMD_DO_WINCH: ((_u8, _u8, F, F), False),
     R.MAV_CMD_DO_SET_RESUME_REPEAT_DIST: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_NAV_SCRIPT_TIME: ((_u8, _u8, _float16, _float16), False),  # #if AP_SCRIPTING_ENABLED; + x, y
+    R.MAV_CMD_NAV_ATTITUDE_TIME: ((_u16_clamped, _within(-180.0, 180.0, 16), _within(-90.0, 90.0, 8),
+                                   _within(-180.0, 360.0, 16)), False),  # + x
+    R.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: ((_i8, _i16, _i8, _i8), False),  # + x, z
+    R.MAV_CMD_IMAGE_START_CAPTURE: ((_u8, F, _u16, _u16), False),
+    R.MAV_CMD_IMAGE_STOP_CAPTURE: ((_u16, Z, Z, Z), False),
+    R.MAV_CMD_SET_CAMERA_ZOOM: ((_u8, F, Z, Z), False),
+    R.MAV_CMD_SET_CAMERA_FOCUS: ((_u8, F, Z, Z), False),
+    R.MAV_CMD_SET_CAMERA_SOURCE: ((_u8, _u8, _u8, Z), False),
+    R.MAV_CMD_VIDEO_START_CAPTURE: ((_u8, Z, Z, Z), False),
+    R.MAV_CMD_VIDEO_STOP_CAPTURE: ((_u8, Z, Z, Z), False),
+}
+
+# commands not stored in a location that keep x, y, z in fields of their own (mission_cmd_to_mavlink_int returns
+# them; the frame reads back 0); every other non-location command reads x, y, z back 0
+XYZ_TABLE: dict[int, tuple[XCodec, XCodec, ZCodec]] = {
+    R.MAV_CMD_DO_DIGICAM_CONFIGURE: (_x_u8, _x_u8, F),  # exposure_type, cmd_id (uint8_t); engine_cutoff_time (float)
+    R.MAV_CMD_DO_DIGICAM_CONTROL: (_x_u8, _x_u8, Z),  # shooting_cmd, cmd_id (uint8_t)
+    R.MAV_CMD_DO_MOUNT_CONTROL: (_x_zero, _x_zero, _z_mount_mode),
+    R.MAV_CMD_NAV_SCRIPT_TIME: (_x_i16, _x_i16, Z),  # arg3, arg4 (int16_t)
+    R.MAV_CMD_NAV_ATTITUDE_TIME: (_x_i16, _x_zero, Z),  # climb_rate (int16_t)
+    R.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: (_x_u8, _x_zero, _z_u8),  # flags (uint8_t); gimbal_id (uint8_t)
 }
 
 # sanity_check_params: which params may be NaN (1-based), per command; every other NaN is refused
-_NAN_ALLOWED = {R.MAV_CMD_NAV_WAYPOINT: {4}, R.MAV_CMD_NAV_LAND: {4}, R.MAV_CMD_NAV_TAKEOFF: {4},
-                R.MAV_CMD_NAV_VTOL_TAKEOFF: {4}, R.MAV_CMD_NAV_VTOL_LAND: {3, 4}}
+_NAN_ALLOWED = {R.MAV_CMD_NAV_WAYPOINT: {4}, R.MAV_CMD_NAV_LOITER_UNLIM: {4}, R.MAV_CMD_NAV_LAND: {4},
+                R.MAV_CMD_NAV_TAKEOFF: {4}, R.MAV_CMD_NAV_VTOL_TAKEOFF: {4}, R.MAV_CMD_NAV_VTOL_LAND: {3, 4}}
 _INVALID_PARAM = (R.MAV_MISSION_INVALID_PARAM1, R.MAV_MISSION_INVALID_PARAM2, R.MAV_MISSION_INVALID_PARAM3,
                   R.MAV_MISSION_INVALID_PARAM4)
 _LOITERS = frozenset({R.MAV_CMD_NAV_LOITER_UNLIM, R.MAV_CMD_NAV_LOITER_TURNS, R.MAV_CMD_NAV_LOITER_TIME,
@@ -180,9 +299,9 @@ _MODES = {FlightMode.MANUAL: 0, FlightMode.AUTO: 10, FlightMode.RTL: 11, FlightM
 
 
 def stored_altitude_m(z: float) -> float:
-    """An altitude as AP_Mission keeps it: ``(int32)(z * 100.0f)`` centimetres, read back ``alt / 100.0f``."""
+    """An altitude as AP_Mission keeps it: ``(int32)(z * 100.0f)`` centimetres, read back ``alt * 0.01f``."""
     centimetres = c_signed(f32(f32(z) * f32(100.0)), 32)
-    return f32(f32(centimetres) / f32(100.0))
+    return f32(f32(centimetres) * f32(0.01))
 
 
 def storable_altitude_m(z: float) -> float:
@@ -224,11 +343,23 @@ def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
 
 
 def _store_loiter_turns(item: MissionItem, stored: MissionItem) -> MissionItem:
-    """LOITER_TURNS packs turns (low byte) and radius (high byte) into one uint16, a flag for the direction."""
-    turns = c_unsigned(item.param1, 16) & 0xFF
-    radius = c_unsigned(abs(f32(item.param3)), 16) & 0xFF  # (radius << 8) in a uint16 keeps its low byte
-    signed = -float(radius) if f32(item.param3) < 0.0 else float(radius)
-    return zeroed(stored, param1=float(turns), param3=signed, param4=c_bool(item.param4), x=stored.x, y=stored.y,
+    """LOITER_TURNS packs turns (low byte) and radius (high byte) into one uint16, with two type-specific bits:
+    0 < turns < 1 is kept * 256 (bit 1, read back / 256.0); radius > 255 m is kept * 0.1 (bit 0, read back * 10)."""
+    turns = f32(item.param1)
+    fractional = 0.0 < turns < 1.0
+    if fractional:
+        turns = f32(turns * 256.0)
+    low = c_unsigned(min(255.0, turns), 16)                    # cmd.p1 = MIN(255, param1_stored)
+    abs_radius = abs(f32(item.param3))
+    tenths = abs_radius > 255.0
+    radius = int(min(255.0, abs_radius * 0.1)) if tenths else int(abs_radius)   # abs_radius * 0.1 is a double
+    param1 = f32(low / 256.0) if fractional else float(low)
+    param3 = float(radius)
+    if f32(item.param3) < 0.0:
+        param3 = -param3
+    if tenths:
+        param3 = f32(param3 * 10)
+    return zeroed(stored, param1=param1, param3=param3, param4=c_bool(item.param4), x=stored.x, y=stored.y,
                   z=stored.z, frame=stored.frame)
 
 
@@ -253,10 +384,10 @@ class ArduPlane(Autopilot):
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:
             return _store_plain(item)  # fence and rally points: kept as sent (AC_PolyFence_loader, AP_Rally)
+        _check_params(item)  # sanity_check_params runs before the command switch: NaN/inf first, then UNSUPPORTED
         entry = TABLE.get(item.command)
         if entry is None:
             raise ItemRefused(R.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a command ArduPilot stores")
-        _check_params(item)
         codecs, in_location = entry
         if item.command == R.MAV_CMD_DO_JUMP:
             target = c_unsigned(item.param1, 16)
@@ -267,6 +398,9 @@ class ArduPlane(Autopilot):
         frame = R.MAV_FRAME_GLOBAL
         if in_location:
             x, y, z, frame = _stored_location(item)
+        elif item.command in XYZ_TABLE:
+            x_codec, y_codec, z_codec = XYZ_TABLE[item.command]
+            x, y, z = x_codec(item.x), y_codec(item.y), z_codec(item.z)
         p = [codec(value) for codec, value in zip(codecs, (item.param1, item.param2, item.param3, item.param4))]
         stored = zeroed(item, param1=p[0], param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z, frame=frame)
         if item.command == R.MAV_CMD_NAV_LOITER_TURNS:

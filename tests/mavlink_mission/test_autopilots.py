@@ -73,7 +73,9 @@ def test_ardupilot_loiters_pack_their_radius():
     stored = ARDUPLANE.store(turns, 5)
     assert (stored.param1, stored.param2, stored.param3, stored.param4) == (2.0, 0.0, -80.0, 1.0)
     assert ARDUPLANE.loiter_circle(stored) == (80.0, 1)  # negative radius: counter-clockwise
-    assert ARDUPLANE.store(replace(turns, param3=300.0), 5).param3 == 300.0 - 256.0  # radius << 8 in a uint16
+    # radii above 255 m are kept in tens of metres (LOITER_TURNS packs radius and turns in a uint16): 305 -> 300
+    assert ARDUPLANE.store(replace(turns, param3=305.0), 5).param3 == 300.0
+    assert ARDUPLANE.store(replace(turns, param1=0.5), 5).param1 == 0.5  # under one turn: kept in 256ths
     time_item = replace(turns, command=m.MAV_CMD_NAV_LOITER_TIME, param1=30.9, param3=100.0, param4=0.0)
     stored = ARDUPLANE.store(time_item, 5)
     assert (stored.param1, stored.param3) == (30.0, 1.0)  # no room for a radius: the sign only
@@ -89,11 +91,28 @@ def test_ardupilot_refusals_name_the_result():
              (replace(WP, param2=math.nan), m.MAV_MISSION_INVALID_PARAM2),
              (replace(WP, param1=math.inf), m.MAV_MISSION_INVALID_PARAM1),
              (replace(WP, frame=m.MAV_FRAME_LOCAL_NED), m.MAV_MISSION_UNSUPPORTED_FRAME),
-             (replace(WP, command=m.MAV_CMD_IMAGE_START_CAPTURE, frame=m.MAV_FRAME_MISSION), m.MAV_MISSION_UNSUPPORTED)]
+             (replace(WP, command=m.MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0), m.MAV_MISSION_UNSUPPORTED),  # plane
+             (replace(WP, command=m.MAV_CMD_DO_SET_MODE, frame=m.MAV_FRAME_MISSION, param4=0.0),
+              m.MAV_MISSION_UNSUPPORTED)]
     for item, result in cases:
         with pytest.raises(ItemRefused) as refused:
             ARDUPLANE.store(item, 5)
         assert refused.value.result == result, item
+
+
+def test_ardupilot_keeps_camera_commands_and_their_non_location_fields():
+    """Modern AP_Mission stores the camera commands; DIGICAM_CONTROL keeps x and y as bytes, not a location;
+    an altitude reads back ``alt * 0.01f``: 5 cm as 0.049999997."""
+    capture = MissionItem(seq=1, frame=m.MAV_FRAME_MISSION, command=m.MAV_CMD_IMAGE_START_CAPTURE, param1=0.0,
+                          param2=2.5, param3=10.0, param4=0.0)
+    stored = ARDUPLANE.store(capture, 5)
+    assert (stored.param2, stored.param3, stored.frame) == (2.5, 10.0, m.MAV_FRAME_GLOBAL)
+    control = MissionItem(seq=1, frame=m.MAV_FRAME_MISSION, command=m.MAV_CMD_DO_DIGICAM_CONTROL, param1=1.0,
+                          param2=2.0, param3=3.0, param4=4.0, x=300, y=-1, z=7.5)
+    stored = ARDUPLANE.store(control, 5)
+    assert (stored.x, stored.y, stored.z) == (300 & 0xFF, (-1) & 0xFF, 0.0)  # uint8_t fields, no z kept
+    low = ARDUPLANE.store(replace(WP, z=0.05), 5)
+    assert low.z == float(np.float32(np.float32(5) * np.float32(0.01))) != float(np.float32(0.05))
 
 
 def test_ardupilot_acceptance_is_param2_else_the_l1_turn_distance():
