@@ -82,6 +82,13 @@ def _cpddp_attempt(
     mu = np.full(num_wp, float(opts.initial_penalty))
     prev_err = np.full(num_wp, np.inf)
     scalars = np.zeros(cpddp.NUM_SCALARS)
+    scalars[cpddp.S_ZMU] = float(opts.initial_penalty)
+    scalars[cpddp.S_ZPREV] = np.inf
+    num_zones = problem.num_zones
+    zone_lam = np.zeros((problem.num_steps + 1, num_zones))
+    zone_ref = np.zeros((problem.num_steps + 1, num_zones, 3))
+    zone_ref[:, :, 2] = np.inf
+    zone_g = np.zeros((problem.num_steps + 1, num_zones))
     ints = np.zeros(cpddp.NUM_INTS, dtype=np.int64)
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
     options = np.array(
@@ -91,6 +98,7 @@ def _cpddp_attempt(
     )
     rows = opts.max_iterations + 1
     hist = (np.zeros(rows), np.zeros(rows), np.zeros((rows, num_segments)), np.zeros(rows), np.zeros(rows))
+    hist_zone = np.zeros(rows)
     wp = problem.waypoint_array
     args = (
         problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
@@ -99,23 +107,28 @@ def _cpddp_attempt(
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
     )
+    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone)
     status = cpddp.RUNNING
     if callback is None:
-        status = cpddp.run(*args, opts.max_iterations + 1)
+        status = cpddp.run(*args, opts.max_iterations + 1, *tail)
     else:
         while status == cpddp.RUNNING:
             done = int(ints[cpddp.I_ITER])
-            status = cpddp.run(*args, done + 1)
-            partial = SolverHistory.from_arrays(*hist, int(ints[cpddp.I_ITER]))
+            status = cpddp.run(*args, done + 1, *tail)
+            partial = SolverHistory.from_arrays(*hist, int(ints[cpddp.I_ITER]), hist_zone)
             for i in range(done, len(partial)):
                 callback(partial[i])
     iterations = int(ints[cpddp.I_ITER])
+    text = cpddp.STATUS_TEXT[status]
+    if status not in (cpddp.CONVERGED, cpddp.ZONE_INFEASIBLE) and scalars[cpddp.S_ZVIOL] > opts.constraint_tolerance_m:
+        text = (f"zone constraints could not be satisfied (largest violation {scalars[cpddp.S_ZVIOL]:.3g} m); "
+                f"{text}")
     return build_solution(
         problem, controls, times,
         iterations=iterations,
         converged=status == cpddp.CONVERGED,
-        status=cpddp.STATUS_TEXT[status],
-        history=SolverHistory.from_arrays(*hist, iterations),
+        status=text,
+        history=SolverHistory.from_arrays(*hist, iterations, hist_zone),
         method="cpddp",
     )
 

@@ -34,6 +34,7 @@ from numba import njit
 
 from solver.box_qp import box_qp1, box_qp2
 from solver.model import NUMBA_OPTIONS, terminal_cost, wrap_angle
+from solver.zone_kernels import evaluate_zones, update_zone_multipliers, zone_constraint
 
 # Floating-point contraction and reassociation for the hot loops; never 'nnan'/'ninf', so the finiteness
 # checks of the line search stay valid.
@@ -46,6 +47,7 @@ MAX_ITERATIONS = 2
 REGULARIZATION_FAILED = 3
 LINE_SEARCH_FAILED = 4
 NON_FINITE = 5
+ZONE_INFEASIBLE = 6
 
 STATUS_TEXT = {
     RUNNING: "running",
@@ -54,11 +56,12 @@ STATUS_TEXT = {
     REGULARIZATION_FAILED: "regularization limit reached: the control Hessian could not be made positive definite",
     LINE_SEARCH_FAILED: "line search failed to decrease the augmented Lagrangian at maximum regularization",
     NON_FINITE: "non-finite values appeared in the iteration",
+    ZONE_INFEASIBLE: "zone constraints could not be satisfied: a fence is still violated at the maximum penalty",
 }
 
 # Indices into the float scalar state array.
-S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA = 0, 1, 2, 3, 4
-NUM_SCALARS = 5
+S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA, S_ZVIOL, S_ZMU, S_ZPREV = 0, 1, 2, 3, 4, 5, 6, 7
+NUM_SCALARS = 8
 # Indices into the integer state array.
 I_ITER, I_STATUS, I_NEEDS_ROLLOUT = 0, 1, 2
 NUM_INTS = 3
@@ -118,6 +121,14 @@ def backward_pass(
     gain_a: np.ndarray,
     k_w: np.ndarray,
     gain_w: np.ndarray,
+    wind_x: float,
+    wind_y: float,
+    zone_params: np.ndarray,
+    zone_offsets: np.ndarray,
+    zone_vertices: np.ndarray,
+    zone_lam: np.ndarray,
+    zone_mu: float,
+    zone_g: np.ndarray,
 ) -> tuple[bool, float, float]:
     """One DDP backward pass of the augmented-state problem.
 
@@ -126,6 +137,11 @@ def backward_pass(
     Returns (ok, dV1, dV2): the predicted change of the merit for step alpha is alpha dV1 + alpha^2 dV2.
     ok is False when a control Hessian is not positive definite at this regularization ``rho``.
     ``cos_psi``, ``sin_psi`` (K,) are cos/sin of each node's course, as the forward pass leaves them.
+
+    The wind (``wind_x``, ``wind_y``, m/s) enters the theta column of the step Jacobian only. Fence zones
+    (:mod:`solver.zone_kernels`; multipliers ``zone_lam`` (K+1, Z), penalty ``zone_mu``, constraint values
+    ``zone_g`` (K+1, Z) as :func:`solver.zone_kernels.evaluate_zones` left them for these states) add their
+    PHR terms' gradient and Hessian on (px, py) at every node k >= 1 where the term is active.
 
     The step Jacobian Fz = diag(1, 1, 1, keep) + E is sparse (E has five entries; keep = 0 on the step that
     enters a new segment, where tau' = w), and Q is assembled from that structure rather than dense products.
@@ -146,11 +162,25 @@ def backward_pass(
     w01 = w02 = w03 = w12 = w13 = w23 = w33 = 0.0
     dv1 = 0.0
     dv2 = 0.0
+    num_zones = zone_params.shape[0]
 
     for k in range(num_steps - 1, -1, -1):
         node = k + 1
         seg = k // n
         switch = node % n == 0 and node < num_steps
+        for z in range(num_zones):
+            shifted = zone_lam[node, z] + zone_mu * zone_g[node, z]
+            if shifted > 0.0:
+                g, gx, gy, gxx, gxy, gyy = zone_constraint(
+                    zone_params, zone_offsets, zone_vertices, z, states[node, 0], states[node, 1]
+                )
+                shifted = zone_lam[node, z] + zone_mu * g
+                if shifted > 0.0:
+                    v0 += shifted * gx
+                    v1 += shifted * gy
+                    w00 += zone_mu * gx * gx + shifted * gxx
+                    w01 += zone_mu * gx * gy + shifted * gxy
+                    w11 += zone_mu * gy * gy + shifted * gyy
         if switch:
             # Waypoint seg sits at this node: add the augmented-Lagrangian term to the cost-to-go.
             cx = states[node, 0] - waypoints[seg, 0]
@@ -169,8 +199,8 @@ def backward_pass(
         # (model.weighted_step_hessian_into with weights v0..v2).
         e02 = -h * speed * sn
         e12 = h * speed * cs
-        e03 = speed * cs / n
-        e13 = speed * sn / n
+        e03 = (speed * cs + wind_x) / n
+        e13 = (speed * sn + wind_y) / n
         e23 = a / (speed * n)
         fa = h / speed
         h22 = -h * speed * (v0 * cs + v1 * sn)
@@ -334,6 +364,8 @@ def forward_pass(
     new_times: np.ndarray,
     new_cos: np.ndarray,
     new_sin: np.ndarray,
+    wind_x: float,
+    wind_y: float,
 ) -> float:
     """Roll out the closed-loop update with feedforward step ``alpha`` into the ``new_*`` arrays.
 
@@ -367,11 +399,27 @@ def forward_pass(
         sn = math.sin(psi)
         new_cos[k] = cs
         new_sin[k] = sn
-        new_states[k + 1, 0] = new_states[k, 0] + h * speed * cs
-        new_states[k + 1, 1] = new_states[k, 1] + h * speed * sn
+        new_states[k + 1, 0] = new_states[k, 0] + h * (speed * cs + wind_x)
+        new_states[k + 1, 1] = new_states[k, 1] + h * (speed * sn + wind_y)
         new_states[k + 1, 2] = psi + h * a / speed
         energy += (0.5 * control_weight * a * a + time_weight) * theta / n
     return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
+
+
+@njit(**NUMBA_OPTIONS)
+def _merit(
+    states: np.ndarray, cost: float, waypoints: np.ndarray, n: int, lam: np.ndarray, mu: np.ndarray,
+    zone_params: np.ndarray, zone_offsets: np.ndarray, zone_vertices: np.ndarray, zone_lam: np.ndarray,
+    zone_mu: float, zone_ref: np.ndarray, zone_g: np.ndarray,
+) -> tuple[float, float]:
+    """(augmented Lagrangian incl. the zones' PHR terms, max zone violation in m) of ``states``; fills
+    ``zone_g`` (see :func:`solver.zone_kernels.evaluate_zones`)."""
+    merit = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+    if zone_params.shape[0] == 0:
+        return merit, 0.0
+    phr, worst = evaluate_zones(states, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_ref,
+                                zone_g)
+    return merit + phr, worst
 
 
 @njit(**KERNEL_OPTIONS)
@@ -402,14 +450,27 @@ def run(
     hist_alpha: np.ndarray,
     hist_mu: np.ndarray,
     iteration_stop: int,
+    wind_x: float,
+    wind_y: float,
+    zone_params: np.ndarray,
+    zone_offsets: np.ndarray,
+    zone_vertices: np.ndarray,
+    zone_lam: np.ndarray,
+    zone_ref: np.ndarray,
+    zone_g: np.ndarray,
+    hist_zone_viol: np.ndarray,
 ) -> int:
     """Iterate C-PDDP until convergence, failure, or ``ints[I_ITER] == iteration_stop``; returns a status.
 
     State (updated in place): ``states`` (K+1, 3), ``controls`` (K,), ``times`` (S,), multipliers ``lam``
     (S-1, 2), penalties ``mu`` (S-1,) and the waypoint errors at the last multiplier update ``prev_err``
-    (S-1,), ``scalars`` (rho, merit, cost, violation, alpha) and ``ints``
-    (iteration, status, needs_rollout). ``options`` = (max_iter, tol, constraint_tol, mu_growth, mu_max,
-    rho_min, rho_max). History rows are written at each iteration's index.
+    (S-1,), ``scalars`` (rho, merit, cost, violation, alpha, zone violation, zone penalty, zone violation at
+    the last multiplier update) and ``ints`` (iteration, status, needs_rollout). ``options`` = (max_iter, tol,
+    constraint_tol, mu_growth, mu_max, rho_min, rho_max). History rows are written at each iteration's index.
+    Wind ``wind_x``, ``wind_y`` in m/s. Zones (:mod:`solver.zone_kernels`): packed ``zone_params``,
+    ``zone_offsets``, ``zone_vertices``; multipliers ``zone_lam`` (K+1, Z), evaluation references
+    ``zone_ref`` (K+1, Z, 3) (g = inf before the first call) and constraint values ``zone_g`` (K+1, Z).
+    Convergence needs the waypoint errors and the largest zone violation both within constraint_tol.
     """
     max_iter = int(options[0])
     tol = options[1]
@@ -421,6 +482,7 @@ def run(
     num_steps = controls.shape[0]
     num_segments = times.shape[0]
     num_wp = waypoints.shape[0]
+    num_zones = zone_params.shape[0]
 
     k_a = np.zeros(num_steps)
     gain_a = np.zeros((num_steps, 4))
@@ -433,6 +495,7 @@ def run(
     sin_psi = np.empty(num_steps)
     new_cos = np.empty(num_steps)
     new_sin = np.empty(num_steps)
+    new_zone_g = np.empty_like(zone_g)
 
     # Evaluate the current iterate (zero gains, alpha = 0): states, cost and the trig cache. On the first
     # call ``states`` may hold anything; the deviations it feeds are multiplied by zero gains, so clear it.
@@ -441,15 +504,19 @@ def run(
     cost = forward_pass(
         0.0, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
         control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi,
-        sin_psi,
+        sin_psi, wind_x, wind_y,
     )
     states[:, :] = new_states
     controls[:] = new_controls
     times[:] = new_times
+    zone_mu = scalars[S_ZMU]
+    merit_now, zviol_now = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
+                                  zone_lam, zone_mu, zone_ref, zone_g)
     if ints[I_NEEDS_ROLLOUT] == 1:
         scalars[S_COST] = cost
-        scalars[S_MERIT] = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+        scalars[S_MERIT] = merit_now
         scalars[S_VIOL] = constraint_violation(states, waypoints, n)
+        scalars[S_ZVIOL] = zviol_now
         ints[I_NEEDS_ROLLOUT] = 0
         if not math.isfinite(scalars[S_MERIT]):
             ints[I_STATUS] = NON_FINITE
@@ -459,6 +526,8 @@ def run(
     merit = scalars[S_MERIT]
     cost = scalars[S_COST]
     viol = scalars[S_VIOL]
+    zviol = scalars[S_ZVIOL]
+    zprev = scalars[S_ZPREV]
     it = ints[I_ITER]
     status = RUNNING
     while it < iteration_stop:
@@ -473,6 +542,7 @@ def run(
             ok, dv1, dv2 = backward_pass(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
                 control_weight, time_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
+                wind_x, wind_y, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_g,
             )
             if ok:
                 break
@@ -487,14 +557,18 @@ def run(
         predicted = -(dv1 + dv2)
         if predicted < tol * (1.0 + abs(merit)):
             # Inner problem solved at these multipliers: finish or update the augmented Lagrangian.
-            if viol <= constraint_tol:
+            if viol <= constraint_tol and zviol <= constraint_tol:
                 status = CONVERGED
                 hist_cost[it] = cost
                 hist_viol[it] = viol
+                hist_zone_viol[it] = zviol
                 hist_times[it, :] = times
                 hist_alpha[it] = 0.0
-                hist_mu[it] = mu.max() if num_wp > 0 else 0.0
+                hist_mu[it] = mu.max() if num_wp > 0 else zone_mu if num_zones > 0 else 0.0
                 it += 1
+                break
+            if zviol > constraint_tol and zone_mu >= mu_max:
+                status = ZONE_INFEASIBLE
                 break
             for j in range(num_wp):
                 node = (j + 1) * n
@@ -506,18 +580,27 @@ def run(
                 if err > 0.25 * prev_err[j] and err > constraint_tol:
                     mu[j] = min(mu[j] * mu_growth, mu_max)
                 prev_err[j] = err
-            merit = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+            if num_zones > 0:
+                update_zone_multipliers(zone_lam, zone_mu, zone_g)
+                if zviol > 0.25 * zprev and zviol > constraint_tol:
+                    zone_mu = min(zone_mu * mu_growth, mu_max)
+                zprev = zviol
+            merit, zviol = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
+                                  zone_lam, zone_mu, zone_ref, zone_g)
         else:
             accepted = False
             alpha = 1.0
+            new_zviol = 0.0
             for _ in range(20):
                 new_cost = forward_pass(
                     alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target,
                     terminal_weight, control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls,
-                    new_times,
-                    new_cos, new_sin,
+                    new_times, new_cos, new_sin, wind_x, wind_y,
                 )
-                new_merit = augmented_lagrangian(new_states, new_cost, waypoints, n, lam, mu)
+                new_merit, new_zviol = _merit(
+                    new_states, new_cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices, zone_lam,
+                    zone_mu, zone_ref, new_zone_g,
+                )
                 expected = alpha * dv1 + alpha * alpha * dv2
                 if math.isfinite(new_merit) and expected < 0.0 and (new_merit - merit) / expected > 1e-4:
                     accepted = True
@@ -529,9 +612,12 @@ def run(
                 times[:] = new_times
                 cos_psi[:] = new_cos
                 sin_psi[:] = new_sin
+                if num_zones > 0:
+                    zone_g[:, :] = new_zone_g
                 merit = new_merit
                 cost = new_cost
                 viol = constraint_violation(states, waypoints, n)
+                zviol = new_zviol
                 rho = rho / 3.0 if rho / 3.0 >= rho_min else 0.0
             else:
                 alpha = 0.0
@@ -541,15 +627,19 @@ def run(
                     break
         hist_cost[it] = cost
         hist_viol[it] = viol
+        hist_zone_viol[it] = zviol
         hist_times[it, :] = times
         hist_alpha[it] = alpha
-        hist_mu[it] = mu.max() if num_wp > 0 else 0.0
+        hist_mu[it] = mu.max() if num_wp > 0 else zone_mu if num_zones > 0 else 0.0
         it += 1
 
     scalars[S_RHO] = rho
     scalars[S_MERIT] = merit
     scalars[S_COST] = cost
     scalars[S_VIOL] = viol
+    scalars[S_ZVIOL] = zviol
+    scalars[S_ZMU] = zone_mu
+    scalars[S_ZPREV] = zprev
     ints[I_ITER] = it
     ints[I_STATUS] = status
     return status

@@ -1,10 +1,15 @@
 """The action model: constant-speed planar fixed-wing, one Euler step, its cost and their derivatives.
 
 One step of segment j with duration theta (step dt = theta / n), state x = (px_m, py_m, psi_rad) and
-lateral acceleration a (m/s^2):
+lateral acceleration a (m/s^2), in a steady wind w = (w_x, w_y) m/s (east, north):
 
-    f(x, a, theta) = x + (theta / n) * (V cos psi, V sin psi, a / V)
+    f(x, a, theta) = x + (theta / n) * (V cos psi + w_x, V sin psi + w_y, a / V)
     l(a, theta)    = (1/2 R a^2 + W_t) theta / n      (W_t: optional weight on flight time, default 0)
+
+psi is the air-relative heading (the direction the airframe points; the lateral acceleration turns it), so
+the ground velocity is the air velocity V (cos psi, sin psi) plus the wind. The wind enters only the
+theta column of the Jacobian (w / n); the second derivatives of f do not depend on it. Every function takes
+the wind as trailing arguments ``wind_x``, ``wind_y`` (m/s, default 0: still air).
 
 Derivatives are taken with respect to y = (px, py, psi, a, theta) (index order used everywhere below).
 All functions are numba-compiled; the ``*_into`` variants write into caller-owned arrays so the solvers'
@@ -32,17 +37,23 @@ def wrap_angle(angle: float) -> float:
 
 
 @njit(**NUMBA_OPTIONS)
-def step_into(x: np.ndarray, a: float, theta: float, n: int, speed: float, out: np.ndarray) -> None:
+def step_into(
+    x: np.ndarray, a: float, theta: float, n: int, speed: float, out: np.ndarray, wind_x: float = 0.0,
+    wind_y: float = 0.0,
+) -> None:
     """x_next = f(x, a, theta) written into ``out`` (3,). ``x`` (3,) and ``out`` may be the same array."""
     h = theta / n
     psi = x[2]
-    out[0] = x[0] + h * speed * math.cos(psi)
-    out[1] = x[1] + h * speed * math.sin(psi)
+    out[0] = x[0] + h * (speed * math.cos(psi) + wind_x)
+    out[1] = x[1] + h * (speed * math.sin(psi) + wind_y)
     out[2] = psi + h * a / speed
 
 
 @njit(**NUMBA_OPTIONS)
-def step_jacobian_into(x: np.ndarray, a: float, theta: float, n: int, speed: float, jac: np.ndarray) -> None:
+def step_jacobian_into(
+    x: np.ndarray, a: float, theta: float, n: int, speed: float, jac: np.ndarray, wind_x: float = 0.0,
+    wind_y: float = 0.0,
+) -> None:
     """Jacobian of f with respect to y = (px, py, psi, a, theta) written into ``jac`` (3, 5)."""
     h = theta / n
     c = math.cos(x[2])
@@ -54,8 +65,8 @@ def step_jacobian_into(x: np.ndarray, a: float, theta: float, n: int, speed: flo
     jac[0, 2] = -h * speed * s
     jac[1, 2] = h * speed * c
     jac[2, 3] = h / speed
-    jac[0, 4] = speed * c / n
-    jac[1, 4] = speed * s / n
+    jac[0, 4] = (speed * c + wind_x) / n
+    jac[1, 4] = (speed * s + wind_y) / n
     jac[2, 4] = a / (speed * n)
 
 
@@ -65,7 +76,8 @@ def weighted_step_hessian_into(
 ) -> None:
     """sum_m weights[m] * d^2 f_m / dy^2 for y = (px, py, psi, a, theta), written into ``hess`` (5, 5).
 
-    This is the second-order dynamics term of DDP (weights = the next node's value gradient).
+    This is the second-order dynamics term of DDP (weights = the next node's value gradient). It does not
+    depend on the wind (f is linear in theta with a psi-independent wind term), so it takes none.
     """
     h = theta / n
     c = math.cos(x[2])
@@ -120,7 +132,8 @@ def terminal_cost(x: np.ndarray, target: np.ndarray, weight: float) -> float:
 
 @njit(**NUMBA_OPTIONS)
 def rollout_into(
-    start: np.ndarray, controls: np.ndarray, segment_times: np.ndarray, n: int, speed: float, states: np.ndarray
+    start: np.ndarray, controls: np.ndarray, segment_times: np.ndarray, n: int, speed: float, states: np.ndarray,
+    wind_x: float = 0.0, wind_y: float = 0.0,
 ) -> None:
     """Integrate the Euler steps from ``start`` (3,) under ``controls`` (K,) into ``states`` (K+1, 3).
 
@@ -130,16 +143,19 @@ def rollout_into(
     for k in range(controls.shape[0]):
         h = segment_times[k // n] / n
         psi = states[k, 2]
-        states[k + 1, 0] = states[k, 0] + h * speed * math.cos(psi)
-        states[k + 1, 1] = states[k, 1] + h * speed * math.sin(psi)
+        states[k + 1, 0] = states[k, 0] + h * (speed * math.cos(psi) + wind_x)
+        states[k + 1, 1] = states[k, 1] + h * (speed * math.sin(psi) + wind_y)
         states[k + 1, 2] = psi + h * controls[k] / speed
 
 
 @njit(**NUMBA_OPTIONS)
-def rollout(start: np.ndarray, controls: np.ndarray, segment_times: np.ndarray, n: int, speed: float) -> np.ndarray:
+def rollout(
+    start: np.ndarray, controls: np.ndarray, segment_times: np.ndarray, n: int, speed: float, wind_x: float = 0.0,
+    wind_y: float = 0.0,
+) -> np.ndarray:
     """States (K+1, 3) of the Euler rollout of ``controls`` (K,) with per-segment ``segment_times`` (S,)."""
     states = np.empty((controls.shape[0] + 1, 3))
-    rollout_into(start, controls, segment_times, n, speed, states)
+    rollout_into(start, controls, segment_times, n, speed, states, wind_x, wind_y)
     return states
 
 
@@ -171,17 +187,21 @@ def waypoint_errors(states: np.ndarray, waypoints: np.ndarray, n: int) -> np.nda
     return out
 
 
-def step(x: np.ndarray, a: float, theta: float, n: int, speed: float) -> np.ndarray:
-    """f(x, a, theta), shape (3,) (allocating wrapper of :func:`step_into`)."""
+def step(x: np.ndarray, a: float, theta: float, n: int, speed: float, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """f(x, a, theta), shape (3,) (allocating wrapper of :func:`step_into`); ``wind`` (east, north) m/s."""
     out = np.empty(3)
-    step_into(np.asarray(x, dtype=float), float(a), float(theta), int(n), float(speed), out)
+    step_into(np.asarray(x, dtype=float), float(a), float(theta), int(n), float(speed), out,
+              float(wind[0]), float(wind[1]))
     return out
 
 
-def step_jacobian(x: np.ndarray, a: float, theta: float, n: int, speed: float) -> np.ndarray:
-    """df/dy, shape (3, 5), y = (px, py, psi, a, theta)."""
+def step_jacobian(
+    x: np.ndarray, a: float, theta: float, n: int, speed: float, wind: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """df/dy, shape (3, 5), y = (px, py, psi, a, theta); ``wind`` (east, north) m/s."""
     jac = np.empty((3, 5))
-    step_jacobian_into(np.asarray(x, dtype=float), float(a), float(theta), int(n), float(speed), jac)
+    step_jacobian_into(np.asarray(x, dtype=float), float(a), float(theta), int(n), float(speed), jac,
+                       float(wind[0]), float(wind[1]))
     return jac
 
 
@@ -206,13 +226,15 @@ def evaluate_trajectory(
     control_weight: float,
     time_weight: float,
     waypoints: np.ndarray,
+    wind_x: float = 0.0,
+    wind_y: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """(states (K+1, 3), node times (K+1,) in s, cost J, waypoint errors (S-1,) in m) of a control sequence.
 
-    One call for everything a Solution reports: :func:`rollout`, the cumulative node times,
-    :func:`trajectory_cost` and :func:`waypoint_errors`.
+    One call for everything a Solution reports: :func:`rollout` (in the wind ``wind_x``, ``wind_y`` m/s),
+    the cumulative node times, :func:`trajectory_cost` and :func:`waypoint_errors`.
     """
-    states = rollout(start, controls, segment_times, n, speed)
+    states = rollout(start, controls, segment_times, n, speed, wind_x, wind_y)
     num_steps = controls.shape[0]
     node_times = np.empty(num_steps + 1)
     node_times[0] = 0.0

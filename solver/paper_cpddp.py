@@ -11,6 +11,7 @@ As published:
   (eq. 35-37), clamped to [t_min, t_max];
 * controls u_k = clamp(u_k + k_k + K_k dx_k + M_k dtheta_j) (eq. 30, Algorithm 1 line 24);
 * stop when the cost changes by less than 1e-4 between iterations.
+The model is :mod:`solver.model`'s, so a steady wind is honoured exactly as in the other methods.
 
 Taken literally this diverges on scenario 2: the uncapped penalty grows without bound (1.2^400 ~ 1e32) and the
 undamped theta step oscillates. ``stabilized=True`` (the default) departs from the paper in exactly three
@@ -115,7 +116,7 @@ def _merit(states, cost, waypoints, n, mu):
 @njit(**NUMBA_OPTIONS)
 def paper_backward_pass(
     states, controls, times, n, speed, target, terminal_weight, control_weight, time_weight, waypoints, mu, rho,
-    dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta,
+    dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta, wind_x, wind_y,
 ):
     """Algorithm 1 lines 7-18: gains k (K,), K (K, 3), M (K,) and per-segment dtheta (S,) (eq. 35)."""
     num_steps = controls.shape[0]
@@ -153,7 +154,7 @@ def paper_backward_pass(
         theta = times[seg]
         a = controls[k]
         h = theta / n
-        step_jacobian_into(states[k], a, theta, n, speed, jac)
+        step_jacobian_into(states[k], a, theta, n, speed, jac, wind_x, wind_y)
         for i in range(3):
             for j in range(3):
                 fx[i, j] = jac[i, j]
@@ -259,7 +260,7 @@ def paper_backward_pass(
 @njit(**NUMBA_OPTIONS)
 def paper_forward_pass(
     alpha, time_damping, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi,
-    k_ff, k_fb, m_fb, dtheta, new_states, new_controls, new_times,
+    k_ff, k_fb, m_fb, dtheta, new_states, new_controls, new_times, wind_x, wind_y,
 ):
     """Algorithm 1 lines 19-26: new times (eq. 37) and the clamped closed-loop rollout (eq. 30)."""
     for j in range(times.shape[0]):
@@ -271,16 +272,17 @@ def paper_forward_pass(
         for i in range(3):
             u += k_fb[k, i] * (new_states[k, i] - states[k, i])
         new_controls[k] = min(max(u, -accel_limit), accel_limit)
-        step_into(new_states[k], new_controls[k], new_times[seg], n, speed, new_states[k + 1])
+        step_into(new_states[k], new_controls[k], new_times[seg], n, speed, new_states[k + 1], wind_x, wind_y)
 
 
 @njit(**NUMBA_OPTIONS)
 def paper_run(
     start, target, waypoints, n, speed, accel_limit, time_lo, time_hi, terminal_weight, control_weight, time_weight,
     states, controls, times, free_time, mu0, mu_growth, mu_max, rho, time_damping, line_search, box_controls,
-    tol, max_iter, hist_cost, hist_viol, hist_times, hist_alpha, hist_mu,
+    tol, max_iter, hist_cost, hist_viol, hist_times, hist_alpha, hist_mu, wind_x, wind_y,
 ):
-    """Iterate Algorithm 1; returns (status, iterations). History rows are written per iteration."""
+    """Iterate Algorithm 1 in the wind (``wind_x``, ``wind_y`` m/s); returns (status, iterations). History rows
+    are written per iteration."""
     num_steps = controls.shape[0]
     num_segments = times.shape[0]
     k_ff = np.zeros(num_steps)
@@ -291,7 +293,7 @@ def paper_run(
     new_states = np.empty_like(states)
     new_controls = np.empty_like(controls)
     new_times = np.empty_like(times)
-    rollout_into(start, controls, times, n, speed, states)
+    rollout_into(start, controls, times, n, speed, states, wind_x, wind_y)
     cost = trajectory_cost(states, controls, times, n, target, terminal_weight, control_weight, time_weight)
     mu = mu0
     prev_cost = np.inf
@@ -299,7 +301,7 @@ def paper_run(
     for it in range(max_iter):
         ok, dv = paper_backward_pass(
             states, controls, times, n, speed, target, terminal_weight, control_weight, time_weight, waypoints, mu, rho,
-            dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta,
+            dx_old, free_time, accel_limit, box_controls, k_ff, k_fb, m_fb, dtheta, wind_x, wind_y,
         )
         if not ok:
             return DIVERGED, it
@@ -309,7 +311,7 @@ def paper_run(
         for _ in range(30 if line_search else 1):
             paper_forward_pass(
                 alpha, time_damping, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi,
-                k_ff, k_fb, m_fb, dtheta, new_states, new_controls, new_times,
+                k_ff, k_fb, m_fb, dtheta, new_states, new_controls, new_times, wind_x, wind_y,
             )
             new_cost = trajectory_cost(
                 new_states, new_controls, new_times, n, target, terminal_weight, control_weight, time_weight
@@ -363,7 +365,15 @@ def solve_paper(
     free_time: bool,
     callback: Optional[Callable[[IterationRecord], None]] = None,
 ) -> Solution:
-    """Run Algorithm 1 (``free_time=True``: C-PDDP) or its fixed-time variant (C-DDP) on ``problem``."""
+    """Run Algorithm 1 (``free_time=True``: C-PDDP) or its fixed-time variant (C-DDP) on ``problem``.
+
+    The wind is honoured; fence zones are not part of the paper's method and are refused (SolverInputError).
+    """
+    if problem.num_zones:
+        raise SolverInputError(
+            f"method {'cpddp-paper' if free_time else 'cddp'!r} does not handle fence zones (problem has "
+            f"{problem.num_zones}); use 'cpddp' or 'ipopt'"
+        )
     if not opts.stabilized:
         opts = PaperOptions(**{**opts.__dict__, "max_penalty": np.inf, "time_step_damping": 1.0, "line_search": False})
     bounds = problem.time_bounds
@@ -382,7 +392,7 @@ def solve_paper(
         float(opts.time_step_damping), bool(opts.line_search), bool(opts.box_controls),
         float(opts.tolerance),
         int(opts.max_iterations),
-        *hist,
+        *hist, problem.wind_x, problem.wind_y,
     )
     history = SolverHistory.from_arrays(*hist, iterations)
     if callback is not None:

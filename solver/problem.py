@@ -4,14 +4,18 @@ Discretization (the contract every method and every outside check shares):
 
 * S = len(waypoints) + 1 segments, n = ``nodes_per_segment`` Euler steps each, K = S*n steps, K+1 nodes.
 * Segment j lasts theta_j seconds, its step is dt_j = theta_j / n, and
-  x_{k+1} = x_k + dt_j * (V cos psi_k, V sin psi_k, a_k / V)   (the paper's eq. 39, constant speed).
+  x_{k+1} = x_k + dt_j * (V cos psi_k + w_x, V sin psi_k + w_y, a_k / V)
+  (the paper's eq. 39, constant airspeed, plus the steady wind w = ``wind_m_s``, (0, 0) by default).
+  psi is the air-relative heading; the control turns it at a / V; the ground velocity is air velocity + wind.
 * Waypoint j sits at node (j+1)*n; the target is node K.
-* J = 1/2 W_N |x_K - x_target|^2 (heading error wrapped to (-pi, pi]) + sum_k 1/2 R a_k^2 dt_j
+* J = 1/2 W_N |x_K - x_target|^2 (heading error wrapped to (-pi, pi]; the target heading is an air heading) + sum_k 1/2 R a_k^2 dt_j
       (+ W_t * sum_j theta_j when the optional ``time_weight`` W_t is set; 0 by default, as in the paper).
 * |a_k| <= accel limit; theta_j within its bounds.
+* Fence zones (``zones``): g_z(p_k) <= 0 at every node k = 1..K for every zone z, where g_z is the signed
+  distance to the zone's boundary, signed so that violation is positive, plus its margin (solver.zones).
 
-State x = (x_m east, y_m north, psi_rad course from +x counter-clockwise); control a = lateral acceleration
-in m/s^2; all units SI.
+State x = (x_m east, y_m north, psi_rad air heading from +x counter-clockwise; in still air it is the course);
+control a = lateral acceleration in m/s^2; all units SI.
 """
 from __future__ import annotations
 
@@ -21,6 +25,15 @@ from functools import cached_property
 from typing import Sequence, Union
 
 import numpy as np
+
+from solver.wind import ground_speed_along
+from solver.zones import Zone, check_zones, pack_zones
+
+# Wind at or above this fraction of the airspeed is refused; a chord whose best-case ground speed is at or
+# below MIN_PROGRESS_FRACTION of it cannot be flown. (With |w| < 0.9 V the ground speed along any course is
+# at least V - |w| > 0.1 V, so the second check guards the first's constant rather than a reachable case.)
+MAX_WIND_FRACTION = 0.9
+MIN_PROGRESS_FRACTION = 0.05
 
 TimeGuess = Union[float, Sequence[float]]
 TimeBounds = Union[tuple[float, float], Sequence[tuple[float, float]]]
@@ -54,6 +67,11 @@ class WaypointProblem:
         time_weight: W_t, cost per second of flight (not in the paper; 0 keeps its cost). Without it the
             segment times only trade control energy, which always falls as a leg gets longer, so sharp
             corners take their whole upper bound; a positive W_t prices time against energy.
+        wind_m_s: steady wind (east, north) in m/s in the problem frame; ground velocity = air velocity + wind.
+            Its magnitude must stay below 0.9 V. The heading state psi (and the target's heading) is the air
+            heading.
+        zones: fence zones (:class:`solver.zones.PolygonZone`, :class:`solver.zones.CircleZone`), each a
+            constraint g_z(p_k) <= 0 at every node k >= 1; start, waypoints and target must respect them.
     """
 
     start: tuple[float, float, float]
@@ -67,6 +85,8 @@ class WaypointProblem:
     terminal_weight: float = 15.0
     control_weight: float = 1.0
     time_weight: float = 0.0
+    wind_m_s: tuple[float, float] = (0.0, 0.0)
+    zones: Sequence[Zone] = ()
 
     def __post_init__(self) -> None:
         validate(self)
@@ -123,6 +143,32 @@ class WaypointProblem:
         return _frozen(np.ascontiguousarray(self.time_bounds[:, 1]))
 
     @cached_property
+    def wind_array(self) -> np.ndarray:
+        """Steady wind (w_x, w_y), shape (2,), m/s."""
+        return _frozen(np.array(self.wind_m_s, dtype=float).reshape(2))
+
+    @property
+    def wind_x(self) -> float:
+        """East component of the wind, m/s."""
+        return float(self.wind_array[0])
+
+    @property
+    def wind_y(self) -> float:
+        """North component of the wind, m/s."""
+        return float(self.wind_array[1])
+
+    @cached_property
+    def zone_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The zones packed for the kernels: (params (Z, 6), offsets (Z+1,), vertices (V, 2)); see
+        :mod:`solver.zone_kernels`."""
+        return tuple(_frozen(a) for a in pack_zones(tuple(self.zones)))  # type: ignore[return-value]
+
+    @property
+    def num_zones(self) -> int:
+        """Z, the number of fence zones."""
+        return len(self.zones)
+
+    @cached_property
     def segment_endpoints(self) -> np.ndarray:
         """Positions the segments join: start, waypoints..., target; shape (S+1, 2), metres."""
         return _frozen(np.vstack([self.start_array[:2], self.waypoint_array, self.target_array[:2]]))
@@ -176,6 +222,15 @@ def validate(p: WaypointProblem) -> None:
             raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
     if float(p.control_weight) <= 0.0:
         raise ValueError(f"control_weight must be positive, got {p.control_weight!r}")
+    wind = np.asarray(p.wind_m_s, dtype=float)
+    if wind.shape != (2,):
+        raise ValueError(f"wind_m_s must be (east, north) in m/s, got {p.wind_m_s!r}")
+    _finite("wind_m_s", wind)
+    if float(np.hypot(*wind)) >= MAX_WIND_FRACTION * float(p.speed_m_s):
+        raise ValueError(
+            f"wind_m_s ({wind[0]}, {wind[1]}) has magnitude {float(np.hypot(*wind)):.2f} m/s, not below "
+            f"{MAX_WIND_FRACTION} x speed_m_s {p.speed_m_s} = {MAX_WIND_FRACTION * float(p.speed_m_s):.2f} m/s"
+        )
     num_segments = len(p.waypoints) + 1
     guess = _per_segment_guess(p.segment_time_guess_s, num_segments)
     bounds = _per_segment_bounds(p.segment_time_bounds_s, num_segments)
@@ -190,9 +245,30 @@ def validate(p: WaypointProblem) -> None:
             raise ValueError(f"segment_time_bounds_s[{j}] is inverted: min {lo} > max {hi}")
         if not lo <= guess[j] <= hi:
             raise ValueError(f"segment_time_guess_s[{j}] = {guess[j]} lies outside its bounds ({lo}, {hi})")
-        distance = float(np.hypot(*(ends[j + 1] - ends[j])))
-        if p.speed_m_s * hi < distance:
+        chord = ends[j + 1] - ends[j]
+        distance = float(np.hypot(*chord))
+        ground = float(p.speed_m_s)
+        if distance > 0.0 and np.any(wind != 0.0):
+            course = math.atan2(chord[1], chord[0])
+            try:
+                ground = ground_speed_along(course, float(p.speed_m_s), (float(wind[0]), float(wind[1])))
+            except ValueError:
+                ground = 0.0
+            if ground <= MIN_PROGRESS_FRACTION * float(p.speed_m_s):
+                raise ValueError(
+                    f"segment {j}: its chord (course {math.degrees(course):.1f} deg) cannot be flown in wind_m_s "
+                    f"({wind[0]}, {wind[1]}) at speed_m_s {p.speed_m_s}: ground speed along it {ground:.2f} m/s"
+                )
+        if ground * hi < distance:
             raise ValueError(
                 f"segment_time_bounds_s[{j}]: max {hi} s at speed_m_s {p.speed_m_s} covers "
-                f"{p.speed_m_s * hi:.1f} m, less than the {distance:.1f} m straight-line distance of segment {j}"
+                f"{ground * hi:.1f} m, less than the {distance:.1f} m straight-line distance of segment {j}"
+                + (f" (best-case ground speed {ground:.2f} m/s in wind_m_s ({wind[0]}, {wind[1]}))"
+                   if np.any(wind != 0.0) else "")
             )
+    if isinstance(p.zones, (str, bytes)) or not isinstance(p.zones, (list, tuple)):
+        raise ValueError(f"zones must be a sequence of PolygonZone or CircleZone, got {type(p.zones).__name__}")
+    points = [("start", start[:2])]
+    points += [(f"waypoints[{j}]", w) for j, w in enumerate(wps.reshape(-1, 2))]
+    points.append(("target", target[:2]))
+    check_zones(p.zones, points)

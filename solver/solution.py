@@ -20,7 +20,9 @@ class IterationRecord:
         constraint_violation_m: max waypoint distance of the current iterate, metres.
         segment_times_s: current segment times, shape (S,).
         step_size: accepted line-search step alpha (0 when no step was taken, e.g. a multiplier update).
-        penalty: largest waypoint penalty weight mu in use.
+        penalty: largest waypoint penalty weight mu in use (the zone penalty when there are no waypoints).
+        zone_violation_m: largest fence-zone violation over nodes and zones of the current iterate, metres
+            (0 without zones).
     """
 
     iteration: int
@@ -29,6 +31,7 @@ class IterationRecord:
     segment_times_s: np.ndarray
     step_size: float
     penalty: float
+    zone_violation_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,8 @@ class SolverHistory(Sequence):
         segment_times_s: (I, S) segment times, seconds.
         step_size: (I,) accepted line-search step (0 when no step was taken).
         penalty: (I,) largest waypoint penalty mu in use.
+        zone_violation_m: (I,) largest fence-zone violation, metres (zeros without zones; empty for methods
+            that record none).
     """
 
     cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -48,6 +53,7 @@ class SolverHistory(Sequence):
     segment_times_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     step_size: np.ndarray = field(default_factory=lambda: np.zeros(0))
     penalty: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    zone_violation_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return int(self.cost.shape[0])
@@ -63,16 +69,19 @@ class SolverHistory(Sequence):
             segment_times_s=self.segment_times_s[i].copy(),
             step_size=float(self.step_size[i]),
             penalty=float(self.penalty[i]),
+            zone_violation_m=float(self.zone_violation_m[i]) if i < self.zone_violation_m.shape[0] else 0.0,
         )
 
     def __iter__(self) -> Iterator[IterationRecord]:
         return (self[i] for i in range(len(self)))
 
     @classmethod
-    def from_arrays(cls, cost, violation, segment_times, step_size, penalty, stop: int) -> "SolverHistory":
+    def from_arrays(cls, cost, violation, segment_times, step_size, penalty, stop: int,
+                    zone_violation=None) -> "SolverHistory":
         """The first ``stop`` rows of the solver's preallocated history arrays (copied)."""
+        zones = np.zeros(stop) if zone_violation is None else zone_violation[:stop].copy()
         return cls(cost[:stop].copy(), violation[:stop].copy(), segment_times[:stop].copy(),
-                   step_size[:stop].copy(), penalty[:stop].copy())
+                   step_size[:stop].copy(), penalty[:stop].copy(), zones)
 
 
 @dataclass
@@ -99,6 +108,8 @@ class Solution:
         waypoint_errors_m: (S-1,) distance from each waypoint to its node, metres.
         solve_time_s: wall time of the solve, seconds.
         time_weight: the problem's W_t, (m/s^2)^2 per second of flight.
+        zone_violation_m: largest fence-zone violation max(0, g_z(p_k)) over nodes k >= 1 and zones, metres
+            (0 without zones); margins count, so 0 means every node keeps its zone's margin.
     """
 
     states: np.ndarray
@@ -115,6 +126,7 @@ class Solution:
     waypoint_errors_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solve_time_s: float = 0.0
     time_weight: float = 0.0
+    zone_violation_m: float = 0.0
 
     @property
     def time_cost(self) -> float:
@@ -158,11 +170,17 @@ def build_solution(
     states, times, cost, errors = evaluate_trajectory(
         problem.start_array, controls, segment_times, n, float(problem.speed_m_s), problem.target_array,
         float(problem.terminal_weight), float(problem.control_weight), float(problem.time_weight),
-        problem.waypoint_array,
+        problem.waypoint_array, problem.wind_x, problem.wind_y,
     )
+    zone_violation_m = 0.0
+    if problem.num_zones:
+        from solver.zone_kernels import zone_violation  # noqa: PLC0415 - numba, loaded with the kernels
+
+        zone_violation_m = float(zone_violation(states, *problem.zone_arrays))
     return Solution(
         states=states, controls=controls, times=times, segment_times=segment_times,
         waypoint_nodes=problem.waypoint_nodes, cost=float(cost), iterations=int(iterations),
         converged=bool(converged and np.isfinite(cost)), status=status, history=history, method=method,
         waypoint_errors_m=errors, solve_time_s=solve_time_s, time_weight=float(problem.time_weight),
+        zone_violation_m=zone_violation_m,
     )

@@ -1,27 +1,41 @@
-"""A smooth geometric initial guess: fly a spline through the waypoints with L1 path following.
+"""A smooth geometric initial guess, flown closed loop on the solver's own discretization.
 
-The guess path is a C1 cubic Hermite spline through start, waypoints and target. Its tangents are the
-start and target headings at the ends and the bisector of the two adjacent legs at each waypoint, scaled
-by the chord lengths. The vehicle model (constant speed, |a| <= a_max) follows it with the L1 law
-a = 2 V^2 sin(eta) / L1 (eta: bearing to the point L1 ahead on the path minus course; a point behind the
-vehicle commands the limit), integrated finely
-(``dt_s``). A segment ends when the vehicle's progress along the path passes the segment's knot; its duration
-(clamped to the bounds) is the time guess and its acceleration history, resampled onto the segment's n nodes,
-the control guess. It costs well under a millisecond and starts the solver in the basin of a smooth
-trajectory, which white-noise guesses often miss.
+The guess path is a C1 cubic Hermite spline through start, waypoints and target (and, with fence zones,
+detour knots around exclusion zones that a chord crosses). Its tangents are the start and target headings at
+the ends and the bisector of the two adjacent legs at each inner knot, scaled by the chord lengths. Path
+samples that break a zone (the spline bulging out of an inclusion fence at a hairpin, or into an exclusion
+zone) are pushed back along the zone's gradient to ``clearance`` inside the allowed region.
+
+The vehicle follows the path with an L1-style pursuit on exactly the Euler model the solver rolls out
+(per-segment step dt_j = theta_j / n, steady wind): the aim point is the first path point at least L1 ahead;
+the commanded air heading is the one whose ground track points at it (the wind triangle), and
+a = 2 V^2 sin(eta) / L1 with eta the heading error (a point behind commands the limit). In still air this is
+the classic L1 law. Each segment's time theta_j is chosen first, from the path's remaining arc length to the
+segment's knot over the ground speed along it, then corrected by a few secant steps on the along-path
+progress reached after n steps. Because the controls come from feedback at the solver's own step, rolling
+them out reproduces the pursuit's trajectory exactly: the waypoint errors are the pursuit's local tracking
+errors and do not grow with the number of waypoints. Cost: O(K) with a small constant.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from numba import njit
 
-from solver.model import NUMBA_OPTIONS
+from solver.model import NUMBA_OPTIONS, wrap_angle
 from solver.problem import WaypointProblem
+from solver.zone_kernels import zone_constraint
+from solver.zones import CircleZone, PolygonZone
 
 SAMPLES_PER_SEGMENT = 64
+# Path sample spacing used by the warm start (m), and the number of secant corrections of a segment's time.
+SAMPLE_SPACING_M = 2.5
+SECANT_STEPS = 4
+# Extra distance (m) beyond a zone's margin at which detour knots and pushed path samples are placed.
+DEFAULT_CLEARANCE_M = 5.0
 
 
 @dataclass(frozen=True)
@@ -33,27 +47,30 @@ class WarmStart:
 
 
 @njit(**NUMBA_OPTIONS)
-def hermite_path(knots: np.ndarray, start_course: float, end_course: float, samples_per_segment: int) -> np.ndarray:
-    """Hermite spline through ``knots`` (S+1, 2), sampled: shape (S * samples + 1, 2), metres.
+def hermite_knots_path(
+    knots: np.ndarray, start_course: float, end_course: float, samples: np.ndarray
+) -> np.ndarray:
+    """Hermite spline through ``knots`` (M+1, 2) with ``samples`` (M,) points per piece: shape
+    (sum(samples) + 1, 2), metres. Knot j sits at index sum(samples[:j]).
 
     End tangents follow the given courses (rad); inner tangents bisect the adjacent legs (the incoming leg's
-    direction where the legs reverse). Tangent lengths are the segment chords. Point j * samples is knot j.
+    direction where the legs reverse). Tangent lengths are the piece chords.
     """
-    num_segments = knots.shape[0] - 1
-    tangents = np.empty((num_segments + 1, 2))
+    num_pieces = knots.shape[0] - 1
+    tangents = np.empty((num_pieces + 1, 2))
     tangents[0, 0] = math.cos(start_course)
     tangents[0, 1] = math.sin(start_course)
-    tangents[num_segments, 0] = math.cos(end_course)
-    tangents[num_segments, 1] = math.sin(end_course)
-    chords = np.empty(num_segments)
-    units = np.empty((num_segments, 2))
-    for j in range(num_segments):
+    tangents[num_pieces, 0] = math.cos(end_course)
+    tangents[num_pieces, 1] = math.sin(end_course)
+    chords = np.empty(num_pieces)
+    units = np.empty((num_pieces, 2))
+    for j in range(num_pieces):
         dx = knots[j + 1, 0] - knots[j, 0]
         dy = knots[j + 1, 1] - knots[j, 1]
         chords[j] = max(math.hypot(dx, dy), 1e-6)
         units[j, 0] = dx / chords[j]
         units[j, 1] = dy / chords[j]
-    for j in range(1, num_segments):
+    for j in range(1, num_pieces):
         bx = units[j - 1, 0] + units[j, 0]
         by = units[j - 1, 1] + units[j, 1]
         norm = math.hypot(bx, by)
@@ -63,106 +80,372 @@ def hermite_path(knots: np.ndarray, start_course: float, end_course: float, samp
         else:
             tangents[j, 0] = units[j - 1, 0]
             tangents[j, 1] = units[j - 1, 1]
-    path = np.empty((num_segments * samples_per_segment + 1, 2))
-    for j in range(num_segments):
-        for i in range(samples_per_segment):
-            t = i / samples_per_segment
+    total = 0
+    for j in range(num_pieces):
+        total += samples[j]
+    path = np.empty((total + 1, 2))
+    index = 0
+    for j in range(num_pieces):
+        m = samples[j]
+        for i in range(m):
+            t = i / m
             h00 = 2 * t**3 - 3 * t**2 + 1
             h10 = t**3 - 2 * t**2 + t
             h01 = -2 * t**3 + 3 * t**2
             h11 = t**3 - t**2
             for c in range(2):
-                path[j * samples_per_segment + i, c] = (
+                path[index, c] = (
                     h00 * knots[j, c] + h10 * chords[j] * tangents[j, c]
                     + h01 * knots[j + 1, c] + h11 * chords[j] * tangents[j + 1, c]
                 )
-    path[num_segments * samples_per_segment, :] = knots[num_segments]
+            index += 1
+    path[total, :] = knots[num_pieces]
     return path
 
 
+def hermite_path(knots: np.ndarray, start_course: float, end_course: float, samples_per_segment: int) -> np.ndarray:
+    """Hermite spline through ``knots`` (S+1, 2), sampled: shape (S * samples + 1, 2), metres; point
+    j * samples is knot j (see :func:`hermite_knots_path`)."""
+    counts = np.full(knots.shape[0] - 1, int(samples_per_segment), dtype=np.int64)
+    return hermite_knots_path(np.ascontiguousarray(knots, dtype=float), start_course, end_course, counts)
+
+
 def spline_path(problem: WaypointProblem, samples_per_segment: int = SAMPLES_PER_SEGMENT) -> np.ndarray:
-    """The warm start's spline through start, waypoints and target, shape (S * samples + 1, 2), metres."""
+    """The spline through start, waypoints and target (no detours), shape (S * samples + 1, 2), metres."""
     return hermite_path(problem.segment_endpoints, float(problem.start[2]), float(problem.target[2]),
                         samples_per_segment)
 
 
 @njit(**NUMBA_OPTIONS)
-def follow_path(
+def push_into_zones(
+    path: np.ndarray, fixed: np.ndarray, params: np.ndarray, offsets: np.ndarray, vertices: np.ndarray,
+    clearance: float,
+) -> None:
+    """Move path samples (M, 2) that break a zone, or come within ``clearance`` (m) of breaking it, back along
+    the constraint gradient (a few Newton steps on g + clearance = 0), in place. Samples flagged in ``fixed``
+    (M,) (the start, waypoints, target) are left alone."""
+    for i in range(path.shape[0]):
+        if fixed[i]:
+            continue
+        for _ in range(3):
+            moved = False
+            for z in range(params.shape[0]):
+                g, gx, gy, _, _, _ = zone_constraint(params, offsets, vertices, z, path[i, 0], path[i, 1])
+                excess = g + clearance
+                if excess > 0.0:
+                    path[i, 0] -= excess * gx
+                    path[i, 1] -= excess * gy
+                    moved = True
+            if not moved:
+                break
+
+
+@njit(**NUMBA_OPTIONS)
+def _project(path: np.ndarray, arc: np.ndarray, progress: int, last: int, window: float, x: float, y: float):
+    """Nearest path sample to (x, y) searching forward from ``progress`` over ``window`` metres of arc; returns
+    (index, arc length of the projection onto the adjacent path pieces)."""
+    best = (path[progress, 0] - x) ** 2 + (path[progress, 1] - y) ** 2
+    index = progress
+    i = progress + 1
+    while i <= last and arc[i] - arc[progress] <= window:
+        d = (path[i, 0] - x) ** 2 + (path[i, 1] - y) ** 2
+        if d < best:
+            best = d
+            index = i
+        i += 1
+    s = arc[index]
+    if index < last:
+        ex = path[index + 1, 0] - path[index, 0]
+        ey = path[index + 1, 1] - path[index, 1]
+        length = arc[index + 1] - arc[index]
+        if length > 0.0:
+            t = ((x - path[index, 0]) * ex + (y - path[index, 1]) * ey) / (length * length)
+            if t > 0.0:
+                s += min(t, 1.0) * length
+    if index > 0 and s == arc[index]:
+        ex = path[index, 0] - path[index - 1, 0]
+        ey = path[index, 1] - path[index - 1, 1]
+        length = arc[index] - arc[index - 1]
+        if length > 0.0:
+            t = ((x - path[index, 0]) * ex + (y - path[index, 1]) * ey) / (length * length)
+            if t < 0.0:
+                s += max(t, -1.0) * length
+    return index, s
+
+
+@njit(**NUMBA_OPTIONS)
+def _pursuit_command(x: float, y: float, psi: float, ax: float, ay: float, speed: float, wind_x: float,
+                     wind_y: float, lookahead: float, accel_limit: float) -> float:
+    """Lateral acceleration (m/s^2) steering the air heading toward the one whose ground track points at
+    (ax, ay) (see the module docstring)."""
+    lx = ax - x
+    ly = ay - y
+    dist = math.hypot(lx, ly)
+    if dist < 1e-9:
+        return 0.0
+    ux = lx / dist
+    uy = ly / dist
+    # Wind triangle: air heading whose ground velocity points along u (the course itself when impossible).
+    cross = wind_x * uy - wind_y * ux
+    desired = math.atan2(uy, ux)
+    if speed > abs(cross):
+        ground = wind_x * ux + wind_y * uy + math.sqrt(speed * speed - cross * cross)
+        if ground > 0.0:
+            desired = math.atan2(ground * uy - wind_y, ground * ux - wind_x)
+    eta = wrap_angle(desired - psi)
+    sin_eta = math.sin(eta)
+    if math.cos(eta) < 0.0:
+        sin_eta = 1.0 if sin_eta >= 0.0 else -1.0
+    a = 2.0 * speed * speed * sin_eta / lookahead
+    return min(max(a, -accel_limit), accel_limit)
+
+
+@njit(**NUMBA_OPTIONS)
+def _ground_time(path: np.ndarray, lo: int, hi: int, speed: float, wind_x: float, wind_y: float) -> float:
+    """Time (s) to fly the path samples lo..hi at airspeed ``speed`` in the wind (ground speed along each
+    piece from the wind triangle, at least 0.1 V)."""
+    total = 0.0
+    for i in range(lo, hi):
+        dx = path[i + 1, 0] - path[i, 0]
+        dy = path[i + 1, 1] - path[i, 1]
+        length = math.hypot(dx, dy)
+        if length <= 0.0:
+            continue
+        ux = dx / length
+        uy = dy / length
+        cross = wind_x * uy - wind_y * ux
+        ground = 0.1 * speed
+        if speed > abs(cross):
+            ground = max(wind_x * ux + wind_y * uy + math.sqrt(speed * speed - cross * cross), 0.1 * speed)
+        total += length / ground
+    return total
+
+
+@njit(**NUMBA_OPTIONS)
+def follow_path_closed_loop(
     start: np.ndarray,
     path: np.ndarray,
-    samples_per_segment: int,
+    segment_ends: np.ndarray,
     n: int,
     speed: float,
     accel_limit: float,
     time_lo: np.ndarray,
     time_hi: np.ndarray,
     lookahead: float,
-    dt: float,
+    wind_x: float,
+    wind_y: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """L1 path following of ``path`` (M, 2); returns (controls (S*n,), segment_times (S,))."""
-    num_segments = (path.shape[0] - 1) // samples_per_segment
+    """Pursuit of ``path`` (M, 2) on the solver's Euler model; segment j ends at path index
+    ``segment_ends[j]``. Returns (controls (S*n,), segment_times (S,))."""
+    num_segments = segment_ends.shape[0]
     controls = np.empty(num_segments * n)
     times = np.empty(num_segments)
+    last = path.shape[0] - 1
+    arc = np.zeros(path.shape[0])
+    for i in range(last):
+        arc[i + 1] = arc[i] + math.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
+    trial = np.empty(n)
     x = start[0]
     y = start[1]
     psi = start[2]
-    last = path.shape[0] - 1
-    max_steps = int(time_hi.max() / dt) + 2
-    history = np.empty(max_steps)
     progress = 0
     aim = 0
+    s_now = 0.0
     for j in range(num_segments):
-        knot = (j + 1) * samples_per_segment
-        steps = 0
-        limit = int(time_hi[j] / dt) + 1
-        while steps < limit:
-            # Advance the progress index to the nearest path point (searching forward only).
-            best = (path[progress, 0] - x) ** 2 + (path[progress, 1] - y) ** 2
-            i = progress + 1
-            while i <= min(last, progress + 8):
-                d = (path[i, 0] - x) ** 2 + (path[i, 1] - y) ** 2
-                if d < best:
-                    best = d
-                    progress = i
-                i += 1
-            if progress >= knot and steps > 0:
+        knot = segment_ends[j]
+        s_knot = arc[knot]
+        lo = time_lo[j]
+        hi = time_hi[j]
+        theta = _ground_time(path, progress, knot, speed, wind_x, wind_y)
+        if s_now > arc[progress]:
+            theta -= (s_now - arc[progress]) / speed
+        theta = min(max(theta, lo), hi)
+        best_x = best_y = best_psi = 0.0
+        best_progress = best_aim = 0
+        best_s = 0.0
+        prev_theta = -1.0
+        prev_s = 0.0
+        for attempt in range(SECANT_STEPS + 1):
+            h = theta / n
+            window = 2.0 * lookahead + 2.0 * h * (speed + math.hypot(wind_x, wind_y))
+            tx = x
+            ty = y
+            tpsi = psi
+            tprog = progress
+            taim = aim
+            for k in range(n):
+                tprog, _ = _project(path, arc, tprog, last, window, tx, ty)
+                taim = max(taim, tprog)
+                while taim < last and (path[taim, 0] - tx) ** 2 + (path[taim, 1] - ty) ** 2 < lookahead * lookahead:
+                    taim += 1
+                a = _pursuit_command(tx, ty, tpsi, path[taim, 0], path[taim, 1], speed, wind_x, wind_y, lookahead,
+                                     accel_limit)
+                trial[k] = a
+                cs = math.cos(tpsi)
+                sn = math.sin(tpsi)
+                tx = tx + h * (speed * cs + wind_x)
+                ty = ty + h * (speed * sn + wind_y)
+                tpsi = tpsi + h * a / speed
+            tprog, s_end = _project(path, arc, tprog, last, window, tx, ty)
+            best_x, best_y, best_psi, best_progress, best_aim, best_s = tx, ty, tpsi, tprog, taim, s_end
+            for k in range(n):
+                controls[j * n + k] = trial[k]
+            times[j] = theta
+            if j == num_segments - 1 or abs(s_end - s_knot) < 0.25 or attempt == SECANT_STEPS:
                 break
-            # Lookahead point: the first path point at least L1 away, beyond the progress point; it only
-            # moves forward along the path.
-            aim = max(aim, progress)
-            while aim < last and (path[aim, 0] - x) ** 2 + (path[aim, 1] - y) ** 2 < lookahead * lookahead:
-                aim += 1
-            # sin(eta) from the cross product of course and line of sight; a point behind turns at the limit.
-            cs = math.cos(psi)
-            sn = math.sin(psi)
-            lx = path[aim, 0] - x
-            ly = path[aim, 1] - y
-            dist = max(math.hypot(lx, ly), 1e-9)
-            sin_eta = (cs * ly - sn * lx) / dist
-            if cs * lx + sn * ly < 0.0:
-                sin_eta = 1.0 if sin_eta >= 0.0 else -1.0
-            a = 2.0 * speed * speed * sin_eta / lookahead
-            a = min(max(a, -accel_limit), accel_limit)
-            history[steps] = a
-            x += dt * speed * cs
-            y += dt * speed * sn
-            psi += dt * a / speed
-            steps += 1
-        steps = max(steps, 1)
-        times[j] = min(max(steps * dt, time_lo[j]), time_hi[j])
-        for i in range(n):
-            idx = min(int((i + 0.5) / n * steps), steps - 1)
-            controls[j * n + i] = history[idx]
+            # Secant on the progress reached after n steps (the first step uses the average ground speed).
+            if prev_theta > 0.0 and abs(s_end - prev_s) > 1e-9:
+                slope = (s_end - prev_s) / (theta - prev_theta)
+            else:
+                slope = max((s_end - s_now) / theta, 0.1 * speed)
+            slope = max(slope, 0.1 * speed)
+            new_theta = min(max(theta + (s_knot - s_end) / slope, lo), hi)
+            prev_theta = theta
+            prev_s = s_end
+            if abs(new_theta - theta) < 1e-6:
+                break
+            theta = new_theta
+        x, y, psi, progress, aim, s_now = best_x, best_y, best_psi, best_progress, best_aim, best_s
     return controls, times
 
 
-def geometric_warm_start(problem: WaypointProblem, dt_s: float = 0.08) -> WarmStart:
-    """Spline-following initial guess for ``problem`` (see the module docstring)."""
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull of ``points`` (N, 2), counter-clockwise (monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _segment_hits_zone(zone, a: np.ndarray, b: np.ndarray, clearance: float) -> bool:
+    """Whether the straight chord a->b (metres) comes closer than margin + clearance to an exclusion zone."""
+    from solver.zones import constraint_value  # noqa: PLC0415
+
+    length = float(np.hypot(*(b - a)))
+    count = max(2, int(length / 2.0) + 1)
+    for t in np.linspace(0.0, 1.0, count):
+        if constraint_value(zone, a + t * (b - a)) > -clearance:
+            return True
+    return False
+
+
+def _detour_candidates(zone, a: np.ndarray, b: np.ndarray, clearance: float) -> list[np.ndarray]:
+    """The two detours (left, right of the chord a->b), each a (D, 2) array of knots around the zone."""
+    u = (b - a) / max(float(np.hypot(*(b - a))), 1e-9)
+    left = np.array([-u[1], u[0]])
+    out = []
+    if isinstance(zone, CircleZone):
+        c = np.asarray(zone.center)
+        radius = (zone.radius_m + zone.margin_m + clearance) / math.cos(math.radians(30.0))
+        for side in (1.0, -1.0):
+            knots = [c + radius * (math.cos(phi) * side * left + math.sin(phi) * u)
+                     for phi in np.radians([-60.0, 0.0, 60.0])]
+            out.append(np.array(knots))
+        return out
+    hull = _hull(zone.vertices)
+    m = len(hull)
+    offset = zone.margin_m + clearance
+    moved = []
+    for i in range(m):
+        prev_edge = hull[i] - hull[i - 1]
+        next_edge = hull[(i + 1) % m] - hull[i]
+        n1 = np.array([prev_edge[1], -prev_edge[0]]) / np.hypot(*prev_edge)
+        n2 = np.array([next_edge[1], -next_edge[0]]) / np.hypot(*next_edge)
+        bis = n1 + n2
+        cos_half = max(float(np.hypot(*bis)) / 2.0, 1.0 / 3.0)
+        moved.append(hull[i] + offset / cos_half * bis / np.hypot(*bis))
+    moved = np.array(moved)
+    for side in (1.0, -1.0):
+        on_side = [i for i in range(m) if side * float(np.dot(moved[i] - a, left)) > 0.0]
+        if not on_side:
+            out.append(np.zeros((0, 2)))
+            continue
+        chosen = moved[on_side]
+        order = np.argsort((chosen - a) @ u)
+        out.append(chosen[order])
+    return out
+
+
+def _path_length(points: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+
+
+def detour_knots(problem: WaypointProblem, flip: bool = False, clearance: float = DEFAULT_CLEARANCE_M
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Knots of the guess path and the knot index of each segment end: (knots (M+1, 2), ends (S,)).
+
+    Around every exclusion zone that a chord (start -> waypoints -> target) crosses, within its margin plus
+    ``clearance``, detour knots are inserted on the shorter side (the other side with ``flip``).
+    """
+    ends_xy = problem.segment_endpoints
+    exclusions = [z for z in problem.zones if not z.inclusion]
+    knots = [ends_xy[0]]
+    ends = []
+    for j in range(problem.num_segments):
+        a, b = ends_xy[j], ends_xy[j + 1]
+        hits = [z for z in exclusions if _segment_hits_zone(z, a, b, clearance)]
+        # Order the detours along the chord by the zones' projection on it.
+        u = (b - a) / max(float(np.hypot(*(b - a))), 1e-9)
+
+        def along(zone):
+            c = np.asarray(zone.center) if isinstance(zone, CircleZone) else zone.vertices.mean(axis=0)
+            return float(np.dot(c - a, u))
+
+        for zone in sorted(hits, key=along):
+            options = [d for d in _detour_candidates(zone, a, b, clearance) if len(d)]
+            if not options:
+                continue
+            lengths = [_path_length(np.vstack([a, d, b])) for d in options]
+            order = np.argsort(lengths)
+            pick = options[order[-1] if flip and len(options) > 1 else order[0]]
+            knots.extend(pick)
+        knots.append(b)
+        ends.append(len(knots) - 1)
+    return np.array(knots, dtype=float), np.array(ends, dtype=np.int64)
+
+
+def guess_path(problem: WaypointProblem, flip: bool = False, clearance: float = DEFAULT_CLEARANCE_M
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The sampled guess path and each segment's end index: (path (M, 2) metres, ends (S,)).
+
+    Samples every ~2.5 m; detours around crossed exclusion zones; samples pushed back inside the zones.
+    """
+    knots, knot_ends = detour_knots(problem, flip, clearance)
+    chords = np.hypot(*np.diff(knots, axis=0).T)
+    counts = np.maximum(8, np.ceil(chords / SAMPLE_SPACING_M)).astype(np.int64)
+    path = hermite_knots_path(knots, float(problem.start[2]), float(problem.target[2]), counts)
+    index_of_knot = np.concatenate([[0], np.cumsum(counts)])
+    ends = index_of_knot[knot_ends]
+    if problem.num_zones:
+        fixed = np.zeros(path.shape[0], dtype=np.bool_)
+        fixed[0] = True
+        fixed[ends] = True
+        push_into_zones(path, fixed, *problem.zone_arrays, float(clearance))
+    return path, np.ascontiguousarray(ends, dtype=np.int64)
+
+
+def geometric_warm_start(problem: WaypointProblem, flip: bool = False,
+                         lookahead_m: Optional[float] = None) -> WarmStart:
+    """Closed-loop spline-following initial guess for ``problem`` (see the module docstring); ``flip`` takes
+    the longer side around each crossed exclusion zone."""
     turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
-    controls, times = follow_path(
-        problem.start_array, spline_path(problem), SAMPLES_PER_SEGMENT, problem.nodes_per_segment,
-        float(problem.speed_m_s), float(problem.accel_limit_m_s2),
-        problem.time_lower_s, problem.time_upper_s,
-        float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s)), float(dt_s),
+    lookahead = float(lookahead_m) if lookahead_m else float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s))
+    path, ends = guess_path(problem, flip)
+    controls, times = follow_path_closed_loop(
+        problem.start_array, path, ends, problem.nodes_per_segment, float(problem.speed_m_s),
+        float(problem.accel_limit_m_s2), problem.time_lower_s, problem.time_upper_s, lookahead,
+        problem.wind_x, problem.wind_y,
     )
     return WarmStart(controls=controls, segment_times=times)

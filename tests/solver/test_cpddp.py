@@ -89,35 +89,57 @@ def converged_kernel_state(problem):
     controls, times = warm.controls.copy(), warm.segment_times.copy()
     lam, mu, prev = np.zeros((s - 1, 2)), np.full(s - 1, 10.0), np.full(s - 1, np.inf)
     scalars, ints = np.zeros(cpddp.NUM_SCALARS), np.zeros(cpddp.NUM_INTS, dtype=np.int64)
+    scalars[cpddp.S_ZMU], scalars[cpddp.S_ZPREV] = 10.0, np.inf
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
     options = np.array([500, 1e-12, 1e-6, 10.0, 1e9, 1e-9, 1e10])
     hist = (np.zeros(501), np.zeros(501), np.zeros((501, s)), np.zeros(501), np.zeros(501))
+    z = problem.num_zones
+    zone_lam, zone_g = np.zeros((problem.num_steps + 1, z)), np.zeros((problem.num_steps + 1, z))
+    zone_ref = np.zeros((problem.num_steps + 1, z, 3))
+    zone_ref[:, :, 2] = np.inf
     status = cpddp.run(problem.start_array, problem.target_array, problem.waypoint_array, n, problem.speed_m_s,
                        problem.accel_limit_m_s2, bounds[:, 0].copy(), bounds[:, 1].copy(), problem.terminal_weight,
                        problem.control_weight, problem.time_weight, states, controls, times, lam, mu, prev, scalars, ints, options,
-                       *hist, 501)
+                       *hist, 501, problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g,
+                       np.zeros(501))
     assert status == cpddp.CONVERGED
     return states, controls, times, lam, mu
 
 
-def kernel_backward(problem, states, controls, times, lam, mu, rho):
+def _zone_values(problem, states):
+    """g (K+1, Z) at every node, exactly (node 0 unused)."""
+    from solver.zone_kernels import zone_constraint
+    params, offsets, vertices = problem.zone_arrays
+    return np.array([[zone_constraint(params, offsets, vertices, z, x, y)[0] for z in range(problem.num_zones)]
+                     for x, y in states[:, :2]]).reshape(len(states), problem.num_zones)
+
+
+def kernel_backward(problem, states, controls, times, lam, mu, rho, zone_lam=None, zone_mu=0.0):
     n, k, s = problem.nodes_per_segment, problem.num_steps, problem.num_segments
     bounds = problem.time_bounds
     gains = (np.zeros(k), np.zeros((k, 4)), np.zeros(s), np.zeros((s, 4)))
+    if zone_lam is None:
+        zone_lam = np.zeros((k + 1, problem.num_zones))
     ok, dv1, dv2 = cpddp.backward_pass(
         states, controls, times, n, problem.speed_m_s, problem.accel_limit_m_s2, bounds[:, 0].copy(),
         bounds[:, 1].copy(), problem.target_array, problem.terminal_weight, problem.control_weight,
         problem.time_weight, problem.waypoint_array, lam, mu, rho, np.cos(states[:-1, 2]), np.sin(states[:-1, 2]),
-        *gains)
+        *gains, problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_mu,
+        _zone_values(problem, states))
     return ok, dv1, dv2, gains
 
 
-def dense_backward(problem, states, controls, times, lam, mu, rho):
+def dense_backward(problem, states, controls, times, lam, mu, rho, zone_lam=None, zone_mu=0.0):
     """Independent dense reference of the augmented-state backward pass, built from the model's derivatives.
 
     Q is formed over c = (px, py, psi, tau, a, w) by plain matrix products; controls are unconstrained here
-    (the test keeps them inside their bounds), so k = -Q_uu^-1 Q_u and K = -Q_uu^-1 Q_uz.
+    (the test keeps them inside their bounds), so k = -Q_uu^-1 Q_u and K = -Q_uu^-1 Q_uz. The wind enters
+    through the model's Jacobian; each zone's PHR term (mu/2) max(0, g + lambda/mu)^2 at node k+1 adds
+    max(0, lambda + mu g) grad g and mu grad g grad g^T + max(0, lambda + mu g) hess g to V there.
     """
+    from solver.zone_kernels import zone_constraint
+    params, offsets, vertices = problem.zone_arrays
+    wind = (problem.wind_x, problem.wind_y)
     n, num_steps = problem.nodes_per_segment, problem.num_steps
     w_n, r, v = problem.terminal_weight, problem.control_weight, problem.speed_m_s
     err = states[-1] - problem.target_array
@@ -130,13 +152,20 @@ def dense_backward(problem, states, controls, times, lam, mu, rho):
     for k in range(num_steps - 1, -1, -1):
         node, seg = k + 1, k // n
         switch = node % n == 0 and node < num_steps
+        for z in range(problem.num_zones):
+            g, gx, gy, gxx, gxy, gyy = zone_constraint(params, offsets, vertices, z, *states[node, :2])
+            shifted = zone_lam[node, z] + zone_mu * g
+            if shifted > 0:
+                grad, hess_g = np.array([gx, gy]), np.array([[gxx, gxy], [gxy, gyy]])
+                vz[:2] += shifted * grad
+                vzz[:2, :2] += zone_mu * np.outer(grad, grad) + shifted * hess_g
         if switch:
             c = states[node, :2] - problem.waypoint_array[seg]
             vz[:2] += lam[seg] + mu[seg] * c
             vzz[0, 0] += mu[seg]
             vzz[1, 1] += mu[seg]
         theta, a = times[seg], controls[k]
-        jac = model.step_jacobian(states[k], a, theta, n, v)            # (3, 5) over (px, py, psi, a, theta)
+        jac = model.step_jacobian(states[k], a, theta, n, v, wind)      # (3, 5) over (px, py, psi, a, theta)
         hess = model.weighted_step_hessian(states[k], a, theta, n, v, vz[:3])
         f = np.zeros((4, 6))                                              # d z' / d c
         f[:3, y_to_c] = jac
@@ -174,7 +203,7 @@ def test_backward_pass_matches_a_dense_reference_built_from_the_model(time_weigh
     # Near (not at) the optimum, so that gains and deviations are all non-trivial.
     controls = np.clip(optimal_controls + rng.normal(0.0, 1.0, p.num_steps), -25.0, 25.0)
     times = optimal_times + np.array([0.3, -0.2, 0.25])
-    states = rollout(p.start_array, controls, times, p.nodes_per_segment, p.speed_m_s)
+    states = rollout(p.start_array, controls, times, p.nodes_per_segment, p.speed_m_s, p.wind_x, p.wind_y)
     lam = lam + rng.normal(0.0, 1.0, lam.shape)
     mu = np.array([3.0, 7.0])
     rho = 1e3  # every control Hessian positive definite, no bound active
