@@ -197,7 +197,15 @@ def dense_backward(problem, states, controls, times, lam, mu, rho, zone_lam=None
 
 @pytest.mark.parametrize("time_weight", [0.0, 25.0])
 def test_backward_pass_matches_a_dense_reference_built_from_the_model(time_weight):
-    p = dataclasses.replace(scenario2(), time_weight=time_weight)
+    _check_backward_pass_against_dense(dataclasses.replace(scenario2(), time_weight=time_weight))
+
+
+@pytest.mark.parametrize("wind", [(8.0, -6.0), (-14.0, 3.0)])
+def test_backward_pass_in_wind_matches_the_dense_reference(wind):
+    _check_backward_pass_against_dense(dataclasses.replace(scenario2(), time_weight=5.0, wind_m_s=wind))
+
+
+def _check_backward_pass_against_dense(p, zone_lam=None, zone_mu=0.0):
     rng = np.random.default_rng(5)
     _, optimal_controls, optimal_times, lam, _ = converged_kernel_state(p)
     # Near (not at) the optimum, so that gains and deviations are all non-trivial.
@@ -207,12 +215,13 @@ def test_backward_pass_matches_a_dense_reference_built_from_the_model(time_weigh
     lam = lam + rng.normal(0.0, 1.0, lam.shape)
     mu = np.array([3.0, 7.0])
     rho = 1e3  # every control Hessian positive definite, no bound active
-    ok, _, _, gains = kernel_backward(p, states, controls, times, lam, mu, rho)
+    ok, _, _, gains = kernel_backward(p, states, controls, times, lam, mu, rho, zone_lam, zone_mu)
     assert ok
-    reference = dense_backward(p, states, controls, times, lam, mu, rho)
+    reference = dense_backward(p, states, controls, times, lam, mu, rho, zone_lam, zone_mu)
     assert np.all(np.abs(controls + gains[0]) < p.accel_limit_m_s2)  # unconstrained, as the reference assumes
     for got, want in zip(gains, reference):
         np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-10)
+    return states
 
 
 def test_backward_pass_at_the_optimum_gives_a_zero_step():
