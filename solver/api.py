@@ -158,9 +158,10 @@ def _solve_cpddp(
     """Globalized C-PDDP.
 
     With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
-    better. Without one: start from the geometric warm start (the default initialization). If ``globalize``
-    is on and nothing has converged yet, the fallback starts are tried in turn until one converges; the best
-    attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
+    better. Without one: start from the geometric warm start (the default initialization). With exclusion
+    zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
+    each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
+    the fallback starts are tried in turn until one converges; the best attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
     """
     opts = options_from(CpddpOptions, options, "cpddp")
     if not opts.globalize:
@@ -170,6 +171,12 @@ def _solve_cpddp(
     best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
     if controls is not None:
         best = _better(_cpddp_attempt(problem, controls, problem.time_guess, opts, callback), best)
+    if not best.converged and any(not zone.inclusion for zone in problem.zones):
+        # The detours went around the exclusion zones on their shorter sides: try the other sides.
+        other = geometric_warm_start(problem, flip=True)
+        if not (np.array_equal(other.controls, warm.controls) and np.array_equal(other.segment_times,
+                                                                                warm.segment_times)):
+            best = _better(best, _cpddp_attempt(problem, other.controls, other.segment_times, opts, callback))
     for start_controls, start_times in _fallback_starts(problem, warm):
         if best.converged:
             break

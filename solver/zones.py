@@ -68,9 +68,6 @@ class PolygonZone:
         scale = float(np.max(np.ptp(arr, axis=0)))
         if np.any(lengths <= 1e-9 * max(scale, 1.0)):
             raise ValueError(f"PolygonZone has a zero-length edge at vertex {int(np.argmin(lengths))}")
-        area = signed_area(arr)
-        if abs(area) <= 1e-9 * max(scale, 1.0) ** 2:
-            raise ValueError(f"PolygonZone is degenerate: zero area ({area:.3g} m^2)")
         n = arr.shape[0]
         for i in range(n):
             for j in range(i + 2, n):
@@ -78,6 +75,9 @@ class PolygonZone:
                     continue
                 if _segments_cross(arr[i], arr[(i + 1) % n], arr[j], arr[(j + 1) % n]):
                     raise ValueError(f"PolygonZone is self-intersecting: edges {i} and {j} cross")
+        area = signed_area(arr)
+        if abs(area) <= 1e-9 * max(scale, 1.0) ** 2:
+            raise ValueError(f"PolygonZone is degenerate: zero area ({area:.3g} m^2)")
         arr.setflags(write=False)
         object.__setattr__(self, "vertices", arr)
         object.__setattr__(self, "inclusion", bool(self.inclusion))
