@@ -41,6 +41,9 @@ class CpddpOptions:
     penalty_growth: float = 10.0
     max_penalty: float = 1e9
     globalize: bool = True
+    segment_line_search: bool = False
+    local_regularization: bool = False
+    time_regularization: bool = False
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
@@ -93,7 +96,8 @@ def _cpddp_attempt(
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
     options = np.array(
         [opts.max_iterations, opts.tolerance, opts.constraint_tolerance_m, opts.penalty_growth,
-         opts.max_penalty, 1e-9, 1e10],
+         opts.max_penalty, 1e-9, 1e10, float(opts.segment_line_search), float(opts.local_regularization),
+         float(opts.time_regularization)],
         dtype=float,
     )
     rows = opts.max_iterations + 1
@@ -107,7 +111,8 @@ def _cpddp_attempt(
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
     )
-    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone)
+    rho_seg = np.zeros(num_segments)
+    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone, rho_seg)
     status = cpddp.RUNNING
     if callback is None:
         status = cpddp.run(*args, opts.max_iterations + 1, *tail)
