@@ -32,6 +32,10 @@ class CpddpOptions:
         penalty_growth: factor on mu where the waypoint error did not shrink fourfold.
         max_penalty: cap on mu.
         globalize: also start from the geometric warm start and keep the better of the two solutions.
+        regularization_growth: factor on the Levenberg-Marquardt rho where a control Hessian is not positive
+            definite or the line search fails (it falls by 3 after an accepted step). 3 (rather than the
+            classic 10) keeps long missions, where some hard turn needs damping in most iterations, from
+            being damped tenfold too hard everywhere.
     """
 
     max_iterations: int = 500
@@ -41,9 +45,7 @@ class CpddpOptions:
     penalty_growth: float = 10.0
     max_penalty: float = 1e9
     globalize: bool = True
-    segment_line_search: bool = False
-    local_regularization: bool = False
-    time_regularization: bool = False
+    regularization_growth: float = 3.0
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
@@ -51,6 +53,8 @@ class CpddpOptions:
             check_positive(self, name)
         if not self.penalty_growth > 1.0:
             raise SolverInputError(f"penalty_growth must be greater than 1, got {self.penalty_growth!r}")
+        if not self.regularization_growth > 1.0:
+            raise SolverInputError(f"regularization_growth must be greater than 1, got {self.regularization_growth!r}")
         if not self.max_penalty >= self.initial_penalty:
             raise SolverInputError(f"max_penalty {self.max_penalty!r} is below initial_penalty {self.initial_penalty!r}")
 
@@ -96,8 +100,7 @@ def _cpddp_attempt(
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
     options = np.array(
         [opts.max_iterations, opts.tolerance, opts.constraint_tolerance_m, opts.penalty_growth,
-         opts.max_penalty, 1e-9, 1e10, float(opts.segment_line_search), float(opts.local_regularization),
-         float(opts.time_regularization)],
+         opts.max_penalty, 1e-9, 1e10, opts.regularization_growth],
         dtype=float,
     )
     rows = opts.max_iterations + 1
@@ -111,8 +114,8 @@ def _cpddp_attempt(
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
     )
-    rho_seg = np.zeros(num_segments)
-    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone, rho_seg)
+    rho_time = np.zeros(num_segments)
+    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone, rho_time)
     status = cpddp.RUNNING
     if callback is None:
         status = cpddp.run(*args, opts.max_iterations + 1, *tail)

@@ -20,7 +20,10 @@ lambda_j <- lambda_j + mu_j c_j, and mu_j grows tenfold where |c_j| did not shri
 segment times are boxes handled exactly by 1-D/2-D box QPs in the backward pass, with the feedback gains of
 clamped coordinates set to zero. Steps are accepted by a backtracking line search on the augmented
 Lagrangian against the model's predicted decrease; Levenberg-Marquardt regularization on Q_uu adapts
-(Tassa, Erez and Todorov 2012).
+(Tassa, Erez and Todorov 2012): rho grows by ``rho_growth`` (3) where a control Hessian is not positive
+definite or the line search fails and falls by 3 after each accepted step; each segment time also has its
+own rho, raised alone where only that time's direction is not convex, so that one hard turn of a long
+mission does not damp every other step (:func:`backward_pass`).
 
 The kernel is re-entrant: all iteration state lives in caller-owned arrays, so the driver can run it in
 chunks (to report progress through a callback) or in one call.
@@ -34,7 +37,7 @@ from numba import njit
 
 from solver.box_qp import box_qp1, box_qp2
 from solver.model import NUMBA_OPTIONS, terminal_cost, wrap_angle
-from solver.zone_kernels import evaluate_zones_into, update_zone_multipliers, zone_constraint
+from solver.zone_kernels import evaluate_zones, update_zone_multipliers, zone_constraint
 
 # Floating-point contraction and reassociation for the hot loops; never 'nnan'/'ninf', so the finiteness
 # checks of the line search stay valid.
@@ -60,8 +63,8 @@ STATUS_TEXT = {
 }
 
 # Indices into the float scalar state array.
-S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA, S_ZVIOL, S_ZMU, S_ZPREV, S_RHO_TIME = 0, 1, 2, 3, 4, 5, 6, 7, 8
-NUM_SCALARS = 9
+S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA, S_ZVIOL, S_ZMU, S_ZPREV = 0, 1, 2, 3, 4, 5, 6, 7
+NUM_SCALARS = 8
 # Indices into the integer state array.
 I_ITER, I_STATUS, I_NEEDS_ROLLOUT = 0, 1, 2
 NUM_INTS = 3
@@ -114,7 +117,7 @@ def backward_pass(
     waypoints: np.ndarray,
     lam: np.ndarray,
     mu: np.ndarray,
-    rho_seg: np.ndarray,
+    rho: float,
     cos_psi: np.ndarray,
     sin_psi: np.ndarray,
     k_a: np.ndarray,
@@ -129,33 +132,30 @@ def backward_pass(
     zone_lam: np.ndarray,
     zone_mu: float,
     zone_g: np.ndarray,
-    seg_dv1: np.ndarray,
-    seg_dv2: np.ndarray,
+    rho_time: np.ndarray,
     rho_min: float,
     rho_max: float,
-    local_rho: bool,
-    rho_time: float,
-    failure: np.ndarray,
 ) -> tuple[bool, float, float]:
     """One DDP backward pass of the augmented-state problem.
 
     Fills feedforward/feedback gains: ``k_a`` (K,), ``gain_a`` (K, 4) for the accelerations and ``k_w`` (S,),
     ``gain_w`` (S, 4) for the segment times (entry 0 is theta_0, chosen at the virtual step before node 0).
     Returns (ok, dV1, dV2): the predicted change of the merit for step alpha is alpha dV1 + alpha^2 dV2.
-    Levenberg-Marquardt regularization is per segment: ``rho_seg`` (S,) is added to the control Hessians of
-    segment j's steps (the virtual step uses segment 0's). Where a control Hessian is not positive definite,
-    with ``local_rho`` that segment's rho rises tenfold (at least to ``rho_min``) and only that segment is
-    redone from the value function saved at its end (a hard turn raises the damping of its own segment, not
-    of the whole mission); without, every segment's rho rises and the pass restarts (one global rho, as
-    before). ok is False when a rho would exceed ``rho_max``. ``rho_seg`` is updated in place.
+    ok is False when a control Hessian is not positive definite at this regularization ``rho``.
+
+    Segment times have a regularization of their own, ``rho_time`` (S,), added to their Hessians (``rho``
+    too): where a switch step's control Hessian is positive in the acceleration but not positive definite
+    once the next segment's time joins (the value is not convex in that time), that time's rho_time rises by
+    ten (to at least ``rho_min``) and only its segment is redone, from the value function saved at the
+    segment's end; likewise for theta_0 at the virtual step. A long mission's time nonconvexity thus damps its
+    own time, not every step of the mission (which the global ``rho`` would); ok is False when a rho_time
+    would pass ``rho_max``. ``rho_time`` is updated in place.
     ``cos_psi``, ``sin_psi`` (K,) are cos/sin of each node's course, as the forward pass leaves them.
 
     The wind (``wind_x``, ``wind_y``, m/s) enters the theta column of the step Jacobian only. Fence zones
     (:mod:`solver.zone_kernels`; multipliers ``zone_lam`` (K+1, Z), penalty ``zone_mu``, constraint values
     ``zone_g`` (K+1, Z) as :func:`solver.zone_kernels.evaluate_zones` left them for these states) add their
     PHR terms' gradient and Hessian on (px, py) at every node k >= 1 where the term is active.
-    ``seg_dv1``, ``seg_dv2`` (S,) receive the predicted change split by segment (a segment's accelerations and
-    its own time; the acceleration-time cross term goes with the acceleration's segment).
 
     The step Jacobian Fz = diag(1, 1, 1, keep) + E is sparse (E has five entries; keep = 0 on the step that
     enters a new segment, where tau' = w), and Q is assembled from that structure rather than dense products.
@@ -176,30 +176,24 @@ def backward_pass(
     w01 = w02 = w03 = w12 = w13 = w23 = w33 = 0.0
     dv1 = 0.0
     dv2 = 0.0
-    seg_dv1[:] = 0.0
-    seg_dv2[:] = 0.0
     num_zones = zone_params.shape[0]
 
-    num_segments = times.shape[0]
     saved_seg = -1
     b_v0 = b_v1 = b_v2 = b_v3 = 0.0
     b_w00 = b_w01 = b_w02 = b_w03 = b_w11 = b_w12 = b_w13 = b_w22 = b_w23 = b_w33 = 0.0
-    b_dv1 = b_dv2 = b_s1 = b_s2 = 0.0
+    b_dv1 = b_dv2 = 0.0
     k = num_steps - 1
     while k >= 0:
         node = k + 1
         seg = k // n
         switch = node % n == 0 and node < num_steps
         if seg != saved_seg:
-            # First step of segment seg (backward): keep the value function here, to redo the segment alone.
+            # First step of segment seg (going backward): keep the value function here to redo the segment.
             saved_seg = seg
             b_v0, b_v1, b_v2, b_v3 = v0, v1, v2, v3
             b_w00, b_w01, b_w02, b_w03, b_w11 = w00, w01, w02, w03, w11
             b_w12, b_w13, b_w22, b_w23, b_w33 = w12, w13, w22, w23, w33
             b_dv1, b_dv2 = dv1, dv2
-            if seg + 1 < num_segments:
-                b_s1, b_s2 = seg_dv1[seg + 1], seg_dv2[seg + 1]
-        rho = rho_seg[seg]
         for z in range(num_zones):
             shifted = zone_lam[node, z] + zone_mu * zone_g[node, z]
             if shifted > 0.0:
@@ -283,27 +277,22 @@ def backward_pass(
         if switch:
             nxt = seg + 1
             h00 = qaa + rho
-            h11 = qww + rho + rho_time
+            h11 = qww + rho + rho_time[nxt]
             ok, d0, d1, free0, free1 = box_qp2(
                 h00, qaw, h11, qa, qw, -accel_limit - a, accel_limit - a,
                 time_lo[nxt] - times[nxt], time_hi[nxt] - times[nxt],
             )
             if not ok:
-                # Which direction is not convex: the acceleration's (1) or, with it convex, the time's (2).
-                failure[0] = 1 if not h00 > 0.0 else 2
-                if not local_rho:
+                if not h00 > 0.0:
                     return False, 0.0, 0.0
-                rho_seg[seg] = max(rho_seg[seg] * 10.0, rho_min)
-                if rho_seg[seg] > rho_max:
+                # Not convex in the next segment's time: damp that time and redo this segment.
+                rho_time[nxt] = max(rho_time[nxt] * 10.0, rho_min)
+                if rho_time[nxt] > rho_max:
                     return False, 0.0, 0.0
                 v0, v1, v2, v3 = b_v0, b_v1, b_v2, b_v3
                 w00, w01, w02, w03, w11 = b_w00, b_w01, b_w02, b_w03, b_w11
                 w12, w13, w22, w23, w33 = b_w12, b_w13, b_w22, b_w23, b_w33
                 dv1, dv2 = b_dv1, b_dv2
-                seg_dv1[seg] = 0.0
-                seg_dv2[seg] = 0.0
-                if seg + 1 < num_segments:
-                    seg_dv1[seg + 1], seg_dv2[seg + 1] = b_s1, b_s2
                 k = (seg + 1) * n - 1
                 continue
             if free0 and free1:
@@ -328,22 +317,7 @@ def backward_pass(
         else:
             ok, d0, free0 = box_qp1(qaa + rho, qa, -accel_limit - a, accel_limit - a)
             if not ok:
-                failure[0] = 1
-                if not local_rho:
-                    return False, 0.0, 0.0
-                rho_seg[seg] = max(rho_seg[seg] * 10.0, rho_min)
-                if rho_seg[seg] > rho_max:
-                    return False, 0.0, 0.0
-                v0, v1, v2, v3 = b_v0, b_v1, b_v2, b_v3
-                w00, w01, w02, w03, w11 = b_w00, b_w01, b_w02, b_w03, b_w11
-                w12, w13, w22, w23, w33 = b_w12, b_w13, b_w22, b_w23, b_w33
-                dv1, dv2 = b_dv1, b_dv2
-                seg_dv1[seg] = 0.0
-                seg_dv2[seg] = 0.0
-                if seg + 1 < num_segments:
-                    seg_dv1[seg + 1], seg_dv2[seg + 1] = b_s1, b_s2
-                k = (seg + 1) * n - 1
-                continue
+                return False, 0.0, 0.0
             d1 = 0.0
             if free0:
                 inv = 1.0 / (qaa + rho)
@@ -353,11 +327,6 @@ def backward_pass(
         # V_z = Q_z + K^T (Q_uu d + Q_u) + Q_zu d ;  V_zz = Q_zz + K^T Q_uu K + K^T Q_uz + Q_zu K.
         dv1 += d0 * qa + d1 * qw
         dv2 += 0.5 * (d0 * qaa * d0 + 2.0 * d0 * qaw * d1 + d1 * qww * d1)
-        seg_dv1[seg] += d0 * qa
-        seg_dv2[seg] += 0.5 * d0 * qaa * d0 + d0 * qaw * d1
-        if switch:
-            seg_dv1[seg + 1] += d1 * qw
-            seg_dv2[seg + 1] += 0.5 * d1 * qww * d1
         r0 = qaa * d0 + qaw * d1 + qa
         r1 = qaw * d0 + qww * d1 + qw
         v0 = qz0 + k00 * r0 + k10 * r1 + qa0 * d0 + qw0 * d1
@@ -399,21 +368,16 @@ def backward_pass(
 
     # Virtual step before node 0: choose theta_0 (the start state itself is fixed).
     while True:
-        ok, d0, _ = box_qp1(w33 + rho_seg[0] + rho_time, v3, time_lo[0] - times[0], time_hi[0] - times[0])
+        ok, d0, _ = box_qp1(w33 + rho + rho_time[0], v3, time_lo[0] - times[0], time_hi[0] - times[0])
         if ok:
             break
-        failure[0] = 2
-        if not local_rho:
-            return False, 0.0, 0.0
-        rho_seg[0] = max(rho_seg[0] * 10.0, rho_min)
-        if rho_seg[0] > rho_max:
+        rho_time[0] = max(rho_time[0] * 10.0, rho_min)
+        if rho_time[0] > rho_max:
             return False, 0.0, 0.0
     k_w[0] = d0
     gain_w[0, :] = 0.0
     dv1 += d0 * v3
     dv2 += 0.5 * d0 * w33 * d0
-    seg_dv1[0] += d0 * v3
-    seg_dv2[0] += 0.5 * d0 * w33 * d0
     return True, dv1, dv2
 
 
@@ -444,14 +408,8 @@ def forward_pass(
     new_sin: np.ndarray,
     wind_x: float,
     wind_y: float,
-    seg_alpha: np.ndarray,
-    seg_cost: np.ndarray,
 ) -> float:
     """Roll out the closed-loop update with feedforward step ``alpha`` into the ``new_*`` arrays.
-
-    Segment j's feedforward terms (its accelerations, and its time, chosen where it starts) are scaled by
-    ``alpha * seg_alpha[j]`` (``seg_alpha`` (S,): the segment-wise line search); ``seg_cost`` (S,) receives
-    each segment's running cost.
 
     Returns the cost J of the new trajectory. The Euler step and the cost are those of
     :func:`solver.model.step_into` and :func:`solver.model.trajectory_cost`, fused into one pass that also
@@ -459,23 +417,21 @@ def forward_pass(
     With ``alpha = 0`` and zero gains it evaluates the current controls and times.
     """
     num_steps = controls.shape[0]
-    new_times[0] = _clamp(times[0] + alpha * seg_alpha[0] * k_w[0], time_lo[0], time_hi[0])
+    new_times[0] = _clamp(times[0] + alpha * k_w[0], time_lo[0], time_hi[0])
     new_states[0, :] = start
     energy = 0.0
-    seg_cost[:] = 0.0
     for k in range(num_steps):
         seg = k // n
-        step = alpha * seg_alpha[seg]
         d0 = new_states[k, 0] - states[k, 0]
         d1 = new_states[k, 1] - states[k, 1]
         d2 = new_states[k, 2] - states[k, 2]
         d3 = new_times[seg] - times[seg]
-        a = controls[k] + step * k_a[k] + gain_a[k, 0] * d0 + gain_a[k, 1] * d1 + gain_a[k, 2] * d2 + gain_a[k, 3] * d3
+        a = controls[k] + alpha * k_a[k] + gain_a[k, 0] * d0 + gain_a[k, 1] * d1 + gain_a[k, 2] * d2 + gain_a[k, 3] * d3
         a = _clamp(a, -accel_limit, accel_limit)
         new_controls[k] = a
         if (k + 1) % n == 0 and k + 1 < num_steps:
             nxt = seg + 1
-            w = times[nxt] + alpha * seg_alpha[nxt] * k_w[nxt]
+            w = times[nxt] + alpha * k_w[nxt]
             w += gain_w[nxt, 0] * d0 + gain_w[nxt, 1] * d1 + gain_w[nxt, 2] * d2 + gain_w[nxt, 3] * d3
             new_times[nxt] = _clamp(w, time_lo[nxt], time_hi[nxt])
         theta = new_times[seg]
@@ -488,35 +444,23 @@ def forward_pass(
         new_states[k + 1, 0] = new_states[k, 0] + h * (speed * cs + wind_x)
         new_states[k + 1, 1] = new_states[k, 1] + h * (speed * sn + wind_y)
         new_states[k + 1, 2] = psi + h * a / speed
-        running = (0.5 * control_weight * a * a + time_weight) * theta / n
-        energy += running
-        seg_cost[seg] += running
-    terminal = terminal_cost(new_states[num_steps], target, terminal_weight)
-    seg_cost[seg_cost.shape[0] - 1] += terminal
-    return energy + terminal
+        energy += (0.5 * control_weight * a * a + time_weight) * theta / n
+    return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
 
 
 @njit(**NUMBA_OPTIONS)
 def _merit(
     states: np.ndarray, cost: float, waypoints: np.ndarray, n: int, lam: np.ndarray, mu: np.ndarray,
     zone_params: np.ndarray, zone_offsets: np.ndarray, zone_vertices: np.ndarray, zone_lam: np.ndarray,
-    zone_mu: float, zone_ref: np.ndarray, zone_g: np.ndarray, seg_cost: np.ndarray, seg_merit: np.ndarray,
+    zone_mu: float, zone_ref: np.ndarray, zone_g: np.ndarray,
 ) -> tuple[float, float]:
     """(augmented Lagrangian incl. the zones' PHR terms, max zone violation in m) of ``states``; fills
-    ``zone_g`` (see :func:`solver.zone_kernels.evaluate_zones_into`) and ``seg_merit`` (S,): each segment's
-    share (its running cost ``seg_cost`` as the forward pass split it, its end waypoint's term, its nodes'
-    zone terms)."""
+    ``zone_g`` (see :func:`solver.zone_kernels.evaluate_zones`)."""
     merit = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
-    seg_merit[:] = seg_cost
-    for j in range(waypoints.shape[0]):
-        node = (j + 1) * n
-        cx = states[node, 0] - waypoints[j, 0]
-        cy = states[node, 1] - waypoints[j, 1]
-        seg_merit[j] += lam[j, 0] * cx + lam[j, 1] * cy + 0.5 * mu[j] * (cx * cx + cy * cy)
     if zone_params.shape[0] == 0:
         return merit, 0.0
-    phr, worst = evaluate_zones_into(states, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu,
-                                     zone_ref, zone_g, n, seg_merit)
+    phr, worst = evaluate_zones(states, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_ref,
+                                zone_g)
     return merit + phr, worst
 
 
@@ -557,7 +501,7 @@ def run(
     zone_ref: np.ndarray,
     zone_g: np.ndarray,
     hist_zone_viol: np.ndarray,
-    rho_seg: np.ndarray,
+    rho_time: np.ndarray,
 ) -> int:
     """Iterate C-PDDP until convergence, failure, or ``ints[I_ITER] == iteration_stop``; returns a status.
 
@@ -565,7 +509,9 @@ def run(
     (S-1, 2), penalties ``mu`` (S-1,) and the waypoint errors at the last multiplier update ``prev_err``
     (S-1,), ``scalars`` (rho, merit, cost, violation, alpha, zone violation, zone penalty, zone violation at
     the last multiplier update) and ``ints`` (iteration, status, needs_rollout). ``options`` = (max_iter, tol,
-    constraint_tol, mu_growth, mu_max, rho_min, rho_max). History rows are written at each iteration's index.
+    constraint_tol, mu_growth, mu_max, rho_min, rho_max, rho_growth). History rows are written at each
+    iteration's index. ``rho_time`` (S,): the segment times' own regularization (see :func:`backward_pass`),
+    divided by 3 with ``rho`` after each accepted step.
     Wind ``wind_x``, ``wind_y`` in m/s. Zones (:mod:`solver.zone_kernels`): packed ``zone_params``,
     ``zone_offsets``, ``zone_vertices``; multipliers ``zone_lam`` (K+1, Z), evaluation references
     ``zone_ref`` (K+1, Z, 3) (g = inf before the first call) and constraint values ``zone_g`` (K+1, Z).
@@ -578,11 +524,7 @@ def run(
     mu_max = options[4]
     rho_min = options[5]
     rho_max = options[6]
-    segment_search = options[7] > 0.0 if options.shape[0] > 7 else False
-    local_rho = options[8] > 0.0 if options.shape[0] > 8 else False
-    time_regularization = options[9] > 0.0 if options.shape[0] > 9 else False
-    failure = np.zeros(1, dtype=np.int64)
-    rho_time = scalars[S_RHO_TIME]
+    rho_growth = options[7] if options.shape[0] > 7 else 10.0
     num_steps = controls.shape[0]
     num_segments = times.shape[0]
     num_wp = waypoints.shape[0]
@@ -600,13 +542,6 @@ def run(
     new_cos = np.empty(num_steps)
     new_sin = np.empty(num_steps)
     new_zone_g = np.empty_like(zone_g)
-    seg_alpha = np.ones(num_segments)
-    seg_cost = np.zeros(num_segments)
-    new_seg_cost = np.zeros(num_segments)
-    seg_merit = np.zeros(num_segments)
-    new_seg_merit = np.zeros(num_segments)
-    seg_dv1 = np.zeros(num_segments)
-    seg_dv2 = np.zeros(num_segments)
 
     # Evaluate the current iterate (zero gains, alpha = 0): states, cost and the trig cache. On the first
     # call ``states`` may hold anything; the deviations it feeds are multiplied by zero gains, so clear it.
@@ -615,14 +550,14 @@ def run(
     cost = forward_pass(
         0.0, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
         control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi,
-        sin_psi, wind_x, wind_y, seg_alpha, seg_cost,
+        sin_psi, wind_x, wind_y,
     )
     states[:, :] = new_states
     controls[:] = new_controls
     times[:] = new_times
     zone_mu = scalars[S_ZMU]
     merit_now, zviol_now = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
-                                  zone_lam, zone_mu, zone_ref, zone_g, seg_cost, seg_merit)
+                                  zone_lam, zone_mu, zone_ref, zone_g)
     if ints[I_NEEDS_ROLLOUT] == 1:
         scalars[S_COST] = cost
         scalars[S_MERIT] = merit_now
@@ -633,6 +568,7 @@ def run(
             ints[I_STATUS] = NON_FINITE
             return NON_FINITE
 
+    rho = scalars[S_RHO]
     merit = scalars[S_MERIT]
     cost = scalars[S_COST]
     viol = scalars[S_VIOL]
@@ -651,21 +587,14 @@ def run(
         while True:
             ok, dv1, dv2 = backward_pass(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
-                control_weight, time_weight, waypoints, lam, mu, rho_seg, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
-                wind_x, wind_y, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_g,
-                seg_dv1, seg_dv2, rho_min, rho_max, local_rho, rho_time, failure,
+                control_weight, time_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
+                wind_x, wind_y, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_g, rho_time,
+                rho_min, rho_max,
             )
-            if ok or local_rho:
+            if ok:
                 break
-            if time_regularization and failure[0] == 2:
-                # Only a segment time's direction is not convex: damp the time steps, not the accelerations.
-                rho_time = max(rho_time * 10.0, rho_min)
-                if rho_time > rho_max:
-                    break
-                continue
-            for j in range(num_segments):
-                rho_seg[j] = max(rho_seg[j] * 10.0, rho_min)
-            if rho_seg.max() > rho_max:
+            rho = max(rho * rho_growth, rho_min)
+            if rho > rho_max:
                 break
         if not ok:
             status = REGULARIZATION_FAILED
@@ -704,46 +633,26 @@ def run(
                     zone_mu = min(zone_mu * mu_growth, mu_max)
                 zprev = zviol
             merit, zviol = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
-                                  zone_lam, zone_mu, zone_ref, zone_g, seg_cost, seg_merit)
+                                  zone_lam, zone_mu, zone_ref, zone_g)
         else:
             accepted = False
             alpha = 1.0
             new_zviol = 0.0
-            seg_alpha[:] = 1.0
-            for trial in range(30):
+            for _ in range(20):
                 new_cost = forward_pass(
                     alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target,
                     terminal_weight, control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls,
-                    new_times, new_cos, new_sin, wind_x, wind_y, seg_alpha, new_seg_cost,
+                    new_times, new_cos, new_sin, wind_x, wind_y,
                 )
                 new_merit, new_zviol = _merit(
                     new_states, new_cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices, zone_lam,
-                    zone_mu, zone_ref, new_zone_g, new_seg_cost, new_seg_merit,
+                    zone_mu, zone_ref, new_zone_g,
                 )
-                if segment_search:
-                    expected = 0.0
-                    for j in range(num_segments):
-                        step = alpha * seg_alpha[j]
-                        expected += step * seg_dv1[j] + step * step * seg_dv2[j]
-                else:
-                    expected = alpha * dv1 + alpha * alpha * dv2
+                expected = alpha * dv1 + alpha * alpha * dv2
                 if math.isfinite(new_merit) and expected < 0.0 and (new_merit - merit) / expected > 1e-4:
                     accepted = True
                     break
-                # Segment-wise backtracking: halve the step only where a segment's own share of the merit
-                # fails the sufficient-decrease test (one hard turn must not hold back the whole mission);
-                # the whole step when the trial is not finite or no segment is to blame.
-                shrunk = False
-                if segment_search and math.isfinite(new_merit) and trial < 20:
-                    for j in range(num_segments):
-                        step = alpha * seg_alpha[j]
-                        share = step * seg_dv1[j] + step * step * seg_dv2[j]
-                        change = new_seg_merit[j] - seg_merit[j]
-                        if change - 1e-4 * share > 1e-12 * (1.0 + abs(seg_merit[j])):
-                            seg_alpha[j] *= 0.5
-                            shrunk = True
-                if not shrunk:
-                    alpha *= 0.5
+                alpha *= 0.5
             if accepted:
                 states[:, :] = new_states
                 controls[:] = new_controls
@@ -752,30 +661,17 @@ def run(
                 sin_psi[:] = new_sin
                 if num_zones > 0:
                     zone_g[:, :] = new_zone_g
-                seg_cost[:] = new_seg_cost
-                seg_merit[:] = new_seg_merit
-                alpha *= seg_alpha.mean()
                 merit = new_merit
                 cost = new_cost
                 viol = constraint_violation(states, waypoints, n)
                 zviol = new_zviol
+                rho = rho / 3.0 if rho / 3.0 >= rho_min else 0.0
                 for j in range(num_segments):
-                    rho_seg[j] = rho_seg[j] / 3.0 if rho_seg[j] / 3.0 >= rho_min else 0.0
-                rho_time = rho_time / 3.0 if rho_time / 3.0 >= rho_min else 0.0
+                    rho_time[j] = rho_time[j] / 3.0 if rho_time[j] / 3.0 >= rho_min else 0.0
             else:
                 alpha = 0.0
-                # Raise the damping where the line search found the step bad (everywhere when it could not
-                # tell, or with one global rho).
-                blamed = False
-                if segment_search:
-                    for j in range(num_segments):
-                        if seg_alpha[j] < 1.0:
-                            rho_seg[j] = max(rho_seg[j] * 10.0, rho_min)
-                            blamed = True
-                if not blamed:
-                    for j in range(num_segments):
-                        rho_seg[j] = max(rho_seg[j] * 10.0, rho_min)
-                if rho_seg.max() > rho_max:
+                rho = max(rho * rho_growth, rho_min)
+                if rho > rho_max:
                     status = LINE_SEARCH_FAILED
                     break
         hist_cost[it] = cost
@@ -786,8 +682,7 @@ def run(
         hist_mu[it] = mu.max() if num_wp > 0 else zone_mu if num_zones > 0 else 0.0
         it += 1
 
-    scalars[S_RHO] = rho_seg.max()
-    scalars[S_RHO_TIME] = rho_time
+    scalars[S_RHO] = rho
     scalars[S_MERIT] = merit
     scalars[S_COST] = cost
     scalars[S_VIOL] = viol

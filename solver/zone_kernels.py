@@ -120,7 +120,7 @@ def zone_constraint(params: np.ndarray, offsets: np.ndarray, vertices: np.ndarra
 
 
 @njit(**NUMBA_OPTIONS)
-def evaluate_zones_into(
+def evaluate_zones(
     states: np.ndarray,
     params: np.ndarray,
     offsets: np.ndarray,
@@ -129,16 +129,13 @@ def evaluate_zones_into(
     mu: float,
     ref: np.ndarray,
     g_out: np.ndarray,
-    n: int,
-    seg_out: np.ndarray,
 ) -> tuple[float, float]:
     """The zones' PHR sum and the largest violation max(0, g) (m) over nodes 1..K of ``states`` (K+1, 3).
 
     ``lam`` (K+1, Z) are the multipliers, ``mu`` the penalty. ``g_out`` (K+1, Z) receives g at each node
     and zone, or, where the term is provably inactive, an upper bound on it that is <= -lambda/mu.
     ``ref`` (K+1, Z, 3) holds (x, y, g) of each node-zone's last exact evaluation (g = inf: none yet) and is
-    updated where an exact evaluation is made. With ``n`` > 0 each node's term is also added to
-    ``seg_out[(node - 1) // n]`` (its segment; ``seg_out`` (S,) is not cleared here).
+    updated where an exact evaluation is made.
     """
     num_zones = params.shape[0]
     total = 0.0
@@ -153,8 +150,6 @@ def evaluate_zones_into(
             if lz + mu * bound <= 0.0:
                 g_out[node, z] = bound
                 total -= lz * lz / (2.0 * mu)
-                if n > 0:
-                    seg_out[(node - 1) // n] -= lz * lz / (2.0 * mu)
                 continue
             g = zone_constraint(params, offsets, vertices, z, px, py)[0]
             ref[node, z, 0] = px
@@ -164,27 +159,11 @@ def evaluate_zones_into(
             if g > worst:
                 worst = g
             shifted = lz + mu * g
-            term = (shifted * shifted - lz * lz) / (2.0 * mu) if shifted > 0.0 else -lz * lz / (2.0 * mu)
-            total += term
-            if n > 0:
-                seg_out[(node - 1) // n] += term
+            if shifted > 0.0:
+                total += (shifted * shifted - lz * lz) / (2.0 * mu)
+            else:
+                total -= lz * lz / (2.0 * mu)
     return total, worst
-
-
-@njit(**NUMBA_OPTIONS)
-def evaluate_zones(
-    states: np.ndarray,
-    params: np.ndarray,
-    offsets: np.ndarray,
-    vertices: np.ndarray,
-    lam: np.ndarray,
-    mu: float,
-    ref: np.ndarray,
-    g_out: np.ndarray,
-) -> tuple[float, float]:
-    """The zones' PHR sum and the largest violation max(0, g) (m) over nodes 1..K of ``states`` (K+1, 3);
-    see :func:`evaluate_zones_into` (the same without the per-segment split)."""
-    return evaluate_zones_into(states, params, offsets, vertices, lam, mu, ref, g_out, 0, np.zeros(0))
 
 
 @njit(**NUMBA_OPTIONS)

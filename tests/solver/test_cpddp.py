@@ -123,9 +123,9 @@ def kernel_backward(problem, states, controls, times, lam, mu, rho, zone_lam=Non
     ok, dv1, dv2 = cpddp.backward_pass(
         states, controls, times, n, problem.speed_m_s, problem.accel_limit_m_s2, bounds[:, 0].copy(),
         bounds[:, 1].copy(), problem.target_array, problem.terminal_weight, problem.control_weight,
-        problem.time_weight, problem.waypoint_array, lam, mu, np.full(s, float(rho)), np.cos(states[:-1, 2]),
-        np.sin(states[:-1, 2]), *gains, problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_mu,
-        _zone_values(problem, states), np.zeros(s), np.zeros(s), 1e-9, 1e10, False, 0.0, np.zeros(1, dtype=np.int64))
+        problem.time_weight, problem.waypoint_array, lam, mu, rho, np.cos(states[:-1, 2]), np.sin(states[:-1, 2]),
+        *gains, problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_mu,
+        _zone_values(problem, states), np.zeros(s), 1e-9, 1e10)
     return ok, dv1, dv2, gains
 
 
