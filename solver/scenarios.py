@@ -114,15 +114,17 @@ def random_problem(
 
 def random_turning_problem(
     rng, max_waypoints: int = 7, *, time_weight: float = 50.0, wind_m_s: Optional[tuple[float, float]] = None,
+    num_waypoints: Optional[int] = None,
 ) -> WaypointProblem:
     """A seeded random problem with harsh geometry, for robustness tests and benchmarks.
 
     1 to ``max_waypoints`` waypoints; legs 40-400 m that turn by up to 170 degrees, so that waypoints often lie
     behind the vehicle or inside its 30 m turn circle; a random start course; bounds from the straight-line
     time to that plus a full turn plus 2 s (as the ground station sets them, :func:`segment_time_window`, with
-    the ground speed along the chord in ``wind_m_s``); 60 steps per segment.
+    the ground speed along the chord in ``wind_m_s``); 60 steps per segment. ``num_waypoints`` fixes the count
+    (no draw for it; the scaling family).
     """
-    count = int(rng.integers(1, max_waypoints + 1))
+    count = int(rng.integers(1, max_waypoints + 1)) if num_waypoints is None else int(num_waypoints)
     points = [(0.0, 0.0)]
     heading = rng.uniform(-math.pi, math.pi)
     for _ in range(count + 1):

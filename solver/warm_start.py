@@ -142,8 +142,8 @@ def push_into_zones(
 
 @njit(**NUMBA_OPTIONS)
 def _project(path: np.ndarray, arc: np.ndarray, progress: int, last: int, window: float, x: float, y: float):
-    """Nearest path sample to (x, y) searching forward from ``progress`` over ``window`` metres of arc; returns
-    (index, arc length of the projection onto the adjacent path pieces)."""
+    """Nearest path sample to (x, y) searching forward from ``progress`` over ``window`` metres of arc, up to
+    index ``last``; returns (index, arc length of the projection onto the adjacent path pieces)."""
     best = (path[progress, 0] - x) ** 2 + (path[progress, 1] - y) ** 2
     index = progress
     i = progress + 1
@@ -222,6 +222,46 @@ def _ground_time(path: np.ndarray, lo: int, hi: int, speed: float, wind_x: float
 
 
 @njit(**NUMBA_OPTIONS)
+def _fly_segment(
+    x: float, y: float, psi: float, progress: int, aim: int, path: np.ndarray, arc: np.ndarray, limit: int,
+    last: int, knot: int, n: int, theta: float, speed: float, wind_x: float, wind_y: float, lookahead: float,
+    accel_limit: float, trial: np.ndarray,
+):
+    """Fly n pursuit steps of dt = theta / n from (x, y, psi); the controls go to ``trial`` (n,). Returns the
+    end state, progress and aim indices, the end's arc position, and the node (1..n) nearest the knot."""
+    h = theta / n
+    window = 2.0 * lookahead + 2.0 * h * (speed + math.hypot(wind_x, wind_y))
+    kx = path[knot, 0]
+    ky = path[knot, 1]
+    nearest = n
+    nearest_d = np.inf
+    for k in range(n):
+        progress, _ = _project(path, arc, progress, limit, window, x, y)
+        aim = max(aim, progress)
+        while aim < last and (path[aim, 0] - x) ** 2 + (path[aim, 1] - y) ** 2 < lookahead * lookahead:
+            aim += 1
+        ax = path[aim, 0]
+        ay = path[aim, 1]
+        if (path[progress, 0] - x) ** 2 + (path[progress, 1] - y) ** 2 > 4.0 * lookahead * lookahead:
+            # Far off the path (a loop the vehicle could not close in time): head for the knot itself.
+            ax = kx
+            ay = ky
+        a = _pursuit_command(x, y, psi, ax, ay, speed, wind_x, wind_y, lookahead, accel_limit)
+        trial[k] = a
+        cs = math.cos(psi)
+        sn = math.sin(psi)
+        x = x + h * (speed * cs + wind_x)
+        y = y + h * (speed * sn + wind_y)
+        psi = psi + h * a / speed
+        d = (x - kx) ** 2 + (y - ky) ** 2
+        if d < nearest_d:
+            nearest_d = d
+            nearest = k + 1
+    progress, s_end = _project(path, arc, progress, limit, window, x, y)
+    return x, y, psi, progress, aim, s_end, nearest
+
+
+@njit(**NUMBA_OPTIONS)
 def follow_path_closed_loop(
     start: np.ndarray,
     path: np.ndarray,
@@ -236,7 +276,12 @@ def follow_path_closed_loop(
     wind_y: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pursuit of ``path`` (M, 2) on the solver's Euler model; segment j ends at path index
-    ``segment_ends[j]``. Returns (controls (S*n,), segment_times (S,))."""
+    ``segment_ends[j]``. Returns (controls (S*n,), segment_times (S,)).
+
+    Segment j's time: the path's ground time to its knot, corrected by secant steps on the arc position
+    reached after n steps; where that still ends more than a turn radius from the knot, the time of closest
+    approach when flying the segment's longest time is tried too, and the nearer end is kept.
+    """
     num_segments = segment_ends.shape[0]
     controls = np.empty(num_segments * n)
     times = np.empty(num_segments)
@@ -251,43 +296,34 @@ def follow_path_closed_loop(
     progress = 0
     aim = 0
     s_now = 0.0
+    radius = speed * speed / accel_limit
     for j in range(num_segments):
         knot = segment_ends[j]
         s_knot = arc[knot]
         lo = time_lo[j]
         hi = time_hi[j]
+        # Each segment is pursued from its own start knot on (a vehicle that could not reach the last knot, say
+        # a waypoint inside its turn circle, does not drag the rest of the mission behind it), and the
+        # progress search never runs past the segment's end knot by more than L1 (a path that crosses itself
+        # must not pull the vehicle ahead to a later pass).
+        if j > 0 and progress < segment_ends[j - 1]:
+            progress = segment_ends[j - 1]
+            s_now = arc[progress]
+        aim = max(aim, progress)
+        limit = knot
+        while limit < last and arc[limit] - s_knot < lookahead:
+            limit += 1
         theta = _ground_time(path, progress, knot, speed, wind_x, wind_y)
         if s_now > arc[progress]:
             theta -= (s_now - arc[progress]) / speed
         theta = min(max(theta, lo), hi)
-        best_x = best_y = best_psi = 0.0
-        best_progress = best_aim = 0
-        best_s = 0.0
         prev_theta = -1.0
         prev_s = 0.0
+        best = (x, y, psi, progress, aim, s_now, n)
         for attempt in range(SECANT_STEPS + 1):
-            h = theta / n
-            window = 2.0 * lookahead + 2.0 * h * (speed + math.hypot(wind_x, wind_y))
-            tx = x
-            ty = y
-            tpsi = psi
-            tprog = progress
-            taim = aim
-            for k in range(n):
-                tprog, _ = _project(path, arc, tprog, last, window, tx, ty)
-                taim = max(taim, tprog)
-                while taim < last and (path[taim, 0] - tx) ** 2 + (path[taim, 1] - ty) ** 2 < lookahead * lookahead:
-                    taim += 1
-                a = _pursuit_command(tx, ty, tpsi, path[taim, 0], path[taim, 1], speed, wind_x, wind_y, lookahead,
-                                     accel_limit)
-                trial[k] = a
-                cs = math.cos(tpsi)
-                sn = math.sin(tpsi)
-                tx = tx + h * (speed * cs + wind_x)
-                ty = ty + h * (speed * sn + wind_y)
-                tpsi = tpsi + h * a / speed
-            tprog, s_end = _project(path, arc, tprog, last, window, tx, ty)
-            best_x, best_y, best_psi, best_progress, best_aim, best_s = tx, ty, tpsi, tprog, taim, s_end
+            best = _fly_segment(x, y, psi, progress, aim, path, arc, limit, last, knot, n, theta, speed, wind_x,
+                                wind_y, lookahead, accel_limit, trial)
+            s_end = best[5]
             for k in range(n):
                 controls[j * n + k] = trial[k]
             times[j] = theta
@@ -305,7 +341,25 @@ def follow_path_closed_loop(
             if abs(new_theta - theta) < 1e-6:
                 break
             theta = new_theta
-        x, y, psi, progress, aim, s_now = best_x, best_y, best_psi, best_progress, best_aim, best_s
+        miss = math.hypot(best[0] - path[knot, 0], best[1] - path[knot, 1])
+        if j < num_segments - 1 and miss > radius:
+            # Fly the longest time, then stop at the closest approach (re-flown at that step, twice).
+            candidate_theta = hi
+            for _ in range(3):
+                other = _fly_segment(x, y, psi, progress, aim, path, arc, limit, last, knot, n, candidate_theta,
+                                     speed, wind_x, wind_y, lookahead, accel_limit, trial)
+                if other[6] >= n:
+                    break
+                candidate_theta = max(candidate_theta * other[6] / n, lo)
+            other = _fly_segment(x, y, psi, progress, aim, path, arc, limit, last, knot, n, candidate_theta,
+                                 speed, wind_x, wind_y, lookahead, accel_limit, trial)
+            other_miss = math.hypot(other[0] - path[knot, 0], other[1] - path[knot, 1])
+            if other_miss < miss:
+                best = other
+                for k in range(n):
+                    controls[j * n + k] = trial[k]
+                times[j] = candidate_theta
+        x, y, psi, progress, aim, s_now = best[0], best[1], best[2], best[3], best[4], best[5]
     return controls, times
 
 
