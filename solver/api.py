@@ -225,6 +225,11 @@ def solve(
       :class:`solver.paper_cpddp.PaperOptions`;
     * ``"ipopt"`` (CasADi + IPOPT reference; needs the ``reference`` extra): :class:`IpoptOptions`.
 
+    Every method flies the problem's steady wind (``WaypointProblem.wind_m_s``). Fence zones
+    (``WaypointProblem.zones``) are honoured by ``"cpddp"`` and ``"ipopt"``; the paper's methods refuse a
+    problem with zones (SolverInputError). A fenced problem that cannot be satisfied ends with
+    ``converged=False`` and a status saying that the zone constraints could not be satisfied.
+
     ``callback`` receives an IterationRecord per iteration (DDP methods). Numerical failure never raises:
     the Solution has ``converged=False`` and a ``status`` saying why. Bad arguments (an unknown method or
     option, an option out of range, ``initial_controls`` of the wrong shape) raise SolverInputError, a

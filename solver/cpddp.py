@@ -25,6 +25,16 @@ definite or the line search fails and falls by 3 after each accepted step; each 
 own rho, raised alone where only that time's direction is not convex, so that one hard turn of a long
 mission does not damp every other step (:func:`backward_pass`).
 
+Steady wind enters the step (ground velocity = air velocity + wind; psi is the air heading) and so only the
+theta column of its Jacobian. Fence zones are inequalities g_z(p_k) <= 0 at every node k >= 1
+(:mod:`solver.zone_kernels`), in the same augmented Lagrangian in PHR form: the cost-to-go receives
+(max(0, lambda + mu g)^2 - lambda^2) / (2 mu) per node and zone (its gradient and Hessian on px, py in the
+backward pass, its value in the merit), lambda <- max(0, lambda + mu g) at each multiplier update, and one
+zone penalty mu grows tenfold while the largest violation does not shrink fourfold. Nodes whose term is
+provably inactive (g is 1-Lipschitz) are not evaluated, so a fence costs O(K) plus the nodes near it.
+Convergence needs both the waypoint errors and the largest zone violation within the constraint tolerance;
+a fence still violated at the largest penalty ends the run with ZONE_INFEASIBLE.
+
 The kernel is re-entrant: all iteration state lives in caller-owned arrays, so the driver can run it in
 chunks (to report progress through a callback) or in one call.
 """

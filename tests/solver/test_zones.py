@@ -322,3 +322,35 @@ def test_random_fenced_problems_reach_the_ipopt_optimum(seed):
     assert ref.converged and ref.zone_violation_m < 1e-6
     assert abs(sol.cost - ref.cost) <= 1e-4 * ref.cost
     np.testing.assert_allclose(sol.segment_times, ref.segment_times, atol=0.02)
+
+
+def test_the_guess_path_keeps_inside_the_fence_and_clear_of_exclusions():
+    """The spline bulges at the survey's hairpins; its samples are pushed back to the clearance inside."""
+    from solver.warm_start import DEFAULT_CLEARANCE_M, guess_path, spline_path
+
+    p = survey_problem()
+    fence = p.zones[0]
+    raw = spline_path(p)
+    assert max(constraint_value(fence, q) for q in raw) > 0.0  # the plain spline leaves the 10 m margin
+    path, ends = guess_path(p)
+    assert max(constraint_value(fence, q) for q in path) <= -DEFAULT_CLEARANCE_M + 0.5
+    np.testing.assert_allclose(path[ends], p.segment_endpoints[1:], atol=1e-9)  # knots stay where they are
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_the_warm_start_detours_around_a_no_fly_polygon_on_either_side(flip):
+    square = PolygonZone([[350.0, -60.0], [450.0, -60.0], [450.0, 40.0], [350.0, 40.0]], inclusion=False,
+                         margin_m=10.0)
+    p = WaypointProblem(**BASE, zones=(square,))
+    from solver.warm_start import detour_knots
+
+    knots, ends = detour_knots(p, flip=flip)
+    assert len(knots) > 2 and ends.tolist() == [len(knots) - 1]
+    inner = knots[1:-1]
+    # Shorter side first: the square reaches 40 m north but 60 m south of the leg, so north it goes.
+    assert np.all(inner[:, 1] > 40.0) if not flip else np.all(inner[:, 1] < -60.0)
+    warm = geometric_warm_start(p, flip=flip)
+    flown = rollout(p.start_array, warm.controls, warm.segment_times, p.nodes_per_segment, p.speed_m_s)
+    assert max(constraint_value(square, q) for q in flown[:, :2]) < 0.0  # the guess respects the zone
+    sol = solve(p)
+    assert sol.converged and sol.zone_violation_m <= 1e-3
