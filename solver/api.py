@@ -32,10 +32,15 @@ class CpddpOptions:
         penalty_growth: factor on mu where the waypoint error did not shrink fourfold.
         max_penalty: cap on mu.
         globalize: also start from the geometric warm start and keep the better of the two solutions.
-        regularization_growth: factor on the Levenberg-Marquardt rho where a control Hessian is not positive
-            definite or the line search fails (it falls by 3 after an accepted step). 3 (rather than the
-            classic 10) keeps long missions, where some hard turn needs damping in most iterations, from
-            being damped tenfold too hard everywhere.
+        long_mission_segments: from this many segments on, a mission is solved in long-mission mode: each
+            segment time has its own regularization, raised alone where the value is not convex in that time,
+            and the global Levenberg-Marquardt rho grows 3x (not 10x) on a failure. On a long mission some hard
+            turn needs damping in most iterations, and one global rho raised tenfold damped all the thousands of
+            other steps too (hairpins, 3000 waypoints: 331 -> 74 iterations). Short missions keep the classic
+            global rho: from poor starts (the paper's white-noise controls) local time damping lets the
+            accelerations run into looping local minima (41 % instead of 100 % reach the optimum).
+        regularization_growth: factor on rho where a control Hessian is not positive definite or the line
+            search fails (it falls by 3 after an accepted step); None: 10, or 3 in long-mission mode.
     """
 
     max_iterations: int = 500
@@ -45,15 +50,17 @@ class CpddpOptions:
     penalty_growth: float = 10.0
     max_penalty: float = 1e9
     globalize: bool = True
-    regularization_growth: float = 3.0
+    long_mission_segments: int = 20
+    regularization_growth: Optional[float] = None
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
+        check_positive_int(self, "long_mission_segments")
         for name in ("tolerance", "constraint_tolerance_m", "initial_penalty"):
             check_positive(self, name)
         if not self.penalty_growth > 1.0:
             raise SolverInputError(f"penalty_growth must be greater than 1, got {self.penalty_growth!r}")
-        if not self.regularization_growth > 1.0:
+        if self.regularization_growth is not None and not self.regularization_growth > 1.0:
             raise SolverInputError(f"regularization_growth must be greater than 1, got {self.regularization_growth!r}")
         if not self.max_penalty >= self.initial_penalty:
             raise SolverInputError(f"max_penalty {self.max_penalty!r} is below initial_penalty {self.initial_penalty!r}")
@@ -98,9 +105,11 @@ def _cpddp_attempt(
     zone_g = np.zeros((problem.num_steps + 1, num_zones))
     ints = np.zeros(cpddp.NUM_INTS, dtype=np.int64)
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
+    long_mission = num_segments >= opts.long_mission_segments
+    growth = opts.regularization_growth or (3.0 if long_mission else 10.0)
     options = np.array(
         [opts.max_iterations, opts.tolerance, opts.constraint_tolerance_m, opts.penalty_growth,
-         opts.max_penalty, 1e-9, 1e10, opts.regularization_growth],
+         opts.max_penalty, 1e-9, 1e10, growth, float(long_mission)],
         dtype=float,
     )
     rows = opts.max_iterations + 1

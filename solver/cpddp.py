@@ -20,10 +20,10 @@ lambda_j <- lambda_j + mu_j c_j, and mu_j grows tenfold where |c_j| did not shri
 segment times are boxes handled exactly by 1-D/2-D box QPs in the backward pass, with the feedback gains of
 clamped coordinates set to zero. Steps are accepted by a backtracking line search on the augmented
 Lagrangian against the model's predicted decrease; Levenberg-Marquardt regularization on Q_uu adapts
-(Tassa, Erez and Todorov 2012): rho grows by ``rho_growth`` (3) where a control Hessian is not positive
-definite or the line search fails and falls by 3 after each accepted step; each segment time also has its
-own rho, raised alone where only that time's direction is not convex, so that one hard turn of a long
-mission does not damp every other step (:func:`backward_pass`).
+(Tassa, Erez and Todorov 2012): rho grows by ``rho_growth`` where a control Hessian is not positive
+definite or the line search fails and falls by 3 after each accepted step. On long missions (the driver's
+choice) each segment time also has its own rho, raised alone where only that time's direction is not
+convex, so that one hard turn does not damp every other step of the mission (:func:`backward_pass`).
 
 Steady wind enters the step (ground velocity = air velocity + wind; psi is the air heading) and so only the
 theta column of its Jacobian. Fence zones are inequalities g_z(p_k) <= 0 at every node k >= 1
@@ -159,7 +159,8 @@ def backward_pass(
     ten (to at least ``rho_min``) and only its segment is redone, from the value function saved at the
     segment's end; likewise for theta_0 at the virtual step. A long mission's time nonconvexity thus damps its
     own time, not every step of the mission (which the global ``rho`` would); ok is False when a rho_time
-    would pass ``rho_max``. ``rho_time`` is updated in place.
+    would pass ``rho_max`` (with ``rho_max`` <= ``rho_min`` there is no separate time regularization: such a
+    step fails as an acceleration's does). ``rho_time`` is updated in place.
     ``cos_psi``, ``sin_psi`` (K,) are cos/sin of each node's course, as the forward pass leaves them.
 
     The wind (``wind_x``, ``wind_y``, m/s) enters the theta column of the step Jacobian only. Fence zones
@@ -293,7 +294,7 @@ def backward_pass(
                 time_lo[nxt] - times[nxt], time_hi[nxt] - times[nxt],
             )
             if not ok:
-                if not h00 > 0.0:
+                if not h00 > 0.0 or not rho_max > rho_min:
                     return False, 0.0, 0.0
                 # Not convex in the next segment's time: damp that time and redo this segment.
                 rho_time[nxt] = max(rho_time[nxt] * 10.0, rho_min)
@@ -381,6 +382,8 @@ def backward_pass(
         ok, d0, _ = box_qp1(w33 + rho + rho_time[0], v3, time_lo[0] - times[0], time_hi[0] - times[0])
         if ok:
             break
+        if not rho_max > rho_min:
+            return False, 0.0, 0.0
         rho_time[0] = max(rho_time[0] * 10.0, rho_min)
         if rho_time[0] > rho_max:
             return False, 0.0, 0.0
@@ -519,7 +522,8 @@ def run(
     (S-1, 2), penalties ``mu`` (S-1,) and the waypoint errors at the last multiplier update ``prev_err``
     (S-1,), ``scalars`` (rho, merit, cost, violation, alpha, zone violation, zone penalty, zone violation at
     the last multiplier update) and ``ints`` (iteration, status, needs_rollout). ``options`` = (max_iter, tol,
-    constraint_tol, mu_growth, mu_max, rho_min, rho_max, rho_growth). History rows are written at each
+    constraint_tol, mu_growth, mu_max, rho_min, rho_max, rho_growth, time_rho): time_rho > 0 gives the segment
+    times their own regularization (else a time's nonconvexity raises the global rho). History rows are written at each
     iteration's index. ``rho_time`` (S,): the segment times' own regularization (see :func:`backward_pass`),
     divided by 3 with ``rho`` after each accepted step.
     Wind ``wind_x``, ``wind_y`` in m/s. Zones (:mod:`solver.zone_kernels`): packed ``zone_params``,
@@ -535,6 +539,8 @@ def run(
     rho_min = options[5]
     rho_max = options[6]
     rho_growth = options[7] if options.shape[0] > 7 else 10.0
+    time_rho = options[8] > 0.0 if options.shape[0] > 8 else False
+    time_rho_max = rho_max if time_rho else rho_min  # rho_max <= rho_min: no separate time regularization
     num_steps = controls.shape[0]
     num_segments = times.shape[0]
     num_wp = waypoints.shape[0]
@@ -599,7 +605,7 @@ def run(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
                 control_weight, time_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
                 wind_x, wind_y, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_g, rho_time,
-                rho_min, rho_max,
+                rho_min, time_rho_max,
             )
             if ok:
                 break
