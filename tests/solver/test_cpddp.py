@@ -274,3 +274,20 @@ def test_bad_initial_controls_are_refused():
         solve(p, initial_controls=np.zeros(5))
     with pytest.raises(ValueError, match="method must be one of"):
         solve(p, method="newton")
+
+
+def test_white_noise_starts_reach_the_optimum_locally():
+    """The paper's Monte Carlo (section 4.4) in small: uniform random controls, the local solve alone. Guards the
+    short-mission regularization (local time damping here sent a majority of such starts into loops)."""
+    p = scenario2()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        sol = solve(p, initial_controls=rng.uniform(-30.0, 30.0, p.num_steps), globalize=False)
+        assert sol.converged, sol.status
+        assert sol.cost == pytest.approx(511.78, abs=0.01)
+
+
+@pytest.mark.parametrize("option, value", [("regularization_growth", 1.0), ("long_mission_segments", 0)])
+def test_bad_regularization_options_are_refused(option, value):
+    with pytest.raises(ValueError, match=option):
+        solve(scenario2(), **{option: value})
