@@ -32,6 +32,15 @@ class CpddpOptions:
         penalty_growth: factor on mu where the waypoint error did not shrink fourfold.
         max_penalty: cap on mu.
         globalize: also start from the geometric warm start and keep the better of the two solutions.
+        long_mission_segments: from this many segments on, a mission is solved in long-mission mode: each
+            segment time has its own regularization, raised alone where the value is not convex in that time,
+            and the global Levenberg-Marquardt rho grows 3x (not 10x) on a failure. On a long mission some hard
+            turn needs damping in most iterations, and one global rho raised tenfold damped all the thousands of
+            other steps too (hairpins, 3000 waypoints: 331 -> 74 iterations). Short missions keep the classic
+            global rho: from poor starts (the paper's white-noise controls) local time damping lets the
+            accelerations run into looping local minima (41 % instead of 100 % reach the optimum).
+        regularization_growth: factor on rho where a control Hessian is not positive definite or the line
+            search fails (it falls by 3 after an accepted step); None: 10, or 3 in long-mission mode.
     """
 
     max_iterations: int = 500
@@ -41,13 +50,18 @@ class CpddpOptions:
     penalty_growth: float = 10.0
     max_penalty: float = 1e9
     globalize: bool = True
+    long_mission_segments: int = 20
+    regularization_growth: Optional[float] = None
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
+        check_positive_int(self, "long_mission_segments")
         for name in ("tolerance", "constraint_tolerance_m", "initial_penalty"):
             check_positive(self, name)
         if not self.penalty_growth > 1.0:
             raise SolverInputError(f"penalty_growth must be greater than 1, got {self.penalty_growth!r}")
+        if self.regularization_growth is not None and not self.regularization_growth > 1.0:
+            raise SolverInputError(f"regularization_growth must be greater than 1, got {self.regularization_growth!r}")
         if not self.max_penalty >= self.initial_penalty:
             raise SolverInputError(f"max_penalty {self.max_penalty!r} is below initial_penalty {self.initial_penalty!r}")
 
@@ -82,15 +96,25 @@ def _cpddp_attempt(
     mu = np.full(num_wp, float(opts.initial_penalty))
     prev_err = np.full(num_wp, np.inf)
     scalars = np.zeros(cpddp.NUM_SCALARS)
+    scalars[cpddp.S_ZMU] = float(opts.initial_penalty)
+    scalars[cpddp.S_ZPREV] = np.inf
+    num_zones = problem.num_zones
+    zone_lam = np.zeros((problem.num_steps + 1, num_zones))
+    zone_ref = np.zeros((problem.num_steps + 1, num_zones, 3))
+    zone_ref[:, :, 2] = np.inf
+    zone_g = np.zeros((problem.num_steps + 1, num_zones))
     ints = np.zeros(cpddp.NUM_INTS, dtype=np.int64)
     ints[cpddp.I_NEEDS_ROLLOUT] = 1
+    long_mission = num_segments >= opts.long_mission_segments
+    growth = opts.regularization_growth or (3.0 if long_mission else 10.0)
     options = np.array(
         [opts.max_iterations, opts.tolerance, opts.constraint_tolerance_m, opts.penalty_growth,
-         opts.max_penalty, 1e-9, 1e10],
+         opts.max_penalty, 1e-9, 1e10, growth, float(long_mission)],
         dtype=float,
     )
     rows = opts.max_iterations + 1
     hist = (np.zeros(rows), np.zeros(rows), np.zeros((rows, num_segments)), np.zeros(rows), np.zeros(rows))
+    hist_zone = np.zeros(rows)
     wp = problem.waypoint_array
     args = (
         problem.start_array, problem.target_array, wp, n, float(problem.speed_m_s),
@@ -99,23 +123,29 @@ def _cpddp_attempt(
         states, controls, times, lam, mu, prev_err, scalars, ints, options,
         *hist,
     )
+    rho_time = np.zeros(num_segments)
+    tail = (problem.wind_x, problem.wind_y, *problem.zone_arrays, zone_lam, zone_ref, zone_g, hist_zone, rho_time)
     status = cpddp.RUNNING
     if callback is None:
-        status = cpddp.run(*args, opts.max_iterations + 1)
+        status = cpddp.run(*args, opts.max_iterations + 1, *tail)
     else:
         while status == cpddp.RUNNING:
             done = int(ints[cpddp.I_ITER])
-            status = cpddp.run(*args, done + 1)
-            partial = SolverHistory.from_arrays(*hist, int(ints[cpddp.I_ITER]))
+            status = cpddp.run(*args, done + 1, *tail)
+            partial = SolverHistory.from_arrays(*hist, int(ints[cpddp.I_ITER]), hist_zone)
             for i in range(done, len(partial)):
                 callback(partial[i])
     iterations = int(ints[cpddp.I_ITER])
+    text = cpddp.STATUS_TEXT[status]
+    if status not in (cpddp.CONVERGED, cpddp.ZONE_INFEASIBLE) and scalars[cpddp.S_ZVIOL] > opts.constraint_tolerance_m:
+        text = (f"zone constraints could not be satisfied (largest violation {scalars[cpddp.S_ZVIOL]:.3g} m); "
+                f"{text}")
     return build_solution(
         problem, controls, times,
         iterations=iterations,
         converged=status == cpddp.CONVERGED,
-        status=cpddp.STATUS_TEXT[status],
-        history=SolverHistory.from_arrays(*hist, iterations),
+        status=text,
+        history=SolverHistory.from_arrays(*hist, iterations, hist_zone),
         method="cpddp",
     )
 
@@ -145,9 +175,10 @@ def _solve_cpddp(
     """Globalized C-PDDP.
 
     With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
-    better. Without one: start from the geometric warm start (the default initialization). If ``globalize``
-    is on and nothing has converged yet, the fallback starts are tried in turn until one converges; the best
-    attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
+    better. Without one: start from the geometric warm start (the default initialization). With exclusion
+    zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
+    each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
+    the fallback starts are tried in turn until one converges; the best attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
     """
     opts = options_from(CpddpOptions, options, "cpddp")
     if not opts.globalize:
@@ -157,6 +188,12 @@ def _solve_cpddp(
     best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
     if controls is not None:
         best = _better(_cpddp_attempt(problem, controls, problem.time_guess, opts, callback), best)
+    if not best.converged and any(not zone.inclusion for zone in problem.zones):
+        # The detours went around the exclusion zones on their shorter sides: try the other sides.
+        other = geometric_warm_start(problem, flip=True)
+        if not (np.array_equal(other.controls, warm.controls) and np.array_equal(other.segment_times,
+                                                                                warm.segment_times)):
+            best = _better(best, _cpddp_attempt(problem, other.controls, other.segment_times, opts, callback))
     for start_controls, start_times in _fallback_starts(problem, warm):
         if best.converged:
             break
@@ -196,6 +233,11 @@ def solve(
     * ``"cpddp-paper"`` (the paper's Algorithm 1, stabilized) and ``"cddp"`` (its fixed-time baseline):
       :class:`solver.paper_cpddp.PaperOptions`;
     * ``"ipopt"`` (CasADi + IPOPT reference; needs the ``reference`` extra): :class:`IpoptOptions`.
+
+    Every method flies the problem's steady wind (``WaypointProblem.wind_m_s``). Fence zones
+    (``WaypointProblem.zones``) are honoured by ``"cpddp"`` and ``"ipopt"``; the paper's methods refuse a
+    problem with zones (SolverInputError). A fenced problem that cannot be satisfied ends with
+    ``converged=False`` and a status saying that the zone constraints could not be satisfied.
 
     ``callback`` receives an IterationRecord per iteration (DDP methods). Numerical failure never raises:
     the Solution has ``converged=False`` and a ``status`` saying why. Bad arguments (an unknown method or

@@ -20,7 +20,20 @@ lambda_j <- lambda_j + mu_j c_j, and mu_j grows tenfold where |c_j| did not shri
 segment times are boxes handled exactly by 1-D/2-D box QPs in the backward pass, with the feedback gains of
 clamped coordinates set to zero. Steps are accepted by a backtracking line search on the augmented
 Lagrangian against the model's predicted decrease; Levenberg-Marquardt regularization on Q_uu adapts
-(Tassa, Erez and Todorov 2012).
+(Tassa, Erez and Todorov 2012): rho grows by ``rho_growth`` where a control Hessian is not positive
+definite or the line search fails and falls by 3 after each accepted step. On long missions (the driver's
+choice) each segment time also has its own rho, raised alone where only that time's direction is not
+convex, so that one hard turn does not damp every other step of the mission (:func:`backward_pass`).
+
+Steady wind enters the step (ground velocity = air velocity + wind; psi is the air heading) and so only the
+theta column of its Jacobian. Fence zones are inequalities g_z(p_k) <= 0 at every node k >= 1
+(:mod:`solver.zone_kernels`), in the same augmented Lagrangian in PHR form: the cost-to-go receives
+(max(0, lambda + mu g)^2 - lambda^2) / (2 mu) per node and zone (its gradient and Hessian on px, py in the
+backward pass, its value in the merit), lambda <- max(0, lambda + mu g) at each multiplier update, and one
+zone penalty mu grows tenfold while the largest violation does not shrink fourfold. Nodes whose term is
+provably inactive (g is 1-Lipschitz) are not evaluated, so a fence costs O(K) plus the nodes near it.
+Convergence needs both the waypoint errors and the largest zone violation within the constraint tolerance;
+a fence still violated at the largest penalty ends the run with ZONE_INFEASIBLE.
 
 The kernel is re-entrant: all iteration state lives in caller-owned arrays, so the driver can run it in
 chunks (to report progress through a callback) or in one call.
@@ -34,6 +47,7 @@ from numba import njit
 
 from solver.box_qp import box_qp1, box_qp2
 from solver.model import NUMBA_OPTIONS, terminal_cost, wrap_angle
+from solver.zone_kernels import evaluate_zones, update_zone_multipliers, zone_constraint
 
 # Floating-point contraction and reassociation for the hot loops; never 'nnan'/'ninf', so the finiteness
 # checks of the line search stay valid.
@@ -46,6 +60,7 @@ MAX_ITERATIONS = 2
 REGULARIZATION_FAILED = 3
 LINE_SEARCH_FAILED = 4
 NON_FINITE = 5
+ZONE_INFEASIBLE = 6
 
 STATUS_TEXT = {
     RUNNING: "running",
@@ -54,11 +69,12 @@ STATUS_TEXT = {
     REGULARIZATION_FAILED: "regularization limit reached: the control Hessian could not be made positive definite",
     LINE_SEARCH_FAILED: "line search failed to decrease the augmented Lagrangian at maximum regularization",
     NON_FINITE: "non-finite values appeared in the iteration",
+    ZONE_INFEASIBLE: "zone constraints could not be satisfied: a fence is still violated at the maximum penalty",
 }
 
 # Indices into the float scalar state array.
-S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA = 0, 1, 2, 3, 4
-NUM_SCALARS = 5
+S_RHO, S_MERIT, S_COST, S_VIOL, S_ALPHA, S_ZVIOL, S_ZMU, S_ZPREV = 0, 1, 2, 3, 4, 5, 6, 7
+NUM_SCALARS = 8
 # Indices into the integer state array.
 I_ITER, I_STATUS, I_NEEDS_ROLLOUT = 0, 1, 2
 NUM_INTS = 3
@@ -118,6 +134,17 @@ def backward_pass(
     gain_a: np.ndarray,
     k_w: np.ndarray,
     gain_w: np.ndarray,
+    wind_x: float,
+    wind_y: float,
+    zone_params: np.ndarray,
+    zone_offsets: np.ndarray,
+    zone_vertices: np.ndarray,
+    zone_lam: np.ndarray,
+    zone_mu: float,
+    zone_g: np.ndarray,
+    rho_time: np.ndarray,
+    rho_min: float,
+    rho_max: float,
 ) -> tuple[bool, float, float]:
     """One DDP backward pass of the augmented-state problem.
 
@@ -125,7 +152,21 @@ def backward_pass(
     ``gain_w`` (S, 4) for the segment times (entry 0 is theta_0, chosen at the virtual step before node 0).
     Returns (ok, dV1, dV2): the predicted change of the merit for step alpha is alpha dV1 + alpha^2 dV2.
     ok is False when a control Hessian is not positive definite at this regularization ``rho``.
+
+    Segment times have a regularization of their own, ``rho_time`` (S,), added to their Hessians (``rho``
+    too): where a switch step's control Hessian is positive in the acceleration but not positive definite
+    once the next segment's time joins (the value is not convex in that time), that time's rho_time rises by
+    ten (to at least ``rho_min``) and only its segment is redone, from the value function saved at the
+    segment's end; likewise for theta_0 at the virtual step. A long mission's time nonconvexity thus damps its
+    own time, not every step of the mission (which the global ``rho`` would); ok is False when a rho_time
+    would pass ``rho_max`` (with ``rho_max`` <= ``rho_min`` there is no separate time regularization: such a
+    step fails as an acceleration's does). ``rho_time`` is updated in place.
     ``cos_psi``, ``sin_psi`` (K,) are cos/sin of each node's course, as the forward pass leaves them.
+
+    The wind (``wind_x``, ``wind_y``, m/s) enters the theta column of the step Jacobian only. Fence zones
+    (:mod:`solver.zone_kernels`; multipliers ``zone_lam`` (K+1, Z), penalty ``zone_mu``, constraint values
+    ``zone_g`` (K+1, Z) as :func:`solver.zone_kernels.evaluate_zones` left them for these states) add their
+    PHR terms' gradient and Hessian on (px, py) at every node k >= 1 where the term is active.
 
     The step Jacobian Fz = diag(1, 1, 1, keep) + E is sparse (E has five entries; keep = 0 on the step that
     enters a new segment, where tau' = w), and Q is assembled from that structure rather than dense products.
@@ -146,11 +187,37 @@ def backward_pass(
     w01 = w02 = w03 = w12 = w13 = w23 = w33 = 0.0
     dv1 = 0.0
     dv2 = 0.0
+    num_zones = zone_params.shape[0]
 
-    for k in range(num_steps - 1, -1, -1):
+    saved_seg = -1
+    b_v0 = b_v1 = b_v2 = b_v3 = 0.0
+    b_w00 = b_w01 = b_w02 = b_w03 = b_w11 = b_w12 = b_w13 = b_w22 = b_w23 = b_w33 = 0.0
+    b_dv1 = b_dv2 = 0.0
+    k = num_steps - 1
+    while k >= 0:
         node = k + 1
         seg = k // n
         switch = node % n == 0 and node < num_steps
+        if seg != saved_seg:
+            # First step of segment seg (going backward): keep the value function here to redo the segment.
+            saved_seg = seg
+            b_v0, b_v1, b_v2, b_v3 = v0, v1, v2, v3
+            b_w00, b_w01, b_w02, b_w03, b_w11 = w00, w01, w02, w03, w11
+            b_w12, b_w13, b_w22, b_w23, b_w33 = w12, w13, w22, w23, w33
+            b_dv1, b_dv2 = dv1, dv2
+        for z in range(num_zones):
+            shifted = zone_lam[node, z] + zone_mu * zone_g[node, z]
+            if shifted > 0.0:
+                g, gx, gy, gxx, gxy, gyy = zone_constraint(
+                    zone_params, zone_offsets, zone_vertices, z, states[node, 0], states[node, 1]
+                )
+                shifted = zone_lam[node, z] + zone_mu * g
+                if shifted > 0.0:
+                    v0 += shifted * gx
+                    v1 += shifted * gy
+                    w00 += zone_mu * gx * gx + shifted * gxx
+                    w01 += zone_mu * gx * gy + shifted * gxy
+                    w11 += zone_mu * gy * gy + shifted * gyy
         if switch:
             # Waypoint seg sits at this node: add the augmented-Lagrangian term to the cost-to-go.
             cx = states[node, 0] - waypoints[seg, 0]
@@ -169,8 +236,8 @@ def backward_pass(
         # (model.weighted_step_hessian_into with weights v0..v2).
         e02 = -h * speed * sn
         e12 = h * speed * cs
-        e03 = speed * cs / n
-        e13 = speed * sn / n
+        e03 = (speed * cs + wind_x) / n
+        e13 = (speed * sn + wind_y) / n
         e23 = a / (speed * n)
         fa = h / speed
         h22 = -h * speed * (v0 * cs + v1 * sn)
@@ -221,13 +288,24 @@ def backward_pass(
         if switch:
             nxt = seg + 1
             h00 = qaa + rho
-            h11 = qww + rho
+            h11 = qww + rho + rho_time[nxt]
             ok, d0, d1, free0, free1 = box_qp2(
                 h00, qaw, h11, qa, qw, -accel_limit - a, accel_limit - a,
                 time_lo[nxt] - times[nxt], time_hi[nxt] - times[nxt],
             )
             if not ok:
-                return False, 0.0, 0.0
+                if not h00 > 0.0 or not rho_max > rho_min:
+                    return False, 0.0, 0.0
+                # Not convex in the next segment's time: damp that time and redo this segment.
+                rho_time[nxt] = max(rho_time[nxt] * 10.0, rho_min)
+                if rho_time[nxt] > rho_max:
+                    return False, 0.0, 0.0
+                v0, v1, v2, v3 = b_v0, b_v1, b_v2, b_v3
+                w00, w01, w02, w03, w11 = b_w00, b_w01, b_w02, b_w03, b_w11
+                w12, w13, w22, w23, w33 = b_w12, b_w13, b_w22, b_w23, b_w33
+                dv1, dv2 = b_dv1, b_dv2
+                k = (seg + 1) * n - 1
+                continue
             if free0 and free1:
                 det = h00 * h11 - qaw * qaw
                 i00 = h11 / det
@@ -297,11 +375,18 @@ def backward_pass(
             gain_w[seg + 1, 1] = k11
             gain_w[seg + 1, 2] = k12
             gain_w[seg + 1, 3] = k13
+        k -= 1
 
     # Virtual step before node 0: choose theta_0 (the start state itself is fixed).
-    ok, d0, _ = box_qp1(w33 + rho, v3, time_lo[0] - times[0], time_hi[0] - times[0])
-    if not ok:
-        return False, 0.0, 0.0
+    while True:
+        ok, d0, _ = box_qp1(w33 + rho + rho_time[0], v3, time_lo[0] - times[0], time_hi[0] - times[0])
+        if ok:
+            break
+        if not rho_max > rho_min:
+            return False, 0.0, 0.0
+        rho_time[0] = max(rho_time[0] * 10.0, rho_min)
+        if rho_time[0] > rho_max:
+            return False, 0.0, 0.0
     k_w[0] = d0
     gain_w[0, :] = 0.0
     dv1 += d0 * v3
@@ -334,6 +419,8 @@ def forward_pass(
     new_times: np.ndarray,
     new_cos: np.ndarray,
     new_sin: np.ndarray,
+    wind_x: float,
+    wind_y: float,
 ) -> float:
     """Roll out the closed-loop update with feedforward step ``alpha`` into the ``new_*`` arrays.
 
@@ -367,11 +454,27 @@ def forward_pass(
         sn = math.sin(psi)
         new_cos[k] = cs
         new_sin[k] = sn
-        new_states[k + 1, 0] = new_states[k, 0] + h * speed * cs
-        new_states[k + 1, 1] = new_states[k, 1] + h * speed * sn
+        new_states[k + 1, 0] = new_states[k, 0] + h * (speed * cs + wind_x)
+        new_states[k + 1, 1] = new_states[k, 1] + h * (speed * sn + wind_y)
         new_states[k + 1, 2] = psi + h * a / speed
         energy += (0.5 * control_weight * a * a + time_weight) * theta / n
     return energy + terminal_cost(new_states[num_steps], target, terminal_weight)
+
+
+@njit(**NUMBA_OPTIONS)
+def _merit(
+    states: np.ndarray, cost: float, waypoints: np.ndarray, n: int, lam: np.ndarray, mu: np.ndarray,
+    zone_params: np.ndarray, zone_offsets: np.ndarray, zone_vertices: np.ndarray, zone_lam: np.ndarray,
+    zone_mu: float, zone_ref: np.ndarray, zone_g: np.ndarray,
+) -> tuple[float, float]:
+    """(augmented Lagrangian incl. the zones' PHR terms, max zone violation in m) of ``states``; fills
+    ``zone_g`` (see :func:`solver.zone_kernels.evaluate_zones`)."""
+    merit = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+    if zone_params.shape[0] == 0:
+        return merit, 0.0
+    phr, worst = evaluate_zones(states, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_ref,
+                                zone_g)
+    return merit + phr, worst
 
 
 @njit(**KERNEL_OPTIONS)
@@ -402,14 +505,31 @@ def run(
     hist_alpha: np.ndarray,
     hist_mu: np.ndarray,
     iteration_stop: int,
+    wind_x: float,
+    wind_y: float,
+    zone_params: np.ndarray,
+    zone_offsets: np.ndarray,
+    zone_vertices: np.ndarray,
+    zone_lam: np.ndarray,
+    zone_ref: np.ndarray,
+    zone_g: np.ndarray,
+    hist_zone_viol: np.ndarray,
+    rho_time: np.ndarray,
 ) -> int:
     """Iterate C-PDDP until convergence, failure, or ``ints[I_ITER] == iteration_stop``; returns a status.
 
     State (updated in place): ``states`` (K+1, 3), ``controls`` (K,), ``times`` (S,), multipliers ``lam``
     (S-1, 2), penalties ``mu`` (S-1,) and the waypoint errors at the last multiplier update ``prev_err``
-    (S-1,), ``scalars`` (rho, merit, cost, violation, alpha) and ``ints``
-    (iteration, status, needs_rollout). ``options`` = (max_iter, tol, constraint_tol, mu_growth, mu_max,
-    rho_min, rho_max). History rows are written at each iteration's index.
+    (S-1,), ``scalars`` (rho, merit, cost, violation, alpha, zone violation, zone penalty, zone violation at
+    the last multiplier update) and ``ints`` (iteration, status, needs_rollout). ``options`` = (max_iter, tol,
+    constraint_tol, mu_growth, mu_max, rho_min, rho_max, rho_growth, time_rho): time_rho > 0 gives the segment
+    times their own regularization (else a time's nonconvexity raises the global rho). History rows are written at each
+    iteration's index. ``rho_time`` (S,): the segment times' own regularization (see :func:`backward_pass`),
+    divided by 3 with ``rho`` after each accepted step.
+    Wind ``wind_x``, ``wind_y`` in m/s. Zones (:mod:`solver.zone_kernels`): packed ``zone_params``,
+    ``zone_offsets``, ``zone_vertices``; multipliers ``zone_lam`` (K+1, Z), evaluation references
+    ``zone_ref`` (K+1, Z, 3) (g = inf before the first call) and constraint values ``zone_g`` (K+1, Z).
+    Convergence needs the waypoint errors and the largest zone violation both within constraint_tol.
     """
     max_iter = int(options[0])
     tol = options[1]
@@ -418,9 +538,13 @@ def run(
     mu_max = options[4]
     rho_min = options[5]
     rho_max = options[6]
+    rho_growth = options[7] if options.shape[0] > 7 else 10.0
+    time_rho = options[8] > 0.0 if options.shape[0] > 8 else False
+    time_rho_max = rho_max if time_rho else rho_min  # rho_max <= rho_min: no separate time regularization
     num_steps = controls.shape[0]
     num_segments = times.shape[0]
     num_wp = waypoints.shape[0]
+    num_zones = zone_params.shape[0]
 
     k_a = np.zeros(num_steps)
     gain_a = np.zeros((num_steps, 4))
@@ -433,6 +557,7 @@ def run(
     sin_psi = np.empty(num_steps)
     new_cos = np.empty(num_steps)
     new_sin = np.empty(num_steps)
+    new_zone_g = np.empty_like(zone_g)
 
     # Evaluate the current iterate (zero gains, alpha = 0): states, cost and the trig cache. On the first
     # call ``states`` may hold anything; the deviations it feeds are multiplied by zero gains, so clear it.
@@ -441,15 +566,19 @@ def run(
     cost = forward_pass(
         0.0, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
         control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls, new_times, cos_psi,
-        sin_psi,
+        sin_psi, wind_x, wind_y,
     )
     states[:, :] = new_states
     controls[:] = new_controls
     times[:] = new_times
+    zone_mu = scalars[S_ZMU]
+    merit_now, zviol_now = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
+                                  zone_lam, zone_mu, zone_ref, zone_g)
     if ints[I_NEEDS_ROLLOUT] == 1:
         scalars[S_COST] = cost
-        scalars[S_MERIT] = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+        scalars[S_MERIT] = merit_now
         scalars[S_VIOL] = constraint_violation(states, waypoints, n)
+        scalars[S_ZVIOL] = zviol_now
         ints[I_NEEDS_ROLLOUT] = 0
         if not math.isfinite(scalars[S_MERIT]):
             ints[I_STATUS] = NON_FINITE
@@ -459,6 +588,8 @@ def run(
     merit = scalars[S_MERIT]
     cost = scalars[S_COST]
     viol = scalars[S_VIOL]
+    zviol = scalars[S_ZVIOL]
+    zprev = scalars[S_ZPREV]
     it = ints[I_ITER]
     status = RUNNING
     while it < iteration_stop:
@@ -473,10 +604,12 @@ def run(
             ok, dv1, dv2 = backward_pass(
                 states, controls, times, n, speed, accel_limit, time_lo, time_hi, target, terminal_weight,
                 control_weight, time_weight, waypoints, lam, mu, rho, cos_psi, sin_psi, k_a, gain_a, k_w, gain_w,
+                wind_x, wind_y, zone_params, zone_offsets, zone_vertices, zone_lam, zone_mu, zone_g, rho_time,
+                rho_min, time_rho_max,
             )
             if ok:
                 break
-            rho = max(rho * 10.0, rho_min)
+            rho = max(rho * rho_growth, rho_min)
             if rho > rho_max:
                 break
         if not ok:
@@ -487,14 +620,18 @@ def run(
         predicted = -(dv1 + dv2)
         if predicted < tol * (1.0 + abs(merit)):
             # Inner problem solved at these multipliers: finish or update the augmented Lagrangian.
-            if viol <= constraint_tol:
+            if viol <= constraint_tol and zviol <= constraint_tol:
                 status = CONVERGED
                 hist_cost[it] = cost
                 hist_viol[it] = viol
+                hist_zone_viol[it] = zviol
                 hist_times[it, :] = times
                 hist_alpha[it] = 0.0
-                hist_mu[it] = mu.max() if num_wp > 0 else 0.0
+                hist_mu[it] = mu.max() if num_wp > 0 else zone_mu if num_zones > 0 else 0.0
                 it += 1
+                break
+            if zviol > constraint_tol and zone_mu >= mu_max:
+                status = ZONE_INFEASIBLE
                 break
             for j in range(num_wp):
                 node = (j + 1) * n
@@ -506,18 +643,27 @@ def run(
                 if err > 0.25 * prev_err[j] and err > constraint_tol:
                     mu[j] = min(mu[j] * mu_growth, mu_max)
                 prev_err[j] = err
-            merit = augmented_lagrangian(states, cost, waypoints, n, lam, mu)
+            if num_zones > 0:
+                update_zone_multipliers(zone_lam, zone_mu, zone_g)
+                if zviol > 0.25 * zprev and zviol > constraint_tol:
+                    zone_mu = min(zone_mu * mu_growth, mu_max)
+                zprev = zviol
+            merit, zviol = _merit(states, cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices,
+                                  zone_lam, zone_mu, zone_ref, zone_g)
         else:
             accepted = False
             alpha = 1.0
+            new_zviol = 0.0
             for _ in range(20):
                 new_cost = forward_pass(
                     alpha, start, states, controls, times, n, speed, accel_limit, time_lo, time_hi, target,
                     terminal_weight, control_weight, time_weight, k_a, gain_a, k_w, gain_w, new_states, new_controls,
-                    new_times,
-                    new_cos, new_sin,
+                    new_times, new_cos, new_sin, wind_x, wind_y,
                 )
-                new_merit = augmented_lagrangian(new_states, new_cost, waypoints, n, lam, mu)
+                new_merit, new_zviol = _merit(
+                    new_states, new_cost, waypoints, n, lam, mu, zone_params, zone_offsets, zone_vertices, zone_lam,
+                    zone_mu, zone_ref, new_zone_g,
+                )
                 expected = alpha * dv1 + alpha * alpha * dv2
                 if math.isfinite(new_merit) and expected < 0.0 and (new_merit - merit) / expected > 1e-4:
                     accepted = True
@@ -529,27 +675,36 @@ def run(
                 times[:] = new_times
                 cos_psi[:] = new_cos
                 sin_psi[:] = new_sin
+                if num_zones > 0:
+                    zone_g[:, :] = new_zone_g
                 merit = new_merit
                 cost = new_cost
                 viol = constraint_violation(states, waypoints, n)
+                zviol = new_zviol
                 rho = rho / 3.0 if rho / 3.0 >= rho_min else 0.0
+                for j in range(num_segments):
+                    rho_time[j] = rho_time[j] / 3.0 if rho_time[j] / 3.0 >= rho_min else 0.0
             else:
                 alpha = 0.0
-                rho = max(rho * 10.0, rho_min)
+                rho = max(rho * rho_growth, rho_min)
                 if rho > rho_max:
                     status = LINE_SEARCH_FAILED
                     break
         hist_cost[it] = cost
         hist_viol[it] = viol
+        hist_zone_viol[it] = zviol
         hist_times[it, :] = times
         hist_alpha[it] = alpha
-        hist_mu[it] = mu.max() if num_wp > 0 else 0.0
+        hist_mu[it] = mu.max() if num_wp > 0 else zone_mu if num_zones > 0 else 0.0
         it += 1
 
     scalars[S_RHO] = rho
     scalars[S_MERIT] = merit
     scalars[S_COST] = cost
     scalars[S_VIOL] = viol
+    scalars[S_ZVIOL] = zviol
+    scalars[S_ZMU] = zone_mu
+    scalars[S_ZPREV] = zprev
     ints[I_ITER] = it
     ints[I_STATUS] = status
     return status

@@ -31,23 +31,26 @@ def test_the_paper_as_published_diverges():
     """Taken literally (no penalty cap, undamped theta step, no line search) Algorithm 1 diverges on scenario 2;
     the stabilized run on the same problem, as a control, converges to the optimum."""
     p = scenario2()
-    sol = solve(p, method="cpddp-paper", stabilized=False, max_iterations=400)
+    limit = 1000  # the stabilized control needs 220-540 iterations: where in that range moves with the last bit
+    sol = solve(p, method="cpddp-paper", stabilized=False, max_iterations=limit)
     h = sol.history
     penalty, cost = np.asarray(h.penalty), np.asarray(h.cost)
     violation, times = np.asarray(h.constraint_violation_m), np.asarray(h.segment_times_s)
     # it stops by itself, on divergence, well before the iteration limit
     assert not sol.converged and "diverged" in sol.status
-    assert len(h) == sol.iterations < 400
+    assert len(h) == sol.iterations < limit / 2
     # the penalty grows 1.2x per iteration without bound, from the paper's 50
     np.testing.assert_allclose(penalty, 50.0 * 1.2 ** np.arange(len(h)), rtol=1e-12)
     assert penalty[-1] > 1e12
     # the penalized cost (merit) explodes, and the cost itself never comes near the optimum
     merit = cost + 0.5 * penalty * violation**2
     assert np.all(np.isfinite(merit[:-1])) and merit[-1] > 1e10 * merit[0]
-    control = solve(p, method="cpddp-paper", max_iterations=400)
-    assert cost.min() > 20.0 * control.cost
-    # it never approaches the waypoints: no iteration within 10 m of them
-    assert violation.min() > 10.0 and sol.max_waypoint_error_m > 10.0
+    control = solve(p, method="cpddp-paper", max_iterations=limit)
+    # (how near it passes before blowing up is chaotic: a one-ulp change in the model's rounding moved its best
+    # cost from 36x to 3x the optimum; it never settles there)
+    assert cost.min() > 2.0 * control.cost
+    # it ends far from the waypoints (on the way it may pass near them: the path is chaotic, see above)
+    assert sol.max_waypoint_error_m > 10.0 and violation[-1] > 10.0
     # the undamped time step bangs between the bounds (5 s, 20 s) instead of settling
     lo, hi = p.time_bounds[0]
     at_bound = np.isclose(times, lo) | np.isclose(times, hi)

@@ -245,12 +245,17 @@ def test_unconverged_solve_is_a_planning_error(monkeypatch):
         plan_mission(mission)
 
 
-def test_waypoint_inside_the_turn_circle_is_refused_clearly():
-    # 3 m abeam of a vehicle flying east at 30 m/s (turn radius 30 m): no loop fits the full-turn time bound
+def test_waypoint_inside_the_turn_circle_is_reached_by_a_loop():
+    """3 m abeam of a vehicle flying east at 30 m/s (turn radius 30 m): no path reaches it without looping; the
+    planner finds the loop within the segment's full-turn time bound and the lateral limit."""
     mission = mission_of([waypoint_at(0, 0, 3), waypoint_at(0, 300, 3)])
-    with pytest.raises(PlanningError, match="no feasible turn-limited path") as info:
-        plan_mission(mission, start=VehicleStart(course_rad=0.0))
-    assert info.value.items == (0, 1)
+    plan = plan_mission(mission, start=VehicleStart(course_rad=0.0))
+    (run,), (solution,) = plan.runs, plan.solutions
+    assert solution.converged and solution.waypoint_errors_m.max() < 0.01
+    first = solution.segment_times[0]
+    assert first > math.pi * 30.0 / 30.0  # at least half a circle of turning at 30 m/s, 30 m/s^2
+    assert first <= run.problem.segment_time_bounds_s[0][1] + 1e-9
+    assert np.abs(solution.controls).max() <= 30.0 + 1e-9
 
 
 def test_a_takeoff_placed_at_home_climbs_out_at_the_vehicles_own_cruise_speed():
