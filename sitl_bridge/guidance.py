@@ -253,6 +253,7 @@ class MissionFollower:
     _positions: list = field(default_factory=list)
     _events: list = field(default_factory=list)
     _landing_descent: bool = False
+    _takeoff_line: tuple | None = None
 
     def __post_init__(self) -> None:
         self.airspeed = self.flight.cruise_airspeed
@@ -382,22 +383,31 @@ class MissionFollower:
         return abs(math.degrees(_angle_to(into, out)))
 
     def _fly_takeoff(self, state, pos, vel, item, target) -> FlightCommand | None:
-        """Climb at the maximum rate until the takeoff altitude, then the takeoff is complete.
+        """Climb at the maximum rate along the takeoff line until the takeoff altitude, then the takeoff is done.
 
-        ArduPlane's takeoff flight stage climbs at full throttle and ``verify_takeoff`` completes once the height
-        exceeds the takeoff altitude; PX4's fixed-wing takeoff likewise climbs until its altitude is reached.
-        The altitude demand is put a climb-time-constant's worth above the target so that the first-order
-        altitude response keeps the full climb rate up to the altitude."""
+        ArduPlane's takeoff flight stage climbs at full throttle on the heading it started with and
+        ``verify_takeoff`` completes once the height exceeds the takeoff altitude. PX4's fixed wing
+        (``FixedWingModeManager::control_auto_takeoff``) tracks the line from the launch point on the bearing to
+        the takeoff waypoint when that lies more than ``takeoff_min_distance_m`` away, else on its heading at
+        launch, and completes once past the altitude. The altitude demand is put a climb-time-constant's worth
+        above the target so that the first-order altitude response keeps the full climb rate up to it."""
         alt = target[2] if target is not None else item_altitude_enu(item, self.home)
         self._altitude = alt
         if state.z >= alt - 0.01:
             self._prev = pos  # the next leg starts where the climb-out ended
+            self._takeoff_line = None
             self._advance(self.current)
             return None
+        if self._takeoff_line is None:
+            course = state.psi
+            if (self.autopilot.takeoff_uses_position and target is not None
+                    and _norm(_sub(target[:2], pos)) > self.autopilot.takeoff_min_distance_m):
+                course = math.atan2(target[1] - pos[1], target[0] - pos[0])
+            far = (pos[0] + 1e5 * math.cos(course), pos[1] + 1e5 * math.sin(course))
+            self._takeoff_line = (pos, far)
         demand = alt + self.flight.max_climb_rate * self.flight.altitude_time_constant
-        if self.autopilot.takeoff_uses_position and target is not None and _norm(_sub(target[:2], pos)) > 1.0:
-            return FlightCommand(l1_track_accel(pos, vel, self._prev, target[:2], self.params), demand, self.airspeed)
-        return FlightCommand(0.0, demand, self.airspeed)
+        a, b = self._takeoff_line
+        return FlightCommand(l1_track_accel(pos, vel, a, b, self.params), demand, self.airspeed)
 
     def _fly_leg(self, state: FlightState, pos: Vec2, vel: Vec2, target: tuple, item: MissionItem
                  ) -> FlightCommand | None:

@@ -34,6 +34,7 @@ from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath,
 from gcs_planner.flight.recording import FlightLog, record_flight
 from gcs_planner.missions import Mission, MissionItem, read_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
+from gcs_planner.planning.runs import origin_of
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
 
@@ -226,10 +227,11 @@ def as_drawn_plan(plan, label: str = "as drawn") -> PlannedFlight:
 # ------------------------------------------------------------------------------------------- flying
 
 
-def _home_of(mission: Mission) -> EnuOrigin:
+def _home_of(mission: Mission) -> EnuOrigin | None:
+    """The mission's home as an ENU origin, None if it has none (or one without a position)."""
     home = mission.home
     if home is None or not home.is_global or (home.x, home.y) == (0, 0):
-        raise PlanningError("the mission has no home position; the embedded vehicle needs one (or use --connect)")
+        return None
     alt = float(home.z) if math.isfinite(home.z) else 0.0
     return EnuOrigin(home.x / 1e7, home.y / 1e7, alt)
 
@@ -318,6 +320,7 @@ class FlightPlan:
         optimized: what the optimized flight is measured against.
         as_drawn: what the mission as drawn is measured against, None unless compared.
         vehicle: the vehicle in words ("embedded simulated vehicle, speedup 20x, ...").
+        notes: what the plan and the flight set-up tell the operator (a loop scheduled for its first pass, ...).
     """
 
     mission_path: str
@@ -327,6 +330,7 @@ class FlightPlan:
     optimized: PlannedFlight
     as_drawn: PlannedFlight | None
     vehicle: str
+    notes: tuple[str, ...] = ()
 
 
 def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
@@ -344,11 +348,18 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     mission = read_mission(mission_path)
     embedded = connect_url is None
     home = _home_of(mission) if embedded else None
+    start = VehicleStart(course_rad=launch_heading_rad if embedded else None)
+    notes: tuple[str, ...] = ()
+    if embedded and home is None:
+        # QGroundControl and MAVSDK missions without a home put the takeoff where the vehicle stands
+        home = origin_of(mission)
+        start = VehicleStart(position_deg=(home.lat_deg, home.lon_deg), course_rad=launch_heading_rad)
+        notes = ("the mission has no home: the embedded vehicle launches at its first positioned item",)
     say("loading the solver (the first run after installing compiles it, once)")
     warm_up()
     say("planning")
     t0 = time.perf_counter()
-    plan = plan_mission(mission, options, start=VehicleStart(course_rad=launch_heading_rad if embedded else None))
+    plan = plan_mission(mission, options, start=start)
     solve_time = time.perf_counter() - t0
     if not plan.runs:
         raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
@@ -367,7 +378,7 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
         description = f"vehicle at {connect_url}"
     return FlightPlan(mission_path=str(mission_path), plan=plan, summary=summary, home=home or plan.runs[0].origin,
                       optimized=optimized, as_drawn=as_drawn_plan(plan) if compare_as_drawn else None,
-                      vehicle=description)
+                      vehicle=description, notes=notes + plan.timed.notes)
 
 
 def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
@@ -404,7 +415,7 @@ def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: flo
         return _fly_once(link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
                          restart, say)
 
-    notes = []
+    notes = list(flight.notes)
     drawn = None
     if connect_url is not None:
         with ExitStack() as stack:

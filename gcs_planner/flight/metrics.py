@@ -7,8 +7,9 @@ Everything is in the local ENU frame of the mission's home (metres) and in secon
   telemetry samples (at 30 m/s and 10 Hz, 3 m apart; on a 30 m turn radius the chord is within 4 cm of the
   arc). The flown arrival time is the time of that closest approach, interpolated the same way. Waypoints
   are taken in order: each one is searched for after the previous one's closest approach and, when the
-  vehicle reported reaching its item, no later than ``REACHED_WINDOW_S`` after that report (so a later
-  pass, e.g. a DO_JUMP loop, does not count as the first).
+  vehicle reported reaching its item, within ``REACHED_LOOKBACK_S`` before and ``REACHED_WINDOW_S`` after that
+  report (so an earlier fly-over or a later pass of a DO_JUMP loop does not count); without a report (lost on the link), no later than
+  twice its planned interval from the previous waypoint plus ``SEARCH_SLACK_S``.
 - Run windows: a planned run is flown from the moment the vehicle reports (MISSION_CURRENT) that it is on the
   run's first uploaded item (not before the launch, nor before the previous run's window ends; without such
   a report: the launch for the first run, the flown closest approach to the run's start for a later one) to
@@ -35,6 +36,10 @@ from gcs_planner.flight.recording import FlightEvent, FlightLog
 GRAVITY_M_S2 = 9.80665
 REACHED_WINDOW_S = 3.0
 """Seconds after an item's MISSION_ITEM_REACHED within which its closest approach is searched."""
+REACHED_LOOKBACK_S = 10.0
+"""...and no earlier than this many seconds before that report."""
+SEARCH_SLACK_S = 10.0
+"""Without a MISSION_ITEM_REACHED, the closest approach is searched up to twice the planned interval plus this."""
 ENERGY_FROM_ATTITUDE = "attitude roll: a = g tan(roll)"
 ENERGY_FROM_TRACK = "track: a = V_ground d(course)/dt"
 
@@ -252,18 +257,28 @@ def _waypoint_results(plan: PlannedFlight, flown: FlightLog, t_launch: float
     start = int(np.searchsorted(times, t_launch, side="right")) - 1
     start = max(start, 0)
     results, indices = [], []
+    previous_planned = 0.0
     for j, seq in enumerate(plan.waypoint_seqs):
         end = len(times)
+        planned = float(plan.planned_arrival_s[j])
         reached = _reach_time(flown, plan.item_seqs[j], float(times[start]))
         if math.isfinite(reached):
             end = max(int(np.searchsorted(times, reached + REACHED_WINDOW_S, side="right")), start + 2)
+            # an earlier fly-over of the same point (a climb-out over it, an earlier lap) is not its arrival
+            start = max(start, min(int(np.searchsorted(times, reached - REACHED_LOOKBACK_S)), end - 2))
+        elif math.isfinite(planned):
+            # no report of it (lost on the link): search no further than its planned interval from the previous
+            # waypoint, twice over and SEARCH_SLACK_S more, so that a later pass of a loop is not taken for it
+            horizon = float(times[start]) + 2.0 * max(planned - previous_planned, 0.0) + SEARCH_SLACK_S
+            end = max(int(np.searchsorted(times, horizon, side="right")), start + 2)
+        previous_planned = planned if math.isfinite(planned) else previous_planned
         window = slice(start, min(end, len(times)))
         miss, t, i = closest_approach(track[window], times[window], plan.waypoints_enu_m[j])
         start = start + i
         indices.append(start)
         results.append(WaypointResult(
             seq=int(seq), east_m=float(plan.waypoints_enu_m[j, 0]), north_m=float(plan.waypoints_enu_m[j, 1]),
-            miss_m=miss, planned_arrival_s=float(plan.planned_arrival_s[j]), flown_arrival_s=t - t_launch,
+            miss_m=miss, planned_arrival_s=planned, flown_arrival_s=t - t_launch,
             visit=plan.visits[j] if j < len(plan.visits) else 1,
         ))
     return results, indices

@@ -18,6 +18,8 @@ downloader strips seq 0 and shifts back. Callers always see items numbered 0..N-
 """
 from __future__ import annotations
 
+import math
+
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -190,6 +192,17 @@ def _placeholder_home(mission_type: int) -> MissionItem:
                        current=0, autocontinue=1, mission_type=mission_type)
 
 
+def _sendable_home(home: MissionItem | None, mission_type: int) -> MissionItem:
+    """The home row to send: the mission's home, its altitude 0 where it has none (a .plan's null altitude),
+    else a zero placeholder. ArduPilot checks seq 0 like any item (``mavlink_int_to_mission_cmd`` refuses a NaN
+    altitude) but then keeps its own home there, so only validity matters."""
+    if home is None or (home.x, home.y) == (0, 0):
+        return _placeholder_home(mission_type)
+    if not math.isfinite(home.z):
+        return replace(home, z=0.0)
+    return home
+
+
 def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_at_seq0: bool = False,
                   home: MissionItem | None = None) -> list[MissionItem]:
     """The items as they go on the wire.
@@ -210,7 +223,7 @@ def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_a
                 raise InvalidMissionInput(f"mission item {index} field {name} = {value} does not fit MISSION_ITEM_INT")
     if not (home_at_seq0 and mission_type == _MISSION_TYPE_MISSION):
         return list(items)
-    head = replace(home if home is not None else _placeholder_home(mission_type), seq=0, mission_type=mission_type)
+    head = replace(_sendable_home(home, mission_type), seq=0, mission_type=mission_type)
     return [head] + [renumbered(item, 1) for item in items]
 
 
@@ -526,7 +539,8 @@ class VehicleLink:
             stored = expected_items(wire, self.info.model)
         except ItemRefused as refused:
             seq = refused.seq - (len(wire) - len(items)) if refused.seq is not None else None
-            raise InvalidMissionInput(f"{self.info.model.label} would refuse item {seq}: {refused}; nothing was "
+            what = "the home row (seq 0)" if seq is not None and seq < 0 else f"item {seq}"
+            raise InvalidMissionInput(f"{self.info.model.label} would refuse {what}: {refused}; nothing was "
                                       "sent") from None
         return from_wire_items(stored, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0)[0]
 

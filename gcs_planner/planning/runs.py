@@ -74,8 +74,6 @@ from solver import WaypointProblem
 
 MIN_SEPARATION_M = 1.0
 """Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
-TAKEOFF_AT_START_M = 10.0
-"""A TAKEOFF positioned closer than this (m) to where the vehicle starts it is treated as positionless."""
 EXTENSION_S = 1.0
 """The soft terminal target lies this many seconds of flight beyond the run's last waypoint."""
 TIME_MARGIN_S = 2.0
@@ -130,6 +128,11 @@ class PlannedRun:
         speed_m_s: airspeed of the run (m/s).
         speed_source: where the speed came from ("DO_CHANGE_SPEED item 3", "cruise speed", "default", ...).
         extension_m: distance of the soft terminal target beyond the last waypoint (m).
+        run_out: the timed mission adds a waypoint at the soft terminal target, after the last waypoint. For an
+            autopilot that takes a waypoint at its controller's switch distance (PX4's fixed wing, whatever
+            the item's radius) and a run that ends before a loiter, a land, an RTL, a DO_JUMP or the mission's end: the
+            vehicle then flies on through the last waypoint, on the plan's course, instead of turning toward
+            what follows an L1 distance early (on the paper's scenario 2 it missed the last waypoint by 28 m).
     """
 
     problem: WaypointProblem
@@ -143,6 +146,7 @@ class PlannedRun:
     speed_m_s: float
     speed_source: str
     extension_m: float
+    run_out: bool = False
 
     @property
     def start_alt_m(self) -> float | None:
@@ -215,7 +219,8 @@ class MissionRoute:
         cruise_m_s: the airspeed the vehicle flies until a speed item changes it (its own cruise speed).
         items: one RoutedItem per Mission.items entry, in order.
         runs: the planned runs, in mission order.
-        options: what it was planned with.
+        options: what it was planned with (the autopilot settled).
+        notes: what the route changed to suit the autopilot (items moved to the frame it takes them in).
     """
 
     mission: Mission
@@ -227,6 +232,7 @@ class MissionRoute:
     items: tuple[RoutedItem, ...]
     runs: tuple[PlannedRun, ...]
     options: PlanningOptions
+    notes: tuple[str, ...] = ()
 
 
 # --------------------------------------------------------------------------------------------- geometry
@@ -506,8 +512,8 @@ def _motion_of(stored: MissionItem, index: int, mission: Mission, cursor: _Curso
     if stored.command == TAKEOFF:
         climb = takeoff_climb_s(stored, mission.home, options.climb_rate_m_s)
         toward = None
-        if autopilot.takeoff_uses_position and position is not None and (
-                cursor.xy is None or math.dist(cursor.xy, position) >= TAKEOFF_AT_START_M):
+        if autopilot.takeoff_uses_position and position is not None and cursor.xy is not None and (
+                math.dist(cursor.xy, position) > autopilot.takeoff_min_distance_m):
             toward = position  # a takeoff placed where the vehicle stands (QGC's default) gives no direction
         return Takeoff(climb_s=climb, toward_xy=toward, launch_xy=position)
     if stored.command in LOITER_COMMANDS:
@@ -594,8 +600,15 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
     options.validate()
     options = options.for_mission(mission.plan_info.firmware_type if mission.plan_info is not None else None)
     autopilot = options.autopilot_model
+    own_frames = [autopilot.in_own_frame(item) for item in mission.items]
+    reframed = [mission.number(i) for i, (a, b) in enumerate(zip(mission.items, own_frames)) if a != b]
+    notes = []
+    if reframed:
+        listed = ", ".join(str(n) for n in reframed)
+        notes.append(f"item{'s' if len(reframed) > 1 else ''} {listed}: written in MAV_FRAME_MISSION, the frame "
+                     f"{autopilot.label} takes {'these commands' if len(reframed) > 1 else 'this command'} in")
     try:
-        stored = autopilot.stored_mission(mission.items)
+        stored = autopilot.stored_mission(own_frames)
     except ItemRefused as refused:
         index = refused.seq if refused.seq is not None else 0
         raise PlanningError(f"item {mission.number(index)}: {autopilot.label} refuses it ({refused})",
@@ -625,17 +638,20 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
     pending: list[int] = []
     routed: list[RoutedItem] = []
 
-    def close_run() -> None:
-        """Plan the pending waypoints; what follows continues from the last one, on its final course."""
+    def close_run(before_navigation: bool) -> None:
+        """Plan the pending waypoints; what follows continues from the last one (or the run-out point), on its
+        final course. ``before_navigation``: the run ends before a navigation item or the mission's end."""
         if not pending:
             return
         run = _make_run(mission, pending, cursor, origin, options)
+        if before_navigation and not autopilot.uses_item_acceptance:
+            run = replace(run, run_out=True)
         for leg, index in enumerate(pending):
             routed[index] = RoutedItem(index=index, navigation=True, position_xy=tuple(run.problem.waypoints[leg]),
                                        speed_m_s=speeds[index], run=len(runs), leg=leg)
         runs.append(run)
         last = pending[-1]
-        cursor.xy = run.problem.waypoints[-1]
+        cursor.xy = tuple(run.problem.target[:2]) if run.run_out else run.problem.waypoints[-1]
         cursor.course = run.problem.target[2]
         cursor.item = last
         cursor.label = f"item {mission.number(last)}"
@@ -650,23 +666,23 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
             _check_waypoint(mission, index)
             pending.append(index)
         elif item.command == DO_JUMP:
-            close_run()
+            close_run(True)  # after the jump the vehicle turns for the jump target
         elif item.command == DO_CHANGE_SPEED:
             change = speed_change(stored[index], base_speed, autopilot, cursor.vehicle_speed)
             if change is not None:
-                close_run()
+                close_run(False)
                 cursor.speed, cursor.speed_source = flyable_speed(
                     change, f"DO_CHANGE_SPEED item {mission.number(index)}", airspeeds)
                 cursor.vehicle_speed = cursor.speed
         elif is_navigation(item):
-            close_run()
+            close_run(True)
             position = item_xy(item, origin) if has_position(item) and origin is not None else (
                 home_xy if item.command == RETURN_TO_LAUNCH else None)
             motion = _motion_of(stored[index], index, mission, cursor, origin, home_xy, options)
             passage = _pass_nav_item(cursor, index, motion, mission, origin, options)
             routed[index] = RoutedItem(index=index, navigation=True, position_xy=position, speed_m_s=speeds[index],
                                        motion=motion, passage=passage)
-    close_run()
+    close_run(True)
     return MissionRoute(mission=mission, stored=tuple(stored), origin=origin, start_xy=start_xy,
                         start_course_rad=start.course_rad, cruise_m_s=own_cruise, items=tuple(routed),
-                        runs=tuple(runs), options=options)
+                        runs=tuple(runs), options=options, notes=tuple(notes))

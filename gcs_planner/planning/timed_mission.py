@@ -9,7 +9,9 @@ The timed mission is the original mission with, per optimized run:
   *segment*, must lie within the tolerance, else the chord is split there). Every dense point is then within
   the tolerance of the polyline, curved parts get many items and straight parts none. The tolerance applied
   is ``tolerance_m - DEGE7_ROUNDING_M`` so that the degE7 rounding of the inserted positions cannot break it;
-* the original waypoint ending each leg, at its own position.
+* the original waypoint ending each leg, at its own position;
+* for PX4, after a run that ends before a loiter, land, RTL or the mission's end, a run-out waypoint at the
+  run's soft terminal target (``PlannedRun.run_out``), so that the vehicle flies through the last waypoint.
 
 Every item is emitted as the options' autopilot stores it (``Autopilot.storable_mission``): the saved file is
 then exactly what the vehicle holds and a download returns. For ArduPlane that means frames read back as
@@ -217,6 +219,12 @@ def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, 
     return _Leg(items=items, times_s=times, xy=xy, end_time_s=float(solution.times[last]))
 
 
+def _run_out_item(run: PlannedRun, last: MissionItem) -> MissionItem:
+    """The run-out waypoint after ``run``'s last waypoint ``last``: at the soft terminal target, its altitude."""
+    (lat,), (lon,) = xy_to_geodetic(np.array([run.problem.target[0]]), np.array([run.problem.target[1]]), run.origin)
+    return inserted_waypoint(float(lat), float(lon), float(last.z), last.frame)
+
+
 def _check_inputs(route: MissionRoute, solutions: Sequence[Solution]) -> None:
     runs = route.runs
     if len(runs) != len(solutions):
@@ -303,6 +311,11 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         run_waypoints.setdefault(r, []).append(len(items))
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
                               leave_course_rad=run.problem.target[2] if last else None))
+        if last and run.run_out:
+            emit(_run_out_item(run, mission.items[index]),
+                 ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
+                            xy=(float(run.problem.target[0]), float(run.problem.target[1])),
+                            leave_course_rad=run.problem.target[2]))
 
     if options.anticipate_turns and autopilot.uses_item_acceptance:
         for r, seqs in run_waypoints.items():
@@ -328,7 +341,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
     timed.validate()
     schedule = walk_schedule(stored, timings, route)
     return TimedMission(mission=timed, schedule=schedule.rows, new_seq=new_seq, tolerance_m=tolerance_m,
-                        visits=schedule.visits, notes=schedule.notes, autopilot=autopilot.name)
+                        visits=schedule.visits, notes=route.notes + schedule.notes, autopilot=autopilot.name)
 
 
 def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:

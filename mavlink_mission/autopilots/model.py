@@ -102,6 +102,7 @@ class Autopilot:
         fence_capacity / rally_capacity: items of a fence / rally plan.
         loiter_radius_m: the loiter radius used where an item gives none.
         takeoff_uses_position: NAV_TAKEOFF climbs toward the item's position (else on the vehicle's heading).
+        takeoff_min_distance_m: a takeoff position closer than this to the launch point gives no direction.
         mission_current_counts_home: MISSION_CURRENT.total includes the home row.
         sends_wind: the vehicle reports WIND (#168) as well as WIND_COV (#231).
         uses_item_acceptance: a NAV_WAYPOINT's param2 sets where the vehicle takes it as reached (ArduPlane;
@@ -118,6 +119,7 @@ class Autopilot:
     rally_capacity: int = 0
     loiter_radius_m: float = 0.0
     takeoff_uses_position: bool = False
+    takeoff_min_distance_m: float = 10.0
     mission_current_counts_home: bool = False
     sends_wind: bool = False
     uses_item_acceptance: bool = False
@@ -179,6 +181,11 @@ class Autopilot:
                 exc.seq = index
                 raise
         return out
+
+    def in_own_frame(self, item: MissionItem) -> MissionItem:
+        """``item`` in the frame this autopilot takes its command in, where another ground station's frame means
+        the same (default: unchanged). What a ground station writes for this firmware."""
+        return item
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         """The seq 0 a home-at-seq-0 autopilot returns for a home at (degE7, degE7, m AMSL)."""

@@ -26,6 +26,7 @@ counts every item. Capacity: the dataman's mission area (DM_KEY_WAYPOINTS_OFFBOA
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -112,6 +113,7 @@ class Px4FixedWing(Autopilot):
     loiter_radius_m = NAV_LOITER_RAD_M
     loiter_altitude_tolerance_m = NAV_FW_ALT_RAD_M
     takeoff_uses_position = True
+    takeoff_min_distance_m = 10.0  # FixedWingModeManager::control_auto_takeoff: distance_to_takeoff_wp > 10.f
     mission_current_counts_home = False
     sends_wind = False
 
@@ -142,6 +144,16 @@ class Px4FixedWing(Autopilot):
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         raise ValueError("PX4 keeps no home row in the mission")
+
+    def in_own_frame(self, item: MissionItem) -> MissionItem:
+        """A command PX4 parses only in MAV_FRAME_MISSION (RTL, DO_CHANGE_SPEED, DO_JUMP, DO_LAND_START, camera
+        and gimbal commands) but written in a global frame, as ArduPilot tools write it, is moved to
+        MAV_FRAME_MISSION with x = y = z = 0, as QGroundControl writes it for PX4: none of them has a position
+        PX4 reads (``parse_mavlink_mission_item``; DO_LAND_START is a marker)."""
+        if (item.mission_type == R.MAV_MISSION_TYPE_MISSION and item.command in MISSION_FRAME_COMMANDS
+                and item.command not in GLOBAL_TABLE and item.frame != R.MAV_FRAME_MISSION):
+            return replace(item, frame=R.MAV_FRAME_MISSION, x=0, y=0, z=0.0)
+        return item
 
     def waypoint_acceptance_m(self, stored: MissionItem, turn_deg: float, l1_distance_m: float) -> float:
         return max(NAV_ACC_RAD_M, l1_distance_m)

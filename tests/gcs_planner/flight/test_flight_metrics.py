@@ -197,3 +197,42 @@ def test_run_window_starts_when_the_vehicle_reports_the_runs_first_item():
     assert report.flown_energy == pytest.approx(0.5 * a * a * (13.0 - 7.0))
     plan0 = PlannedFlight(**{**plan.__dict__, "runs": (PlannedPath(**{**plan.runs[0].__dict__, "first_item_seq": 0}),)})
     assert flight_metrics(plan0, log).flown_energy == pytest.approx(0.5 * a * a * 8.0)
+
+
+def circuit_log(passes: int = 2, radius: float = 100.0, speed: float = 30.0, rate_hz: float = 10.0,
+                gap_m: float = 0.0) -> FlightLog:
+    """A vehicle circling (0, 0) at ``radius`` counter-clockwise from (radius, 0) for ``passes`` laps; on the
+    first lap it passes ``gap_m`` wide of the circle (outside) near the north point."""
+    lap_s = 2 * math.pi * radius / speed
+    t = np.arange(0.0, passes * lap_s, 1.0 / rate_hz)
+    angle = speed * t / radius
+    wide = np.where((t < lap_s) & (np.abs(np.sin(angle) - 1.0) < 0.05), gap_m, 0.0)
+    r = radius + wide
+    pos = np.column_stack([r * np.cos(angle), r * np.sin(angle), np.zeros_like(t)])
+    vel = np.column_stack([-speed * np.sin(angle), speed * np.cos(angle)])
+    return FlightLog(
+        origin=EnuOrigin(0.0, 0.0, 0.0), position_time_s=t, position_enu_m=pos, ground_velocity_m_s=vel,
+        attitude_time_s=t, roll_rad=np.zeros_like(t), airspeed_time_s=t, airspeed_m_s=np.full_like(t, speed),
+        reached=(), current=(), launch_time_s=0.0, complete=True, end_reason="mission complete", wall_time_s=0.1,
+        messages=len(t),
+    )
+
+
+def test_a_lost_reached_report_does_not_match_a_later_pass_of_a_loop():
+    """Two laps of a loop; the first lap passes the north waypoint 4 m wide and its MISSION_ITEM_REACHED was
+    lost on the link. Each visit is matched to its own lap: the first keeps its 4 m miss at its own time,
+    the second lap's 0 m is not taken for it."""
+    radius, speed = 100.0, 30.0
+    lap_s = 2 * math.pi * radius / speed
+    log = circuit_log(gap_m=4.0)
+    north, west = (0.0, radius), (-radius, 0.0)
+    planned = np.array([0.25, 0.5, 1.25, 1.5]) * lap_s
+    plan = PlannedFlight(label="loop", waypoint_seqs=(1, 2, 1, 2), item_seqs=(1, 2, 1, 2),
+                         waypoints_enu_m=np.array([north, west, north, west]), planned_arrival_s=planned,
+                         runs=(), visits=(1, 1, 2, 2))
+    report = flight_metrics(plan, log)
+    first, _, second, _ = report.waypoints
+    assert first.visit == 1 and first.miss_m == pytest.approx(4.0, abs=0.05)
+    assert first.flown_arrival_s == pytest.approx(0.25 * lap_s, abs=0.2)
+    assert second.visit == 2 and second.miss_m < 0.05
+    assert second.flown_arrival_s == pytest.approx(1.25 * lap_s, abs=0.2)
