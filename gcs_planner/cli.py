@@ -23,6 +23,7 @@ import gc
 import importlib
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +37,9 @@ from gcs_planner.planning.options import (
     DEFAULT_TOLERANCE_M,
     PlanningOptions,
 )
+from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M
 from mavlink_mission.autopilots import AUTOPILOT_NAMES as AUTOPILOT_CHOICES
+from mavlink_mission.geodesy import heading_deg_to_psi, psi_to_heading_deg
 from mavlink_mission.wind import CALM, Wind, WindError
 from mavlink_mission.wind import parse_wind as _parse_wind_text
 
@@ -51,6 +54,7 @@ EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
 EXIT_INCOMPLETE = 3
+EXIT_OFF_PLAN = 4
 EXIT_INTERRUPTED = 130
 
 
@@ -115,6 +119,17 @@ def parse_wind(text: str) -> Wind:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def parse_heading(text: str) -> float:
+    """``--launch-heading DEG``: a compass heading, degrees true, in [0, 360)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--launch-heading must be a number of degrees, got {text!r}") from None
+    if not (math.isfinite(value) and 0.0 <= value < 360.0):
+        raise argparse.ArgumentTypeError(f"--launch-heading must be in [0, 360) degrees true, got {text}")
+    return value
+
+
 def parse_airspeed_range(text: str) -> tuple[float, float]:
     """``MIN,MAX`` airspeeds (m/s) the vehicle holds -> (min, max)."""
     try:
@@ -168,6 +183,9 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
                         metavar="MIN,MAX", help="airspeeds the vehicle holds, m/s; mission speeds outside are "
                                                 "planned at the nearest one, and the plan says so (default "
                                                 f"{DEFAULT_AIRSPEED_RANGE_M_S[0]:g},{DEFAULT_AIRSPEED_RANGE_M_S[1]:g})")
+    parser.add_argument("--launch-heading", type=parse_heading, default=None, metavar="DEG",
+                        help="the vehicle's course at the start, degrees true (compass); default: toward the first "
+                             "waypoint. fly's embedded vehicle launches on it")
     parser.add_argument("--autopilot", choices=AUTOPILOT_CHOICES, default=None,
                         help="the firmware the timed mission is for: how it stores, numbers and flies the items "
                              "(default: the connected vehicle's; else a .plan's firmwareType; else ardupilot). "
@@ -226,10 +244,17 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("mission", metavar="MISSION", help="mission file")
     fly.add_argument("--connect", metavar="URL", default=None,
                      help="fly a vehicle already running at URL (default: start the embedded simulated vehicle)")
-    fly.add_argument("--speedup", type=_positive(float, "--speedup"), default=1.0, metavar="N",
-                     help="simulated vehicle: run N times faster than real time (default 1)")
-    fly.add_argument("--wind", type=parse_wind, default=CALM, metavar="SPEED,FROM_DEG",
-                     help="simulated vehicle: steady wind, m/s and the compass direction it blows from")
+    fly.add_argument("--speedup", type=_positive(float, "--speedup"), default=None, metavar="N",
+                     help="embedded vehicle: run N times faster than real time (default 1)")
+    fly.add_argument("--wind", type=parse_wind, default=None, metavar="SPEED,FROM_DEG",
+                     help="embedded vehicle: steady wind, m/s and the compass direction it blows from")
+    fly.add_argument("--miss-threshold", type=_positive(float, "--miss-threshold"), default=DEFAULT_MISS_THRESHOLD_M,
+                     metavar="M", help="the verdict: a waypoint farther than this from the flown track is off plan "
+                                       f"(default {DEFAULT_MISS_THRESHOLD_M:g} m)")
+    fly.add_argument("--arrival-threshold", type=_positive(float, "--arrival-threshold"),
+                     default=DEFAULT_ARRIVAL_THRESHOLD_S, metavar="S",
+                     help="the verdict: a waypoint reached more than this off its schedule is off plan "
+                          f"(default {DEFAULT_ARRIVAL_THRESHOLD_S:g} s)")
     fly.add_argument("--report", metavar="PATH", default=None, help="write the flight report as JSON")
     fly.add_argument("--compare-as-drawn", action="store_true",
                      help="also fly the mission as drawn and show both side by side")
@@ -321,12 +346,19 @@ def _warm_up(err: TextIO) -> None:
 
 
 def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -> MissionPlan:
+    """Plan ``mission`` from ``start`` (the vehicle's live state), else home on ``--launch-heading`` (else the
+    planner's default: toward the first waypoint, as ``fly``'s embedded vehicle launches)."""
     from gcs_planner.planning import VehicleStart, plan_mission
 
+    if start is not None and args.launch_heading is not None:
+        raise CliError("--launch-heading cannot apply: the plan starts from the vehicle's live course")
+    if start is None:
+        course = None if args.launch_heading is None else float(heading_deg_to_psi(args.launch_heading))
+        start = VehicleStart(course_rad=course)
     _warm_up(err)
     bar, callback = _solver_progress(err)
     try:
-        return plan_mission(mission, planning_options(args), start=start or VehicleStart(), callback=callback)
+        return plan_mission(mission, planning_options(args), start=start, callback=callback)
     finally:
         bar.close()
 
@@ -492,9 +524,10 @@ def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO):
     if downloaded is not None:
         home = downloaded.home if downloaded.home is not None and (downloaded.home.x, downloaded.home.y) != (0, 0) \
             else state.home
-        mission = Mission(items=list(downloaded.items), home=home)
-    course = "unknown course" if state.course_rad is None else f"course {math.degrees(state.course_rad):.1f} deg"
-    print(f"vehicle at {state.lat_deg:.7f}, {state.lon_deg:.7f} ({course} CCW from east)", file=out)
+        mission = Mission(items=list(downloaded.items), home=home, first_number=1 if link.info.home_at_seq0 else 0)
+    course = "course unknown" if state.course_rad is None else \
+        f"course {float(psi_to_heading_deg(state.course_rad)):.1f} deg true"
+    print(f"vehicle at {state.lat_deg:.7f}, {state.lon_deg:.7f} ({course})", file=out)
     _require_something_to_fly(mission)
     return mission, VehicleStart(position_deg=(state.lat_deg, state.lon_deg), course_rad=state.course_rad)
 
@@ -519,38 +552,84 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
     return EXIT_OK
 
 
+def _writable(path: str, what: str) -> None:
+    """CliError unless a file can be written at ``path`` (its directory exists and is writable): checked before
+    any work starts, so a flight is not lost to a mistyped report path."""
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise CliError(f"{what} {path}: is a directory")
+    if not folder.is_dir():
+        raise CliError(f"{what} {path}: no such directory {folder}")
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise CliError(f"{what} {path}: not writable")
+
+
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """``fly``: plan, print the plan, fly on the embedded simulated vehicle (or ``--connect``), print the table."""
+    """``fly``: plan, print the plan, fly on the embedded simulated vehicle (or ``--connect``), print the table
+    and the verdict. Exit 0 on plan, 3 when the flight did not reach the end of its schedule, 4 off plan."""
     def progress(message: str) -> None:  # shown like the progress bars: on a terminal only
         if err.isatty():
             print(f"  {message}", file=err, flush=True)
 
+    if args.report:
+        _writable(args.report, "--report")
+    if args.connect is not None:
+        given = [name for name, value in (("--wind", args.wind), ("--speedup", args.speedup)) if value is not None]
+        if given:
+            raise CliError(f"{' and '.join(given)} apply to the embedded simulated vehicle only; the vehicle at "
+                           f"{args.connect} flies in its own wind and time")
+        if args.launch_heading is not None:
+            raise CliError("--launch-heading is for the embedded vehicle; a connected vehicle is planned from its "
+                           "live position and course")
     progress("loading the planner")
-    from gcs_planner.flight import fly_plan, format_flight_header, format_report, plan_flight
+    from gcs_planner.flight import (ConnectedVehicle, EmbeddedVehicle, fly_plan, format_flight_header,
+                                    format_report, live_start, plan_flight)
     from gcs_planner.viewer import finish, open_viewer_for
 
     key = _signing_key(args.signing_key_file)
-    vehicle = {"connect_url": args.connect, "speedup": args.speedup, "wind": args.wind}
-    flight = plan_flight(args.mission, planning_options(args), compare_as_drawn=args.compare_as_drawn,
-                         progress=progress, **vehicle)
-    _freeze_startup_objects()
-    print(format_flight_header(flight), file=out, flush=True)
-    viewer = open_viewer_for(args.rerun)
-    try:
-        result = fly_plan(flight, signing_key=key, connect_timeout_s=args.timeout, progress=progress, viewer=viewer,
-                          **vehicle)
-    except BaseException:
-        viewer.close()
-        raise
-    finish(viewer)
-    print(format_report(result, header=False), file=out)
+    options = planning_options(args)
+    launch = None if args.launch_heading is None else float(heading_deg_to_psi(args.launch_heading))
+
+    def plan_and_fly(vehicle, link=None, start=None):
+        flight = plan_flight(args.mission, options, vehicle, start=start, compare_as_drawn=args.compare_as_drawn,
+                             progress=progress)
+        _freeze_startup_objects()
+        print(format_flight_header(flight), file=out, flush=True)
+        viewer = open_viewer_for(args.rerun)
+        try:
+            result = fly_plan(flight, link=link, progress=progress, viewer=viewer)
+        except BaseException:
+            viewer.close()
+            raise
+        finish(viewer)
+        return result
+
+    if args.connect is None:
+        vehicle = EmbeddedVehicle(speedup=args.speedup or 1.0, wind=args.wind or CALM, launch_heading_rad=launch,
+                                  signing_key=key, connect_timeout_s=args.timeout)
+        result = plan_and_fly(vehicle)
+    else:
+        from gcs_planner.link import connect
+
+        vehicle = ConnectedVehicle(args.connect, signing_key=key, connect_timeout_s=args.timeout)
+        with connect(args.connect, signing_key=key, timeout_s=args.timeout) as link:
+            _autopilot_of_vehicle(args, link)
+            options = planning_options(args)
+            result = plan_and_fly(vehicle, link, live_start(link, args.timeout))
+    thresholds = {"miss_threshold_m": args.miss_threshold, "arrival_threshold_s": args.arrival_threshold}
+    print(format_report(result, header=False, **thresholds), file=out)
     if args.report:
         try:
-            Path(args.report).write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
+            Path(args.report).write_text(json.dumps(result.to_dict(**thresholds), indent=2) + "\n",
+                                         encoding="utf-8")
         except OSError as exc:
             raise CliError(f"cannot write report {args.report}: {exc.strerror or exc}") from None
         print(f"report written to {args.report}", file=out)
-    return EXIT_OK if result.complete else EXIT_INCOMPLETE
+    verdict = result.verdict(**thresholds)
+    if not verdict.complete:
+        return EXIT_INCOMPLETE
+    return EXIT_OK if verdict.on_plan else EXIT_OFF_PLAN
 
 
 def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:

@@ -88,6 +88,11 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         raise UsageError("--gust must not be negative")
     if args.duration is not None and args.duration <= 0:
         raise UsageError("--duration must be positive")
+    if not (math.isfinite(args.launch_altitude) and args.launch_altitude >= 0.0):
+        raise UsageError(f"--launch-altitude must be at least 0 m above home (the vehicle cannot start below the "
+                         f"ground), got {args.launch_altitude}")
+    if not (math.isfinite(args.launch_heading) and 0.0 <= args.launch_heading < 360.0):
+        raise UsageError(f"--launch-heading must be a compass heading in [0, 360), got {args.launch_heading}")
     if args.mission_capacity is not None and args.mission_capacity < 1:
         raise UsageError(f"--mission-capacity must be at least 1, got {args.mission_capacity}")
     key = None

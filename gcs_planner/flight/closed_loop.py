@@ -2,15 +2,15 @@
 
 ``fly_mission(path)`` is what ``gcs-planner fly`` does:
 
-1. plan: ``gcs_planner.planning.plan_mission`` (route -> C-PDDP solutions -> timed mission). With the embedded
-   vehicle the first run starts from its launch state (home, course ``launch_heading_rad``, east by default:
-   the paper's start state), so plan and flight start alike;
-2. turn anticipation (``anticipate_turns``, on by default, done by the timed mission): the waypoints it
-   inserts accept at the vehicle's minimum turn radius, so an L1 autopilot does not overshoot each corner of
-   the decimated path (see ``gcs_planner.planning.timed_mission``);
-3. fly: start the embedded simulated vehicle at the mission's home (no ``connect_url``) or connect to a
-   running one, upload and verify, arm, AUTO, start, record telemetry until the mission is complete
-   (``gcs_planner.flight.recording``);
+1. plan: ``gcs_planner.planning.plan_mission`` (route -> C-PDDP solutions -> timed mission), the same plan
+   ``gcs-planner plan`` makes: the embedded vehicle launches from home on the course the plan assumes (toward
+   the first waypoint unless ``launch_heading_rad`` says otherwise); a connected vehicle is planned from its
+   live position and course, as ``upload-optimized-mission --from-vehicle`` does;
+2. the timed mission is for the vehicle's autopilot: its acceptance radii, frames and storage
+   (``gcs_planner.planning.timed_mission``);
+3. fly: start the embedded simulated vehicle (``gcs_planner.flight.vehicles``) or use the connected one,
+   upload and verify, arm, AUTO, start, record telemetry until the schedule's last item is reached, loops
+   included (``gcs_planner.flight.recording``);
 4. measure: ``gcs_planner.flight.metrics`` against the plan;
 5. with ``compare_as_drawn``: the original mission flown the same way (a fresh embedded vehicle, or a
    re-upload and restart on a connected one) and measured against its straight legs flown at the same speed.
@@ -30,8 +30,11 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
+from gcs_planner.flight.errors import FlightError
 from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath, flight_metrics
 from gcs_planner.flight.recording import FlightLog, record_flight
+from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
+from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
 from gcs_planner.missions import Mission, MissionItem, read_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
 from gcs_planner.planning.runs import origin_of
@@ -41,8 +44,8 @@ from mavlink_mission.wind import CALM, Wind
 if TYPE_CHECKING:
     from gcs_planner.planning import MissionPlan
 
-__all__ = ["FlightPlan", "FlightRun", "FlyResult", "PlanSummary", "as_drawn_plan", "fly_mission", "fly_plan",
-           "optimized_plan", "plan_flight"]
+__all__ = ["ConnectedVehicle", "EmbeddedVehicle", "FlightPlan", "FlightRun", "FlyResult", "PlanSummary",
+           "as_drawn_plan", "fly_mission", "fly_plan", "live_start", "optimized_plan", "plan_flight"]
 
 Progress = Callable[[str], None]
 
@@ -94,8 +97,15 @@ class FlyResult:
     def complete(self) -> bool:
         return self.optimized.log.complete and (self.as_drawn is None or self.as_drawn.log.complete)
 
-    def to_dict(self) -> dict:
-        """The JSON report."""
+    def verdict(self, miss_threshold_m: float = DEFAULT_MISS_THRESHOLD_M,
+                arrival_threshold_s: float = DEFAULT_ARRIVAL_THRESHOLD_S) -> Verdict:
+        """Whether the optimized flight flew its plan (``gcs_planner.flight.verdict``)."""
+        return judge(self.optimized.report, miss_threshold_m, arrival_threshold_s)
+
+    def to_dict(self, miss_threshold_m: float = DEFAULT_MISS_THRESHOLD_M,
+                arrival_threshold_s: float = DEFAULT_ARRIVAL_THRESHOLD_S) -> dict:
+        """The JSON report, with the verdict against the thresholds."""
+        verdict = self.verdict(miss_threshold_m, arrival_threshold_s)
         out = {
             "mission": self.mission_path,
             "home": {"lat_deg": self.home.lat_deg, "lon_deg": self.home.lon_deg, "alt_m": self.home.alt_m},
@@ -105,6 +115,8 @@ class FlyResult:
             "as_drawn": None if self.as_drawn is None else self.as_drawn.report.to_dict(),
             "wall_time_s": self.wall_time_s,
             "notes": list(self.notes),
+            "verdict": {"on_plan": verdict.on_plan, "complete": verdict.complete, "text": verdict.text,
+                        "miss_threshold_m": miss_threshold_m, "arrival_threshold_s": arrival_threshold_s},
         }
         out["optimized"]["uploaded_items"] = len(self.optimized.items)
         if self.as_drawn is not None:
@@ -236,50 +248,9 @@ def _home_of(mission: Mission) -> EnuOrigin | None:
     return EnuOrigin(home.x / 1e7, home.y / 1e7, alt)
 
 
-@dataclass
-class _Vehicle:
-    """How to reach a vehicle: an embedded one (made fresh per flight, of the autopilot the plan is for) or a URL."""
-
-    url: str | None
-    home: EnuOrigin
-    speedup: float
-    wind: Wind
-    seed: int
-    launch_heading_rad: float
-    signing_key: bytes | None
-    connect_timeout_s: float = 10.0
-    autopilot: str = "ardupilot"
-
-    def open(self, stack: ExitStack):
-        """A connected VehicleLink (starting an embedded vehicle first when there is no URL), closed by ``stack``.
-
-        The embedded vehicle listens on a loopback port the system picks (``udpin:127.0.0.1:0``), so no two
-        vehicles ever race for a port; the ground station then sends to that port.
-        """
-        from gcs_planner.link import connect
-
-        if self.url is not None:
-            return stack.enter_context(connect(self.url, signing_key=self.signing_key,
-                                               timeout_s=self.connect_timeout_s))
-        from mavlink_mission.autopilots import autopilot_named
-        from sitl_bridge.flight_model import FlightParams
-        from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
-
-        east, north = self.wind.east_north_m_s
-        config = VehicleConfig(
-            home=self.home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
-            flight=FlightParams(wind_east=east, wind_north=north),
-            launch_heading=self.launch_heading_rad, signing_key=self.signing_key,
-            autopilot=autopilot_named(self.autopilot),
-        )
-        vehicle = stack.enter_context(SimulatedVehicle(config))
-        return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",
-                                           signing_key=self.signing_key, timeout_s=self.connect_timeout_s))
-
-
 def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
               plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
-              progress: Progress | None, telemetry_hook=None) -> FlightRun:
+              progress: Progress | None, telemetry_hook=None, endless: str | None = None) -> FlightRun:
     """Upload and verify ``items``, fly them, record and measure against ``plan``.
 
     ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only."""
@@ -294,18 +265,11 @@ def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem 
         hooks.append(telemetry_hook)
     try:
         log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"),
-                            until_seq=plan.end_seq, until_count=plan.end_visit)
+                            until_seq=plan.end_seq, until_count=plan.end_visit, endless=endless)
     finally:
         if telemetry_hook is not None:
             hooks.remove(telemetry_hook)
     return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log))
-
-
-def _timeout_s(planned_s: float, speedup: float) -> float:
-    """Wall-clock bound (s) of one flight planned to last ``planned_s`` simulated seconds."""
-    budget = 2.0 * (planned_s if math.isfinite(planned_s) else 300.0) + 60.0
-    rate = speedup if speedup and math.isfinite(speedup) and speedup > 0 else 1000.0
-    return budget / rate + 10.0
 
 
 @dataclass(frozen=True)
@@ -321,6 +285,8 @@ class FlightPlan:
         as_drawn: what the mission as drawn is measured against, None unless compared.
         vehicle: the vehicle in words ("embedded simulated vehicle, speedup 20x, ...").
         notes: what the plan and the flight set-up tell the operator (a loop scheduled for its first pass, ...).
+        setup: the vehicle it flies on (``gcs_planner.flight.vehicles``).
+        launch_heading_rad: the embedded vehicle's launch course (rad, CCW from east): the plan's.
     """
 
     mission_path: str
@@ -331,38 +297,65 @@ class FlightPlan:
     as_drawn: PlannedFlight | None
     vehicle: str
     notes: tuple[str, ...] = ()
+    setup: Vehicle = EmbeddedVehicle()
+    launch_heading_rad: float = 0.0
+
+    @property
+    def timeout_s(self) -> float:
+        """Wall-clock bound of one flight: from the schedule's last planned time, loops unrolled."""
+        end = self.plan.timed.planned_end_s
+        return self.setup.flight_timeout_s(end if end is not None else math.nan)
 
 
-def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
-                connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM, seed: int = 0,
-                launch_heading_rad: float = 0.0, compare_as_drawn: bool = False,
-                progress: Progress | None = None) -> FlightPlan:
-    """Read and plan ``mission_path`` for a flight (the first half of ``fly_mission``); nothing is sent yet.
+MAX_WIND_FRACTION = 0.9
+"""A wind above this fraction of the slowest planned airspeed is refused: the vehicle could not hold its track
+upwind (it would make less than a tenth of its airspeed of progress)."""
 
-    With the embedded vehicle (no ``connect_url``) the plan starts from its launch state: home, course
-    ``launch_heading_rad`` (CCW from east). Raises a WayfinderError for what cannot be planned.
+
+def _check_wind(wind: Wind, plan) -> None:
+    """FlightError when ``wind`` is too strong for the airspeeds ``plan`` flies (see MAX_WIND_FRACTION)."""
+    slowest = min(run.speed_m_s for run in plan.runs)
+    if wind.speed_m_s >= MAX_WIND_FRACTION * slowest:
+        raise FlightError(f"a {wind.speed_m_s:g} m/s wind is more than {MAX_WIND_FRACTION:.0%} of the {slowest:g} m/s "
+                          "the vehicle flies: it cannot hold its track upwind; nothing was flown")
+
+
+def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(),
+                vehicle: Vehicle = EmbeddedVehicle(), *, start: VehicleStart | None = None,
+                compare_as_drawn: bool = False, progress: Progress | None = None) -> FlightPlan:
+    """Read and plan ``mission_path`` for a flight on ``vehicle`` (the first half of ``fly_mission``); nothing
+    is sent yet.
+
+    The embedded vehicle launches at home on the course the plan assumes (its ``launch_heading_rad`` if given,
+    else toward the first waypoint: the plan ``gcs-planner plan`` makes); a mission without home launches it at
+    its first positioned item. ``start``: a connected vehicle's live state (``VehicleStart``), else home.
+    Raises a WayfinderError for what cannot be planned.
     """
     from solver import warm_up
 
     say = progress or (lambda _msg: None)
     mission = read_mission(mission_path)
-    embedded = connect_url is None
+    embedded = isinstance(vehicle, EmbeddedVehicle)
     home = _home_of(mission) if embedded else None
-    start = VehicleStart(course_rad=launch_heading_rad if embedded else None)
     notes: tuple[str, ...] = ()
-    if embedded and home is None:
-        # QGroundControl and MAVSDK missions without a home put the takeoff where the vehicle stands
-        home = origin_of(mission)
-        start = VehicleStart(position_deg=(home.lat_deg, home.lon_deg), course_rad=launch_heading_rad)
-        notes = ("the mission has no home: the embedded vehicle launches at its first positioned item",)
+    if embedded:
+        start = VehicleStart(course_rad=vehicle.launch_heading_rad)
+        if home is None:
+            # QGroundControl and MAVSDK missions without a home put the takeoff where the vehicle stands
+            home = origin_of(mission)
+            start = VehicleStart(position_deg=(home.lat_deg, home.lon_deg), course_rad=vehicle.launch_heading_rad)
+            notes = ("the mission has no home: the embedded vehicle launches at its first positioned item",)
     say("loading the solver (the first run after installing compiles it, once)")
     warm_up()
     say("planning")
     t0 = time.perf_counter()
-    plan = plan_mission(mission, options, start=start)
+    plan = plan_mission(mission, options, start=start or VehicleStart())
     solve_time = time.perf_counter() - t0
     if not plan.runs:
         raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
+    if embedded:
+        _check_wind(vehicle.wind, plan)
+    launch = plan.route.launch_course_rad if plan.route.launch_course_rad is not None else 0.0
     optimized = optimized_plan(plan)
     summary = PlanSummary(
         runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,
@@ -370,67 +363,67 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
         timed_items=len(plan.timed.mission.items), inserted_waypoints=plan.timed.inserted_waypoints,
         tolerance_m=options.tolerance_m,
         anticipation_radius_m=max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0,
-        launch_heading_rad=launch_heading_rad if embedded else None,
+        launch_heading_rad=launch if embedded else None,
     )
-    if embedded:
-        description = f"embedded simulated vehicle, speedup {speedup:g}x, {wind.describe()}, seed {seed}"
-    else:
-        description = f"vehicle at {connect_url}"
     return FlightPlan(mission_path=str(mission_path), plan=plan, summary=summary, home=home or plan.runs[0].origin,
                       optimized=optimized, as_drawn=as_drawn_plan(plan) if compare_as_drawn else None,
-                      vehicle=description, notes=notes + plan.timed.notes)
+                      vehicle=vehicle.describe(), notes=notes + plan.timed.notes, setup=vehicle,
+                      launch_heading_rad=launch)
 
 
-def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
-             signing_key: bytes | None = None, seed: int = 0, launch_heading_rad: float = 0.0,
-             timeout_s: float | None = None, connect_timeout_s: float = 10.0, progress: Progress | None = None,
+def fly_plan(flight: FlightPlan, *, link=None, timeout_s: float | None = None, progress: Progress | None = None,
              viewer=None) -> FlyResult:
     """Fly a FlightPlan (the second half of ``fly_mission``): upload, verify, arm, start, record, measure.
 
     On the embedded vehicle the optimized flight and the mission as drawn fly at the same time, each on a fresh
     vehicle of its own in its launch tube (they are measured in vehicle time, so the wall clock they share
-    does not matter); a connected vehicle flies them one after the other, as drawn by re-uploading.
+    does not matter); a connected vehicle (``link``, else opened from ``flight.setup``) flies them one after the
+    other, as drawn by re-uploading. ``timeout_s``: wall-clock bound of each flight (default
+    ``flight.timeout_s``, from the schedule with its loops).
     """
     started = time.monotonic()
     say = progress or (lambda _msg: None)
     plan, mission = flight.plan, flight.plan.mission
     origin = plan.runs[0].origin
     items = list(plan.timed.mission.items)
-    vehicle = _Vehicle(url=connect_url, home=flight.home, speedup=speedup, wind=wind, seed=seed,
-                       launch_heading_rad=launch_heading_rad, signing_key=signing_key,
-                       connect_timeout_s=connect_timeout_s, autopilot=plan.timed.autopilot)
-    bound = timeout_s if timeout_s is not None else _timeout_s(flight.optimized.planned_total_time_s, speedup)
+    setup = flight.setup
+    bound = timeout_s if timeout_s is not None else flight.timeout_s
     if viewer is not None:
         viewer.log_mission_plan(plan)
 
-    def optimized_flight(stack: ExitStack) -> tuple[Any, FlightRun]:
-        link = vehicle.open(stack)
-        hook = None if viewer is None else viewer.telemetry_hook(
-            plan, seq_offset=1 if link.info.home_at_seq0 else 0, system_id=link.info.system_id,
-            component_id=link.info.component_id)
-        return link, _fly_once(link, "optimized", items, mission.home, flight.optimized, origin, bound, False, say,
-                               hook)
+    def open_vehicle(stack: ExitStack):
+        if isinstance(setup, EmbeddedVehicle):
+            return setup.open(stack, flight.home, plan.timed.autopilot, flight.launch_heading_rad)
+        return link if link is not None else setup.open(stack)
 
-    def drawn_flight(link, restart: bool) -> FlightRun:
-        return _fly_once(link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
-                         restart, say)
+    def optimized_flight(stack: ExitStack) -> tuple[Any, FlightRun]:
+        vehicle_link = open_vehicle(stack)
+        hook = None if viewer is None else viewer.telemetry_hook(
+            plan, seq_offset=1 if vehicle_link.info.home_at_seq0 else 0, system_id=vehicle_link.info.system_id,
+            component_id=vehicle_link.info.component_id)
+        return vehicle_link, _fly_once(vehicle_link, "optimized", items, mission.home, flight.optimized, origin, bound,
+                                       False, say, hook, plan.timed.endless)
+
+    def drawn_flight(vehicle_link, restart: bool) -> FlightRun:
+        return _fly_once(vehicle_link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
+                         restart, say, endless=plan.timed.endless)
 
     notes = list(flight.notes)
     drawn = None
-    if connect_url is not None:
+    if not isinstance(setup, EmbeddedVehicle):
         with ExitStack() as stack:
-            link, flown = optimized_flight(stack)
+            vehicle_link, flown = optimized_flight(stack)
             if flight.as_drawn is not None:
                 notes.append("as drawn was flown by re-uploading to the connected vehicle: it starts where the "
                              "optimized flight ended, not from the launch point")
-                drawn = drawn_flight(link, True)
+                drawn = drawn_flight(vehicle_link, True)
     elif flight.as_drawn is None:
         with ExitStack() as stack:
             _, flown = optimized_flight(stack)
     else:
         def fresh_drawn_flight() -> FlightRun:
             with ExitStack() as stack:
-                return drawn_flight(vehicle.open(stack), False)
+                return drawn_flight(open_vehicle(stack), False)
 
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="as-drawn") as pool:
             pending = pool.submit(fresh_drawn_flight)
@@ -442,25 +435,46 @@ def fly_plan(flight: FlightPlan, *, connect_url: str | None = None, speedup: flo
                      wall_time_s=time.monotonic() - started, notes=tuple(notes))
 
 
+def live_start(vehicle_link, timeout_s: float) -> VehicleStart:
+    """The connected vehicle's live position and course (GLOBAL_POSITION_INT), to plan the flight from.
+
+    Raises FlightError when the vehicle sends no position within ``timeout_s``."""
+    from gcs_planner.link.vehicle_state import read_vehicle_state
+
+    state = read_vehicle_state(vehicle_link.connection, vehicle_link.info.system_id, vehicle_link.info.component_id,
+                               timeout_s)
+    if state is None:
+        raise FlightError(f"no GLOBAL_POSITION_INT from the vehicle within {timeout_s:g} s: its position is unknown")
+    return VehicleStart(position_deg=(state.lat_deg, state.lon_deg), course_rad=state.course_rad)
+
+
 def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOptions(), *,
                 connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
                 signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
-                launch_heading_rad: float = 0.0, timeout_s: float | None = None, connect_timeout_s: float = 10.0,
-                progress: Progress | None = None, viewer=None) -> FlyResult:
+                launch_heading_rad: float | None = None, timeout_s: float | None = None,
+                connect_timeout_s: float = 10.0, progress: Progress | None = None, viewer=None) -> FlyResult:
     """Plan ``mission_path`` with ``options``, fly it and measure it: ``plan_flight`` then ``fly_plan``.
 
-    ``connect_url``: a running vehicle (pymavlink URL); None starts the embedded simulated vehicle at the
-    mission's home with ``speedup``, ``wind``, ``seed`` and ``launch_heading_rad`` (CCW from east).
-    ``timeout_s``: wall-clock bound of each flight (default from the planned duration and the speedup).
-    ``connect_timeout_s``: how long to wait for the vehicle's heartbeat.
+    ``connect_url``: a running vehicle (pymavlink URL), planned from its live position and course; None starts
+    the embedded simulated vehicle at the mission's home with ``speedup``, ``wind``, ``seed`` and
+    ``launch_heading_rad`` (CCW from east; None: the course the plan assumes).
+    ``timeout_s``: wall-clock bound of each flight (default from the schedule and the speedup).
+    ``connect_timeout_s``: how long to wait for the vehicle's heartbeat and position.
     ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
     telemetry, live (the as-drawn flight is not logged: one flight per recording).
     Raises a WayfinderError (MissionFileError, PlanningError, LinkError, FlightError) for what cannot be done.
     """
     started = time.monotonic()
-    flight = plan_flight(mission_path, options, connect_url=connect_url, speedup=speedup, wind=wind, seed=seed,
-                         launch_heading_rad=launch_heading_rad, compare_as_drawn=compare_as_drawn, progress=progress)
-    result = fly_plan(flight, connect_url=connect_url, speedup=speedup, wind=wind, signing_key=signing_key, seed=seed,
-                      launch_heading_rad=launch_heading_rad, timeout_s=timeout_s,
-                      connect_timeout_s=connect_timeout_s, progress=progress, viewer=viewer)
+    if connect_url is None:
+        vehicle = EmbeddedVehicle(speedup=speedup, wind=wind, seed=seed, launch_heading_rad=launch_heading_rad,
+                                  signing_key=signing_key, connect_timeout_s=connect_timeout_s)
+        flight = plan_flight(mission_path, options, vehicle, compare_as_drawn=compare_as_drawn, progress=progress)
+        result = fly_plan(flight, timeout_s=timeout_s, progress=progress, viewer=viewer)
+    else:
+        vehicle = ConnectedVehicle(connect_url, signing_key=signing_key, connect_timeout_s=connect_timeout_s)
+        with ExitStack() as stack:
+            vehicle_link = vehicle.open(stack)
+            flight = plan_flight(mission_path, options, vehicle, start=live_start(vehicle_link, connect_timeout_s),
+                                 compare_as_drawn=compare_as_drawn, progress=progress)
+            result = fly_plan(flight, link=vehicle_link, timeout_s=timeout_s, progress=progress, viewer=viewer)
     return replace(result, wall_time_s=time.monotonic() - started)

@@ -192,15 +192,16 @@ def _done(rec: _Recorder, until_seq: int | None, until_count: int = 1) -> bool:
 
 def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until_count: int = 1,
                   start: bool = True, origin: EnuOrigin | None = None, tail_s: float = 2.0,
-                  progress: ProgressCallback | None = None) -> FlightLog:
+                  endless: str | None = None, progress: ProgressCallback | None = None) -> FlightLog:
     """Arm, set the mission mode and start (unless ``start`` is False), then record until the mission is complete.
 
     ``link`` is a :class:`gcs_planner.link.VehicleLink` with the mission already uploaded. ``until_seq``: the
     item (mission numbering, home excluded) whose MISSION_ITEM_REACHED ends the mission, default the last one
     (from MISSION_CURRENT's total), its ``until_count``-th report for an item flown in a DO_JUMP loop; a
     MISSION_STATE_COMPLETE report also ends it. ``tail_s``: vehicle seconds
-    recorded after completion. ``timeout_s``: wall-clock bound of the whole call (the log then says
-    ``complete=False``). Link errors (a refused arm, a lost link) propagate.
+    recorded after completion. ``endless``: why the mission never ends (a loop forever, a LOITER_UNLIM): the
+    flight is then recorded for its scheduled first pass and the log says so. ``timeout_s``: wall-clock bound
+    of the whole call (the log then says ``complete=False``). Link errors (a refused arm, a lost link) propagate.
     """
     conn = link.connection
     info = link.info
@@ -225,7 +226,12 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
             return _done(rec, last, until_count if until_seq is not None else 1)
 
         complete = _pump(conn, rec, until=finished, deadline=deadline)
-        reason = "mission complete" if complete else f"timed out after {timeout_s:.1f} s (wall)"
+        if not complete:
+            reason = f"timed out after {timeout_s:.1f} s (wall)"
+        elif endless is not None:
+            reason = f"scheduled first pass flown; the mission never ends ({endless})"
+        else:
+            reason = "mission complete"
         if complete:
             end_vehicle_time = rec.vehicle_time_s + tail_s
             _pump(conn, rec, until=lambda: rec.vehicle_time_s >= end_vehicle_time, deadline=deadline)

@@ -4,22 +4,29 @@ from __future__ import annotations
 import math
 
 from gcs_planner.flight.closed_loop import FlightPlan, FlyResult
-from mavlink_mission.geodesy import EnuOrigin
+from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M
+from mavlink_mission.geodesy import EnuOrigin, psi_to_heading_deg
 
 
 def _f(value: float, fmt: str) -> str:
-    return format(value, fmt) if value is not None and math.isfinite(value) else "-"
+    """``value`` in ``fmt``, or a dash as wide as ``fmt``'s width where there is no value (NaN, None)."""
+    if value is not None and math.isfinite(value):
+        return format(value, fmt)
+    width = "".join(ch for ch in fmt.split(".")[0] if ch.isdigit())
+    return "-".rjust(int(width)) if width else "-"
 
 
 def format_plan_header(mission_path: str, home: EnuOrigin, vehicle: str, p) -> str:
     """The lines printed before the flight: mission, home, vehicle and how it was planned (a PlanSummary)."""
+    launch = "" if p.launch_heading_rad is None else \
+        f", launching on {psi_to_heading_deg(p.launch_heading_rad):.0f} deg true"
     return "\n".join([
         f"mission  {mission_path}",
         f"home     {home.lat_deg:.6f}, {home.lon_deg:.6f}, {home.alt_m:g} m",
-        f"vehicle  {vehicle}",
+        f"vehicle  {vehicle}{launch}",
         f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, planned in "
         f"{p.solve_time_s * 1e3:.1f} ms; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
-        f"tolerance {p.tolerance_m:g} m, turn anticipation {p.anticipation_radius_m:g} m)",
+        f"tolerance {p.tolerance_m:g} m, turn anticipation up to {p.anticipation_radius_m:g} m)",
     ])
 
 
@@ -28,7 +35,8 @@ def format_flight_header(flight: FlightPlan) -> str:
     return format_plan_header(flight.mission_path, flight.home, flight.vehicle, flight.summary)
 
 
-def format_report(result: FlyResult, *, header: bool = True) -> str:
+def format_report(result: FlyResult, *, header: bool = True, miss_threshold_m: float = DEFAULT_MISS_THRESHOLD_M,
+                  arrival_threshold_s: float = DEFAULT_ARRIVAL_THRESHOLD_S) -> str:
     """The terminal table: per original waypoint (numbered as the mission file numbers it; each pass of a DO_JUMP
     loop) miss and arrival times, then totals, optimized beside as drawn (its first pass).
 
@@ -69,8 +77,7 @@ def format_report(result: FlyResult, *, header: bool = True) -> str:
     total_rows("max miss", lambda r: f"{_f(r.max_miss_m, '.2f')} m, arrival {_f(r.max_arrival_error_s, '.2f')} s")
     total_rows("xtrack m", lambda r: f"RMS {_f(r.cross_track_rms_m, '.2f')}  max {_f(r.cross_track_max_m, '.2f')}")
     total_rows("energy", lambda r: f"planned {_f(r.planned_energy, '.0f')}  flown {_f(r.flown_energy, '.0f')}")
-    total_rows("complete", lambda r: f"{'yes' if r.mission_complete else 'NO: ' + r.end_reason}, "
-                                     f"{r.samples} samples, {r.wall_time_s:.2f} s wall")
+    total_rows("complete", lambda r: f"{_completion(r)}, {r.samples} samples, {r.wall_time_s:.2f} s wall")
     lines.append(f"energy = 1/2 integral a^2 dt in m^2/s^3 from {opt.energy_source}, over the planned runs")
     if drawn is not None:
         faster = opt.flown_total_time_s < drawn.flown_total_time_s
@@ -80,4 +87,12 @@ def format_report(result: FlyResult, *, header: bool = True) -> str:
                      f"({'lower' if lower else 'higher'})")
     lines += list(result.notes)
     lines.append(f"wall time {result.wall_time_s:.2f} s")
+    lines.append(f"verdict: {result.verdict(miss_threshold_m, arrival_threshold_s).text}")
     return "\n".join(lines)
+
+
+def _completion(report) -> str:
+    """'yes', 'first pass' (a mission that never ends, flown as scheduled) or 'NO: why'."""
+    if not report.mission_complete:
+        return f"NO: {report.end_reason}"
+    return "first pass (never ends)" if "never ends" in report.end_reason else "yes"

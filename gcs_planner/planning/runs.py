@@ -67,7 +67,7 @@ from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy
 from gcs_planner.planning.options import DEFAULT_SPEED_M_S, PlanningOptions
 from gcs_planner.planning.passages import Circle, GoTo, Loiter, Motion, Passage, Takeoff, fly_passage
 from mavlink_mission.autopilots import ARDUPLANE, Autopilot, ItemRefused
-from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES
+from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES, TERRAIN_FRAMES
 from mavlink_mission.geodesy import EnuOrigin, wrap_angle
 from mavlink_mission.item import MAV_CMD
 from solver import WaypointProblem
@@ -215,7 +215,9 @@ class MissionRoute:
         origin: the ENU origin (home, else the vehicle position, else the first positioned item); None when
             the mission has no position at all.
         start_xy: where the vehicle starts the mission (ENU m; home or its live position), None if unknown.
-        start_course_rad: its course then (rad, CCW from east), None if unknown.
+        start_course_rad: its course then (rad, CCW from east) as given, None if it was not.
+        launch_course_rad: the course the plan assumes at the start: the given one, else the one it chose
+            (toward the first waypoint, or a takeoff's climb-out toward what follows); None if it needed none.
         cruise_m_s: the airspeed the vehicle flies until a speed item changes it (its own cruise speed).
         items: one RoutedItem per Mission.items entry, in order.
         runs: the planned runs, in mission order.
@@ -228,6 +230,7 @@ class MissionRoute:
     origin: EnuOrigin | None
     start_xy: tuple[float, float] | None
     start_course_rad: float | None
+    launch_course_rad: float | None
     cruise_m_s: float
     items: tuple[RoutedItem, ...]
     runs: tuple[PlannedRun, ...]
@@ -412,6 +415,7 @@ class _Cursor:
     speed: float
     speed_source: str
     vehicle_speed: float  # what the vehicle flies here: the mission's DO_CHANGE_SPEEDs and ours, else its own cruise
+    launch_course: float | None = None  # the course assumed at the start when none was given (set once)
 
 
 def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionItem | None) -> float | None:
@@ -431,6 +435,27 @@ def altitude_in_frame(alt: tuple[float, int] | None, frame: int, home: MissionIt
         if alt_frame in AMSL_FRAMES and frame in RELATIVE_ALT_FRAMES:
             return z - home.z
     return None
+
+
+def height_above_home(item: MissionItem, home: MissionItem | None) -> float | None:
+    """An item's altitude above home (m) from its frame: relative and terrain frames as given (terrain as if the
+    ground were flat at home), AMSL through home's altitude; None when it cannot be known."""
+    if item.frame in RELATIVE_ALT_FRAMES or item.frame in TERRAIN_FRAMES:
+        return float(item.z)
+    if item.frame in AMSL_FRAMES and home is not None and math.isfinite(home.z):
+        return float(item.z) - float(home.z)
+    return None
+
+
+def _check_above_ground(mission: Mission, index: int) -> None:
+    """PlanningError for a positioned navigation item (a landing aside) below home's altitude."""
+    item = mission.items[index]
+    if item.command == mavlink2.MAV_CMD_NAV_LAND or not (has_position(item) or item.command == TAKEOFF):
+        return
+    height = height_above_home(item, mission.home)
+    if height is not None and height < 0.0:
+        raise PlanningError(f"item {mission.number(index)}: {item.command_name} at {height:.2f} m above home is "
+                            "below the ground; raise it", [index])
 
 
 def _check_waypoint(mission: Mission, index: int) -> None:
@@ -461,6 +486,8 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
     speed = cursor.speed
     accel = options.accel_limit_m_s2
     start_course = cursor.course if cursor.course is not None else course_between(points[0], points[1])
+    if cursor.course is None and cursor.item is None and cursor.launch_course is None:
+        cursor.launch_course = start_course  # the mission starts with this run: the vehicle points at it
     final_course = course_between(points[-2], points[-1])
     extension = speed * EXTENSION_S
     target = (points[-1][0] + extension * math.cos(final_course),
@@ -551,6 +578,8 @@ def _pass_nav_item(cursor: _Cursor, index: int, motion: Motion | None, mission: 
         ahead = _next_position(mission, index, origin) if origin is not None else None
         if ahead is not None and math.dist(ahead, launch) >= MIN_SEPARATION_M:
             course = course_between(launch, ahead)  # ArduPlane climbs on its heading: toward what comes next
+            if cursor.item is None and cursor.launch_course is None:
+                cursor.launch_course = course
     passage = fly_passage(motion, cursor.xy, course, cursor.vehicle_speed, turn_radius)
     leave = passage
     if isinstance(motion, Loiter) and motion.hold_s is None and cursor.xy is not None:
@@ -662,6 +691,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
     for index, item in enumerate(mission.items):
         routed.append(RoutedItem(index=index, navigation=is_navigation(item), position_xy=None,
                                  speed_m_s=speeds[index]))
+        _check_above_ground(mission, index)
         if item.command == NAV_WAYPOINT:
             _check_waypoint(mission, index)
             pending.append(index)
@@ -684,5 +714,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
                                        motion=motion, passage=passage)
     close_run(True)
     return MissionRoute(mission=mission, stored=tuple(stored), origin=origin, start_xy=start_xy,
-                        start_course_rad=start.course_rad, cruise_m_s=own_cruise, items=tuple(routed),
+                        start_course_rad=start.course_rad,
+                        launch_course_rad=start.course_rad if start.course_rad is not None else cursor.launch_course,
+                        cruise_m_s=own_cruise, items=tuple(routed),
                         runs=tuple(runs), options=options, notes=tuple(notes))

@@ -3,7 +3,9 @@
 The timed mission is walked as the autopilot flies it, from the mission start (t = 0):
 
 * a run's items (its speed item, the inserted waypoints, its waypoints) take the solution's node times from
-  the run's start; a run entered at one of its waypoints by a DO_JUMP is flown to from where the vehicle is
+  the run's start (a speed change is taken as immediate: modelling the vehicle's 3 m/s^2 change made the
+  schedule worse on the missions measured, the slower-turning faster vehicle losing on the turns what it
+  gains on the straights); a run entered at one of its waypoints by a DO_JUMP is flown to from where the vehicle is
   (a turn at the minimum radius, then straight) and on from there by the node times;
 * every other navigation item is flown as the route's motion for it (``gcs_planner.planning.passages``) from
   where the vehicle is then: its row is when it is reached, and the next item starts when the vehicle
@@ -76,11 +78,13 @@ class ItemTiming:
 
 @dataclass(frozen=True)
 class Schedule:
-    """``rows``: one per item (first visit); ``visits``: every visit in flight order; ``notes``: what to tell."""
+    """``rows``: one per item (first visit); ``visits``: every visit in flight order; ``notes``: what to tell;
+    ``endless``: why the mission never ends (a loiter without end, a DO_JUMP forever), None if it does."""
 
     rows: list[ScheduleRow]
     visits: list[ScheduleRow]
     notes: tuple[str, ...] = ()
+    endless: str | None = None
 
 
 def _position_of(item: MissionItem) -> tuple[float | None, float | None, float | None]:
@@ -110,13 +114,14 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
     autopilot = options.autopilot_model
     speed = route.cruise_m_s
     t: float | None = 0.0
-    xy, course = route.start_xy, route.start_course_rad
+    xy, course = route.start_xy, route.launch_course_rad
     run_base: float | None = None
     current_run: int | None = None
     jumps: dict[int, int] = {}
     visits_of = [0] * len(items)
     visits: list[ScheduleRow] = []
     notes: list[str] = []
+    endless: str | None = None
     pc = 0
 
     def record(seq: int, time_s: float | None) -> None:
@@ -164,6 +169,7 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
             if repeat < 0:
                 notes.append(f"DO_JUMP item {number(pc)} repeats forever: the schedule covers the first pass of "
                              f"its loop (from item {number(target)}); nothing after it is ever reached")
+                endless = endless or f"DO_JUMP item {number(pc)} repeats forever"
                 t = None
                 pc += 1
                 continue
@@ -183,6 +189,8 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
                 record(pc, t)
             else:
                 record(pc, t + passage.reach_s)
+                if passage.leave_s is None and item.command == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
+                    endless = endless or f"LOITER_UNLIM item {number(pc)} never ends"
                 t = None if passage.leave_s is None else t + passage.leave_s
                 if passage.leave_xy is not None:
                     xy, course = passage.leave_xy, passage.leave_course_rad
@@ -201,7 +209,7 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
             lat, lon, alt = _position_of(item)
             rows.append(ScheduleRow(seq=seq, planned_time_s=None, lat_deg=lat, lon_deg=lon, alt_m=alt,
                                     original_seq=timings[seq].original, visit=0))
-    return Schedule(rows=rows, visits=visits, notes=tuple(notes))
+    return Schedule(rows=rows, visits=visits, notes=tuple(notes), endless=endless)
 
 
 def write_schedule_csv(visits: Sequence[ScheduleRow], path: str | Path, *, first_number: int = 0,

@@ -64,7 +64,8 @@ class TimedMission:
     ``schedule``: one row per item (same order), its first visit; ``visits``: every visit in flight order
     (DO_JUMP loops unrolled); ``notes``: what the schedule could not cover (a loop forever). ``new_seq``:
     original item index -> seq in the timed mission. ``tolerance_m``: the decimation tolerance;
-    ``autopilot``: the autopilot it was made for.
+    ``autopilot``: the autopilot it was made for; ``endless``: why the mission never ends (a LOITER_UNLIM, a
+    DO_JUMP forever: it is then flown and scheduled for its first pass), None if it ends.
     """
 
     mission: Mission
@@ -74,6 +75,7 @@ class TimedMission:
     visits: list[ScheduleRow] = field(default_factory=list)
     notes: tuple[str, ...] = ()
     autopilot: str = "ardupilot"
+    endless: str | None = None
 
     @property
     def inserted_waypoints(self) -> int:
@@ -341,7 +343,8 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
     timed.validate()
     schedule = walk_schedule(stored, timings, route)
     return TimedMission(mission=timed, schedule=schedule.rows, new_seq=new_seq, tolerance_m=tolerance_m,
-                        visits=schedule.visits, notes=route.notes + schedule.notes, autopilot=autopilot.name)
+                        visits=schedule.visits, notes=route.notes + schedule.notes, autopilot=autopilot.name,
+                        endless=schedule.endless)
 
 
 def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:

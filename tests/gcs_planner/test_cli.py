@@ -2,6 +2,7 @@
 import argparse
 import csv
 import io
+import math
 import re
 import sys
 import types
@@ -216,18 +217,20 @@ def test_rerun_hook_called_with_the_plan(circuit, tmp_path, monkeypatch):
 def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp_path):
     seen = []
 
-    def fake_plan(path, options, **kwargs):
-        seen.append((path, options, kwargs))
+    def fake_plan(path, options, vehicle, **kwargs):
+        seen.append((path, options, vehicle, kwargs))
         raise cli.CliError("stopped by the test")
 
     monkeypatch.setattr("gcs_planner.flight.plan_flight", fake_plan)
     report = str(tmp_path / "r.json")
     code, _, err = run_cli(["fly", str(circuit), "--speedup", "50", "--wind", "5,-90", "--report", report,
-                            "--compare-as-drawn", "--tolerance", "1.5", "--time-weight", "20"])
+                            "--compare-as-drawn", "--tolerance", "1.5", "--time-weight", "20",
+                            "--launch-heading", "180"])
     assert code == 1 and "stopped by the test" in err
-    ((path, options, kwargs),) = seen
-    assert path == str(circuit) and kwargs["connect_url"] is None and kwargs["speedup"] == 50.0
-    assert kwargs["wind"] == Wind(5.0, 270.0) and kwargs["compare_as_drawn"] is True
+    ((path, options, vehicle, kwargs),) = seen
+    assert path == str(circuit) and vehicle.speedup == 50.0 and vehicle.wind == Wind(5.0, 270.0)
+    assert vehicle.launch_heading_rad == pytest.approx(-math.pi / 2)  # 180 deg true: south
+    assert kwargs["compare_as_drawn"] is True and kwargs["start"] is None
     assert options == PlanningOptions(tolerance_m=1.5, time_weight=20.0)
     assert not Path(report).exists()
     assert main(["fly", str(circuit), "--wind", "east"]) == 2
@@ -315,7 +318,7 @@ def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tm
     assert code == 0, err
     assert f"downloaded {len(original.items)} items" in stdout
     # on the ground, nose east: the takeoff climbs out east from the vehicle's position
-    assert "course 0.0 deg" in stdout and "climb-out" in stdout
+    assert "course 90.0 deg true" in stdout and "climb-out" in stdout  # east, as a pilot reads it
     held = _vehicle_items(url)
     assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in read_mission(saved).items]
     originals = [i for i in held if i.command == m2.MAV_CMD_NAV_WAYPOINT and any(

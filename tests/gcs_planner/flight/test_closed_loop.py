@@ -32,7 +32,7 @@ def scenario2_no_wind():
     from gcs_planner.flight import fly_mission
 
     started = time.monotonic()
-    result = fly_mission(SCENARIO2, speedup=SPEEDUP, compare_as_drawn=True)
+    result = fly_mission(SCENARIO2, speedup=SPEEDUP, compare_as_drawn=True, launch_heading_rad=0.0)  # the paper's
     wall = time.monotonic() - started
     print(f"\nscenario 2 closed loop, no wind: {wall:.2f} s wall (planning {result.planning.solve_time_s:.2f} s, "
           f"flights {result.optimized.log.wall_time_s:.2f} + {result.as_drawn.log.wall_time_s:.2f} s)")
@@ -197,11 +197,19 @@ def test_gcs_planner_fly_command_line(tmp_path, capsys):
     main = pytest.importorskip("gcs_planner.cli").main
 
     out = tmp_path / "fly.json"
-    code = main(["fly", str(SCENARIO2), "--speedup", str(SPEEDUP), "--wind", "5,270", "--report", str(out)])
-    assert code == 0
-    assert "max miss" in capsys.readouterr().out
+    code = main(["fly", str(SCENARIO2), "--speedup", str(SPEEDUP), "--wind", "5,270", "--report", str(out),
+                 "--miss-threshold", "10", "--arrival-threshold", "3"])
+    printed = capsys.readouterr().out
+    assert "max miss" in printed
     data = json.loads(out.read_text())
     assert data["optimized"]["mission_complete"] and data["optimized"]["max_miss_m"] <= 10.0
+    verdict = data["verdict"]
+    assert (verdict["miss_threshold_m"], verdict["arrival_threshold_s"]) == (10.0, 3.0)
+    assert code == (0 if verdict["on_plan"] else 4) and f"verdict: {verdict['text']}" in printed
+    # a threshold no flight meets: the verdict says which item missed by how much, and the exit code is 4
+    code = main(["fly", str(SCENARIO2), "--speedup", str(SPEEDUP), "--miss-threshold", "0.01"])
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("verdict:"))
+    assert code == 4 and line.startswith("verdict: OFF PLAN: item ") and "missed by" in line and "0.01 m" in line
 
 
 @pytest.mark.parametrize("circuit", shape_files("circuit"), ids=file_id)

@@ -1,0 +1,82 @@
+"""The vehicle a flight flies on: the embedded simulated vehicle, or one already running at a MAVLink URL.
+
+``EmbeddedVehicle`` is started fresh for every flight at the mission's home, of the autopilot personality the
+plan is for, on a loopback port the system picks (so no two vehicles ever race for a port); ``speedup``,
+``wind`` and ``seed`` are its simulation's. ``ConnectedVehicle`` is whatever answers at ``url``: its own wind,
+its own clock, its own position (the flight is planned from its live state).
+"""
+from __future__ import annotations
+
+import math
+from contextlib import ExitStack
+from dataclasses import dataclass
+
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.wind import CALM, Wind
+
+
+@dataclass(frozen=True)
+class EmbeddedVehicle:
+    """The simulated vehicle started for each flight.
+
+    ``launch_heading_rad`` (CCW from east): the course it leaves the launch tube on; None: the course the plan
+    assumes (toward the first waypoint, as ``gcs-planner plan`` plans it). ``signing_key``: MAVLink 2 signing.
+    """
+
+    speedup: float = 100.0
+    wind: Wind = CALM
+    seed: int = 0
+    launch_heading_rad: float | None = None
+    signing_key: bytes | None = None
+    connect_timeout_s: float = 10.0
+
+    def describe(self) -> str:
+        return f"embedded simulated vehicle, speedup {self.speedup:g}x, {self.wind.describe()}, seed {self.seed}"
+
+    def open(self, stack: ExitStack, home: EnuOrigin, autopilot: str, launch_heading_rad: float):
+        """Start a vehicle at ``home`` (closed by ``stack``) and return a connected VehicleLink to it."""
+        from gcs_planner.link import connect
+        from mavlink_mission.autopilots import autopilot_named
+        from sitl_bridge.flight_model import FlightParams
+        from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+        east, north = self.wind.east_north_m_s
+        config = VehicleConfig(
+            home=home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
+            flight=FlightParams(wind_east=east, wind_north=north), launch_heading=launch_heading_rad,
+            signing_key=self.signing_key, autopilot=autopilot_named(autopilot),
+        )
+        vehicle = stack.enter_context(SimulatedVehicle(config))
+        return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",
+                                           signing_key=self.signing_key, timeout_s=self.connect_timeout_s))
+
+    def flight_timeout_s(self, planned_s: float) -> float:
+        """Wall-clock bound (s) of one flight scheduled to last ``planned_s`` simulated seconds."""
+        budget = 2.0 * (planned_s if math.isfinite(planned_s) else 300.0) + 60.0
+        rate = self.speedup if self.speedup and math.isfinite(self.speedup) and self.speedup > 0 else 1000.0
+        return budget / rate + 10.0
+
+
+@dataclass(frozen=True)
+class ConnectedVehicle:
+    """A vehicle already running at ``url`` (pymavlink connection string)."""
+
+    url: str
+    signing_key: bytes | None = None
+    connect_timeout_s: float = 10.0
+
+    def describe(self) -> str:
+        return f"vehicle at {self.url}"
+
+    def open(self, stack: ExitStack):
+        """A connected VehicleLink to it, closed by ``stack``."""
+        from gcs_planner.link import connect
+
+        return stack.enter_context(connect(self.url, signing_key=self.signing_key, timeout_s=self.connect_timeout_s))
+
+    def flight_timeout_s(self, planned_s: float) -> float:
+        """Wall-clock bound (s) of one flight scheduled to last ``planned_s`` seconds (real time)."""
+        return 2.0 * (planned_s if math.isfinite(planned_s) else 300.0) + 60.0
+
+
+Vehicle = EmbeddedVehicle | ConnectedVehicle
