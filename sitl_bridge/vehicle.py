@@ -440,7 +440,7 @@ class SimulatedVehicle:
                                        base_mode(self._mode, self._armed), cfg.autopilot.custom_mode(self._mode),
                                        self._armed)
         if msg_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
-            return telemetry.sys_status()
+            return telemetry.sys_status(geofence_healthy=cfg.autopilot.geofence_healthy_unless_breached)
         if msg_id == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             return telemetry.global_position_int(self._snapshot(), self._sim_time)
         if msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:

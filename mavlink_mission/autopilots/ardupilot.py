@@ -379,6 +379,10 @@ class ArduPlane(Autopilot):
     loiter_altitude_tolerance_m = 5.0  # verify_loiter_to_alt: labs(target alt - current alt) < 500 cm
     mission_current_counts_home = False
     sends_wind = True
+    # GCS_Common.cpp send_sys_status: ``if (!fence->sys_status_failed()) control_sensors_health |=
+    # MAV_SYS_STATUS_GEOFENCE``, and AC_Fence::sys_status_failed is false while no fence is present ("not failed
+    # if not present") or none is breached; present and enabled are set only with a fence enabled.
+    geofence_healthy_unless_breached = True
     wp_radius_m = WP_RADIUS_M
 
     def store(self, item: MissionItem, count: int) -> MissionItem:

@@ -104,6 +104,8 @@ class Autopilot:
         takeoff_uses_position: NAV_TAKEOFF climbs toward the item's position (else on the vehicle's heading).
         mission_current_counts_home: MISSION_CURRENT.total includes the home row.
         sends_wind: the vehicle reports WIND (#168) as well as WIND_COV (#231).
+        geofence_healthy_unless_breached: SYS_STATUS sets the MAV_SYS_STATUS_GEOFENCE health bit whenever no
+            fence is breached, a fence or not (ArduPilot); otherwise the bit is never set.
         uses_item_acceptance: a NAV_WAYPOINT's param2 sets where the vehicle takes it as reached (ArduPlane;
             PX4's fixed wing ignores it).
         loiter_altitude_tolerance_m: a LOITER_TO_ALT's altitude counts as reached this close (m).
@@ -120,6 +122,7 @@ class Autopilot:
     takeoff_uses_position: bool = False
     mission_current_counts_home: bool = False
     sends_wind: bool = False
+    geofence_healthy_unless_breached: bool = False
     uses_item_acceptance: bool = False
     loiter_altitude_tolerance_m: float = 5.0
 

@@ -114,6 +114,9 @@ class Px4FixedWing(Autopilot):
     takeoff_uses_position = True
     mission_current_counts_home = False
     sends_wind = False
+    # src/modules/mavlink/streams/SYS_STATUS.hpp fills its bits from the health report, one fillOutComponent per
+    # component, and has none for MAV_SYS_STATUS_GEOFENCE: the bit is never set.
+    geofence_healthy_unless_breached = False
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:

@@ -226,6 +226,10 @@ def test_mavproxy_loads_lists_arms_and_flies_the_mission(name, tmp_path):
             assert observer.farthest > 500.0
             # MAVProxy followed along: it announced the items the vehicle flew (its wp module, from MISSION_CURRENT)
             mavproxy.wait_for(rf"waypoint {nav_seqs[-1]}\b", since)
+            if name == "ardupilot":
+                # ArduPlane reports the GEOFENCE bit healthy without a fence; MAVProxy announces a clear bit as a
+                # breach (so it does against a real PX4, whose SYS_STATUS never sets it)
+                assert "fence breach" not in mavproxy.output()
     finally:
         observer.stop()
     assert time.monotonic() - started < 90.0

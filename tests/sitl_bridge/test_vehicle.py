@@ -95,6 +95,22 @@ def test_telemetry_streams_and_rates(gcs_udp):
         assert all(m.get_header().srcSystem == 1 for m in gpi)
 
 
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_sys_status_geofence_bits_as_the_firmware_sets_them(gcs_udp, name):
+    """No fence is present or enabled on either personality. ArduPilot still sets the GEOFENCE health bit
+    (GCS_Common.cpp send_sys_status: healthy unless AC_Fence::sys_status_failed, which is false without a
+    fence), and a ground station reads a clear bit as a breach: MAVProxy's fence module said "fence breach" on
+    connecting to our ArduPlane. PX4's SYS_STATUS stream never sets the bit."""
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", autopilot=autopilot_named(name), speedup=10.0)):
+        status = recv(gcs, ["SYS_STATUS"])
+    assert status is not None
+    fence = m2.MAV_SYS_STATUS_GEOFENCE
+    assert not status.onboard_control_sensors_present & fence and not status.onboard_control_sensors_enabled & fence
+    assert bool(status.onboard_control_sensors_health & fence) == (name == "ardupilot")
+    assert status.onboard_control_sensors_health & m2.MAV_SYS_STATUS_SENSOR_GPS  # the sensors stay healthy
+
+
 def test_commands_acked(gcs_udp):
     port, gcs = gcs_udp
     with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}")):
