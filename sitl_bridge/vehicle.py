@@ -64,6 +64,14 @@ _DEFAULT_INTERVALS = {
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
 }
 _ON_REQUEST = frozenset(_DEFAULT_INTERVALS) | {mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+# the commands that ask for one message, from before MAV_CMD_REQUEST_MESSAGE, and the message each asks for. Both
+# firmwares still answer them: MAV_CMD_GET_HOME_POSITION (which MAVProxy's wp module sends every 2 s until it has
+# a HOME_POSITION) is GCS_MAVLINK::handle_command_get_home_position on ArduPilot (HOME_POSITION, ACCEPTED) and
+# handle_request_message_command(HOME_POSITION) in PX4's mavlink_receiver.
+_LEGACY_REQUESTS = {
+    mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    mavlink2.MAV_CMD_GET_HOME_POSITION: mavlink2.MAVLINK_MSG_ID_HOME_POSITION,
+}
 
 
 @dataclass(frozen=True)
@@ -583,8 +591,8 @@ class SimulatedVehicle:
                 return R.MAV_RESULT_DENIED
             self._sync_server()
             return R.MAV_RESULT_ACCEPTED
-        if cmd in (R.MAV_CMD_REQUEST_MESSAGE, R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            msg_id = int(p[0]) if cmd == R.MAV_CMD_REQUEST_MESSAGE else R.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+        if cmd in _LEGACY_REQUESTS or cmd == R.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(p[0]) if cmd == R.MAV_CMD_REQUEST_MESSAGE else _LEGACY_REQUESTS[cmd]
             msg = self._build(msg_id) if msg_id in _ON_REQUEST else None
             if msg is None:
                 return R.MAV_RESULT_DENIED

@@ -133,6 +133,25 @@ def test_commands_acked(gcs_udp):
         assert recv(gcs, ["MISSION_ITEM_REACHED"], timeout=10.0, condition=lambda m: m.seq == 2) is not None
 
 
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_get_home_position_is_answered_with_home(gcs_udp, name):
+    """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE, still sent by MAVProxy's wp module until it
+    has a HOME_POSITION) is answered as both firmwares do: HOME_POSITION, MAV_RESULT_ACCEPTED. The periodic
+    HOME_POSITION stream is off here, so the one that arrives is the answer."""
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", autopilot=autopilot_named(name))):
+        assert recv(gcs, ["HEARTBEAT"]) is not None
+        assert command(gcs, m2.MAV_CMD_SET_MESSAGE_INTERVAL, float(m2.MAVLINK_MSG_ID_HOME_POSITION), -1.0) == 0
+        time.sleep(0.2)
+        while gcs.recv_match(type="HOME_POSITION", blocking=False) is not None:  # any sent before the stream stopped
+            pass
+        assert recv(gcs, ["HOME_POSITION"], timeout=0.5) is None
+        assert command(gcs, m2.MAV_CMD_GET_HOME_POSITION) == m2.MAV_RESULT_ACCEPTED
+        home = recv(gcs, ["HOME_POSITION"], timeout=2.0)
+    assert home is not None
+    assert (home.latitude, home.longitude) == (round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7))
+
+
 def test_two_udp_endpoints_and_tcp_server():
     p1, p2, ptcp = free_port(), free_port(), free_port(socket.SOCK_STREAM)
     g1 = open_link(f"udpin:127.0.0.1:{p1}", 255, 190, None)
