@@ -116,6 +116,9 @@ class Px4FixedWing(Autopilot):
     takeoff_min_distance_m = 10.0  # FixedWingModeManager::control_auto_takeoff: distance_to_takeoff_wp > 10.f
     mission_current_counts_home = False
     sends_wind = False
+    # src/modules/mavlink/streams/SYS_STATUS.hpp fills its bits from the health report, one fillOutComponent per
+    # component, and has none for MAV_SYS_STATUS_GEOFENCE: the bit is never set.
+    geofence_healthy_unless_breached = False
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:

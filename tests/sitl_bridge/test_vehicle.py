@@ -95,6 +95,22 @@ def test_telemetry_streams_and_rates(gcs_udp):
         assert all(m.get_header().srcSystem == 1 for m in gpi)
 
 
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_sys_status_geofence_bits_as_the_firmware_sets_them(gcs_udp, name):
+    """No fence is present or enabled on either personality. ArduPilot still sets the GEOFENCE health bit
+    (GCS_Common.cpp send_sys_status: healthy unless AC_Fence::sys_status_failed, which is false without a
+    fence), and a ground station reads a clear bit as a breach: MAVProxy's fence module said "fence breach" on
+    connecting to our ArduPlane. PX4's SYS_STATUS stream never sets the bit."""
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", autopilot=autopilot_named(name), speedup=10.0)):
+        status = recv(gcs, ["SYS_STATUS"])
+    assert status is not None
+    fence = m2.MAV_SYS_STATUS_GEOFENCE
+    assert not status.onboard_control_sensors_present & fence and not status.onboard_control_sensors_enabled & fence
+    assert bool(status.onboard_control_sensors_health & fence) == (name == "ardupilot")
+    assert status.onboard_control_sensors_health & m2.MAV_SYS_STATUS_SENSOR_GPS  # the sensors stay healthy
+
+
 def test_commands_acked(gcs_udp):
     port, gcs = gcs_udp
     with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}")):
@@ -115,6 +131,25 @@ def test_commands_acked(gcs_udp):
         assert command(gcs, m2.MAV_CMD_DO_SET_MODE, float(m2.MAV_MODE_FLAG_AUTO_ENABLED)) == 0
         assert command(gcs, m2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == 0  # armed in AUTO: launches
         assert recv(gcs, ["MISSION_ITEM_REACHED"], timeout=10.0, condition=lambda m: m.seq == 2) is not None
+
+
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_get_home_position_is_answered_with_home(gcs_udp, name):
+    """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE, still sent by MAVProxy's wp module until it
+    has a HOME_POSITION) is answered as both firmwares do: HOME_POSITION, MAV_RESULT_ACCEPTED. The periodic
+    HOME_POSITION stream is off here, so the one that arrives is the answer."""
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", autopilot=autopilot_named(name))):
+        assert recv(gcs, ["HEARTBEAT"]) is not None
+        assert command(gcs, m2.MAV_CMD_SET_MESSAGE_INTERVAL, float(m2.MAVLINK_MSG_ID_HOME_POSITION), -1.0) == 0
+        time.sleep(0.2)
+        while gcs.recv_match(type="HOME_POSITION", blocking=False) is not None:  # any sent before the stream stopped
+            pass
+        assert recv(gcs, ["HOME_POSITION"], timeout=0.5) is None
+        assert command(gcs, m2.MAV_CMD_GET_HOME_POSITION) == m2.MAV_RESULT_ACCEPTED
+        home = recv(gcs, ["HOME_POSITION"], timeout=2.0)
+    assert home is not None
+    assert (home.latitude, home.longitude) == (round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7))
 
 
 def test_two_udp_endpoints_and_tcp_server():
