@@ -35,14 +35,15 @@ def test_fly_and_record_writes_a_recording(tmp_path):
     assert "optimized" in out and "complete  |         yes" in out
     from gcs_planner.flight.metrics import closest_approach
     from gcs_planner.missions import read_mission
-    from gcs_planner.planning import plan_mission, VehicleStart
+    from gcs_planner.planning import plan_mission
     from gcs_planner.viewer import entities
     from rrd_reading import Recording
 
     rec = Recording(rrd)
     assert len(rec.recordings) == 1 and rec.recordings[0].application_id == "wayfinder"
-    # the plan: the optimized path is the plan of scenario 2 (re-planned here; the vehicle launches east)
-    plan = plan_mission(read_mission(MISSIONS / "paper_scenario2.plan"), start=VehicleStart(course_rad=0.0))
+    # the plan: the optimized path is the plan of scenario 2, re-planned here as gcs-planner plan plans it (fly's
+    # embedded vehicle launches on the course that plan assumes: toward the first waypoint)
+    plan = plan_mission(read_mission(MISSIONS / "paper_scenario2.plan"))
     _, (strips,) = rec.rows("/" + entities.PLAN_PATH, "LineStrips3D:strips")
     assert len(strips) == len(plan.solutions) == 1
     np.testing.assert_array_equal(np.asarray(strips[0], dtype=np.float32)[:, :2],
