@@ -119,6 +119,18 @@ def parse_wind(text: str) -> Wind:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+VEHICLE_WIND = "vehicle"
+
+
+def parse_wind_choice(text: str):
+    """``SPEED,FROM_DEG``, ``none`` (still air) or ``vehicle`` (the wind the vehicle reports)."""
+    if text.strip().lower() == VEHICLE_WIND:
+        return VEHICLE_WIND
+    if text.strip().lower() == "none":
+        return CALM
+    return parse_wind(text)
+
+
 def parse_heading(text: str) -> float:
     """``--launch-heading DEG``: a compass heading, degrees true, in [0, 360)."""
     try:
@@ -213,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "its extension: .plan, .waypoints, .txt) and OUT.schedule.csv.")
     plan.add_argument("mission", metavar="MISSION", help="mission file (.plan, .waypoints, .txt)")
     plan.add_argument("-o", "--output", metavar="OUT", required=True, help="timed mission file to write")
+    plan.add_argument("--wind", type=parse_wind, default=CALM, metavar="SPEED,FROM_DEG",
+                      help="plan for a steady wind: m/s and the compass direction it blows from (default still air)")
     _planning_options(plan)
 
     upload = sub.add_parser("upload-optimized-mission", help="plan a mission and upload it, verified by read-back",
@@ -229,6 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     upload.add_argument("--save-timed", metavar="OUT", default=None,
                         help="also write the timed mission (and OUT.schedule.csv)")
     upload.add_argument("--dry-run", action="store_true", help="plan (and save) but do not upload")
+    upload.add_argument("--wind", type=parse_wind_choice, default=CALM, metavar="SPEED,FROM_DEG|vehicle",
+                        help="plan for a steady wind (m/s, compass direction it blows from), or for the wind the "
+                             "vehicle reports (WIND / WIND_COV) with 'vehicle' (default still air)")
     upload.add_argument("--clear", action="store_true",
                         help="erase the vehicle's mission (MISSION_CLEAR_ALL) and upload nothing; the only way "
                              "this command empties a vehicle")
@@ -247,7 +264,12 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--speedup", type=_positive(float, "--speedup"), default=None, metavar="N",
                      help="embedded vehicle: run N times faster than real time (default 1)")
     fly.add_argument("--wind", type=parse_wind, default=None, metavar="SPEED,FROM_DEG",
-                     help="embedded vehicle: steady wind, m/s and the compass direction it blows from")
+                     help="embedded vehicle: steady wind, m/s and the compass direction it blows from; planned for "
+                          "too, unless --plan-wind says otherwise")
+    fly.add_argument("--plan-wind", type=parse_wind_choice, default=None, metavar="SPEED,FROM_DEG|none|vehicle",
+                     help="the wind to plan for: a steady wind, none (still air: what a still-air plan does in "
+                          "--wind), or vehicle (the wind the vehicle reports). Default: --wind on the embedded "
+                          "vehicle, still air on a connected one")
     fly.add_argument("--miss-threshold", type=_positive(float, "--miss-threshold"), default=DEFAULT_MISS_THRESHOLD_M,
                      metavar="M", help="the verdict: a waypoint farther than this from the flown track is off plan "
                                        f"(default {DEFAULT_MISS_THRESHOLD_M:g} m)")
@@ -271,11 +293,23 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------------------------- helpers
 
 
-def planning_options(args: argparse.Namespace) -> PlanningOptions:
-    """The PlanningOptions of a parsed command line."""
+def planning_options(args: argparse.Namespace, wind: Wind = CALM) -> PlanningOptions:
+    """The PlanningOptions of a parsed command line, planned for ``wind``."""
     return PlanningOptions(tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
                            climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
-                           autopilot=args.autopilot)
+                           autopilot=args.autopilot, wind_m_s=wind.east_north_m_s)
+
+
+def _vehicle_wind(link, timeout_s: float, out: TextIO) -> Wind:
+    """The wind the connected vehicle reports (WIND or WIND_COV), printed; CliError when it reports none."""
+    from gcs_planner.link.vehicle_wind import read_vehicle_wind
+
+    wind = read_vehicle_wind(link.connection, link.info.system_id, timeout_s)
+    if wind is None:
+        raise CliError(f"the vehicle reported no wind (WIND or WIND_COV) within {timeout_s:g} s; give "
+                       "--wind SPEED,FROM_DEG instead")
+    print(f"planning for the vehicle's wind estimate: {wind.describe()}", file=out)
+    return wind
 
 
 def _autopilot_of_vehicle(args: argparse.Namespace, link) -> None:
@@ -345,7 +379,8 @@ def _warm_up(err: TextIO) -> None:
     _freeze_startup_objects()
 
 
-def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -> MissionPlan:
+def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None, wind: Wind | None = None
+          ) -> MissionPlan:
     """Plan ``mission`` from ``start`` (the vehicle's live state), else home on ``--launch-heading`` (else the
     planner's default: toward the first waypoint, as ``fly``'s embedded vehicle launches)."""
     from gcs_planner.planning import VehicleStart, plan_mission
@@ -358,7 +393,8 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None) -
     _warm_up(err)
     bar, callback = _solver_progress(err)
     try:
-        return plan_mission(mission, planning_options(args), start=start, callback=callback)
+        wind = wind if wind is not None else (args.wind if isinstance(args.wind, Wind) else CALM)
+        return plan_mission(mission, planning_options(args, wind), start=start, callback=callback)
     finally:
         bar.close()
 
@@ -375,7 +411,9 @@ def format_plan_report(plan: MissionPlan) -> str:
     lines: list[str] = []
     if not plan.runs:
         lines.append("no run of NAV_WAYPOINT items to optimize: the mission is kept as it is")
-    header = (f"  {'leg':>3} {'to item':>7} {'time s':>8} {'length m':>9} {'wp err m':>9} {'energy':>9}"
+    windy = any(plan.options.wind_m_s)
+    wind_head = f" {'gs m/s':>7} {'wind m/s':>8}" if windy else ""
+    header = (f"  {'leg':>3} {'to item':>7} {'time s':>8} {'length m':>9}{wind_head} {'wp err m':>9} {'energy':>9}"
               f"  | {'drawn s':>8} {'drawn m':>9} {'drawn energy':>12}")
     for number, (run, solution) in enumerate(zip(plan.runs, plan.solutions), start=1):
         legs = leg_summaries(run, solution)
@@ -387,8 +425,9 @@ def format_plan_report(plan: MissionPlan) -> str:
                      f"{solution.status.split(':')[0]}")
         lines.append(header)
         for k, leg in enumerate(legs, start=1):
-            lines.append(f"  {k:>3} {number_of(leg.to_item):>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f} "
-                         f"{leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f}  | {leg.drawn_time_s:>8.2f} "
+            wind_cells = f" {leg.ground_speed_m_s:>7.1f} {leg.wind_along_m_s:>+8.1f}" if windy else ""
+            lines.append(f"  {k:>3} {number_of(leg.to_item):>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f}"
+                         f"{wind_cells} {leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f}  | {leg.drawn_time_s:>8.2f} "
                          f"{leg.drawn_length_m:>9.1f} {'n/a':>12}")
         total_t = sum(leg.planned_time_s for leg in legs)
         total_l = sum(leg.path_length_m for leg in legs)
@@ -396,11 +435,15 @@ def format_plan_report(plan: MissionPlan) -> str:
         worst = max(leg.waypoint_error_m for leg in legs)
         drawn_t = sum(leg.drawn_time_s for leg in legs)
         drawn_l = sum(leg.drawn_length_m for leg in legs)
-        lines.append(f"  {'all':>3} {'':>7} {total_t:>8.2f} {total_l:>9.1f} {worst:>9.5f} {total_e:>9.1f}  | "
+        blank = f" {'':>7} {'':>8}" if windy else ""
+        lines.append(f"  {'all':>3} {'':>7} {total_t:>8.2f} {total_l:>9.1f}{blank} {worst:>9.5f} {total_e:>9.1f}  | "
                      f"{drawn_t:>8.2f} {drawn_l:>9.1f} {'n/a':>12}")
     if plan.runs:
-        lines.append("time s / length m: optimized (left) and straight legs at the same speed (right; no vehicle "
-                     "flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
+        wind = Wind.from_east_north(*plan.options.wind_m_s)
+        planned_for = f"planned for {wind.describe()}; times are ground time" if windy else "planned for still air"
+        lines.append(f"{planned_for}. gs: the leg's mean ground speed; wind: its tailwind component.")
+        lines.append("time s / length m: optimized (left) and straight legs at the same airspeed (right; no "
+                     "vehicle flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
                      "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a).")
     timed = plan.timed
     end_s = timed.planned_end_s
@@ -487,6 +530,8 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise CliError("give a MISSION file, or --from-vehicle to optimize the mission the vehicle holds")
     if args.from_vehicle and args.connect is None:
         raise CliError("--from-vehicle needs --connect URL")
+    if args.wind == VEHICLE_WIND and args.connect is None:
+        raise CliError("--wind vehicle needs --connect URL (the wind is the one the vehicle reports)")
     viewer = _viewer_for(args.rerun)
     mission = _read(args.mission) if args.mission is not None else None
     if mission is not None:
@@ -504,7 +549,8 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         start = None
         if args.from_vehicle:
             mission, start = _from_vehicle(link, mission, args.timeout, out)
-        plan = _plan(mission, args, err, start)
+        wind = _vehicle_wind(link, args.timeout, out) if args.wind == VEHICLE_WIND else args.wind
+        plan = _plan(mission, args, err, start, wind)
         return _finish_upload(plan, args, out, viewer, link=link, err=err)
 
 
@@ -565,6 +611,19 @@ def _writable(path: str, what: str) -> None:
         raise CliError(f"{what} {path}: not writable")
 
 
+def _embedded_vehicle_wind(vehicle, args: argparse.Namespace, out: TextIO) -> Wind:
+    """The wind the embedded vehicle will report, read from one started for the purpose (same wind, same seed:
+    the same estimate the flight's vehicles report)."""
+    from contextlib import ExitStack
+
+    from gcs_planner.missions import read_mission
+    from gcs_planner.flight.closed_loop import launch_point
+
+    with ExitStack() as stack:
+        link = vehicle.open(stack, launch_point(read_mission(args.mission)), args.autopilot or "ardupilot", 0.0)
+        return _vehicle_wind(link, args.timeout, out)
+
+
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``fly``: plan, print the plan, fly on the embedded simulated vehicle (or ``--connect``), print the table
     and the verdict. Exit 0 on plan, 3 when the flight did not reach the end of its schedule, 4 off plan."""
@@ -578,7 +637,7 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         given = [name for name, value in (("--wind", args.wind), ("--speedup", args.speedup)) if value is not None]
         if given:
             raise CliError(f"{' and '.join(given)} apply to the embedded simulated vehicle only; the vehicle at "
-                           f"{args.connect} flies in its own wind and time")
+                           f"{args.connect} flies in its own wind and time (plan for a wind with --plan-wind)")
         if args.launch_heading is not None:
             raise CliError("--launch-heading is for the embedded vehicle; a connected vehicle is planned from its "
                            "live position and course")
@@ -588,12 +647,11 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from gcs_planner.viewer import finish, open_viewer_for
 
     key = _signing_key(args.signing_key_file)
-    options = planning_options(args)
     launch = None if args.launch_heading is None else float(heading_deg_to_psi(args.launch_heading))
 
-    def plan_and_fly(vehicle, link=None, start=None):
-        flight = plan_flight(args.mission, options, vehicle, start=start, compare_as_drawn=args.compare_as_drawn,
-                             progress=progress)
+    def plan_and_fly(vehicle, wind: Wind, link=None, start=None):
+        flight = plan_flight(args.mission, planning_options(args, wind), vehicle, start=start,
+                             compare_as_drawn=args.compare_as_drawn, progress=progress)
         _freeze_startup_objects()
         print(format_flight_header(flight), file=out, flush=True)
         viewer = open_viewer_for(args.rerun)
@@ -608,15 +666,20 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.connect is None:
         vehicle = EmbeddedVehicle(speedup=args.speedup or 1.0, wind=args.wind or CALM, launch_heading_rad=launch,
                                   signing_key=key, connect_timeout_s=args.timeout)
-        result = plan_and_fly(vehicle)
+        wind = args.plan_wind if args.plan_wind is not None else vehicle.wind
+        if wind == VEHICLE_WIND:
+            wind = _embedded_vehicle_wind(vehicle, args, out)
+        result = plan_and_fly(vehicle, wind)
     else:
         from gcs_planner.link import connect
 
         vehicle = ConnectedVehicle(args.connect, signing_key=key, connect_timeout_s=args.timeout)
         with connect(args.connect, signing_key=key, timeout_s=args.timeout) as link:
             _autopilot_of_vehicle(args, link)
-            options = planning_options(args)
-            result = plan_and_fly(vehicle, link, live_start(link, args.timeout))
+            wind = args.plan_wind if args.plan_wind is not None else CALM
+            if wind == VEHICLE_WIND:
+                wind = _vehicle_wind(link, args.timeout, out)
+            result = plan_and_fly(vehicle, wind, link, live_start(link, args.timeout))
     thresholds = {"miss_threshold_m": args.miss_threshold, "arrival_threshold_s": args.arrival_threshold}
     print(format_report(result, header=False, **thresholds), file=out)
     if args.report:

@@ -35,7 +35,9 @@ class Wind:
 
     def describe(self) -> str:
         """``'wind 10 m/s from 270 deg'``, or ``'no wind'``."""
-        return "no wind" if self.speed_m_s == 0.0 else f"wind {self.speed_m_s:g} m/s from {self.from_deg:g} deg"
+        if self.speed_m_s == 0.0:
+            return "no wind"
+        return f"wind {self.speed_m_s:.3g} m/s from {self.from_deg:.0f} deg"
 
 
 CALM = Wind(0.0, 0.0)
@@ -44,7 +46,8 @@ CALM = Wind(0.0, 0.0)
 def wind_from_compass(speed_m_s: float, from_deg: float) -> tuple[float, float]:
     """Air velocity (east, north) in m/s of a wind of ``speed_m_s`` blowing *from* compass ``from_deg``."""
     b = math.radians(from_deg)
-    return -speed_m_s * math.sin(b), -speed_m_s * math.cos(b)
+    # rounded to the nanometre per second, so that a wind from 90 deg is (-10, 0), not (-10, -6e-16)
+    return round(-speed_m_s * math.sin(b), 9) + 0.0, round(-speed_m_s * math.cos(b), 9) + 0.0
 
 
 def parse_wind(text: str) -> Wind:

@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speedup", type=float, default=1.0, help="simulated/wall time ratio (0 = as fast as possible)")
     p.add_argument("--wind", default="0,0", metavar="SPEED,FROM_DEG", help="steady wind, m/s and compass degrees")
     p.add_argument("--gust", type=float, default=0.0, metavar="SIGMA", help="gust standard deviation, m/s")
+    p.add_argument("--wind-estimate-error", default="0.5,5", metavar="SPEED,DEG",
+                   help="standard deviations of the error of the wind the vehicle reports (WIND, WIND_COV): m/s "
+                        "and degrees, drawn once from --seed (default 0.5,5)")
     p.add_argument("--seed", type=int, default=0, help="random seed (gusts)")
     p.add_argument("--signing-key-file", metavar="PATH", help="accept only MAVLink 2 messages signed with this key")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S wall-clock seconds")
@@ -86,6 +89,12 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         raise UsageError(f"--speedup must be >= 0, got {args.speedup}")
     if args.gust < 0:
         raise UsageError("--gust must not be negative")
+    try:
+        estimate_error = tuple(float(v) for v in args.wind_estimate_error.split(","))
+    except ValueError:
+        estimate_error = ()
+    if len(estimate_error) != 2 or not all(math.isfinite(v) and v >= 0.0 for v in estimate_error):
+        raise UsageError(f"--wind-estimate-error must be SPEED,DEG with both >= 0, got {args.wind_estimate_error!r}")
     if args.duration is not None and args.duration <= 0:
         raise UsageError("--duration must be positive")
     if not (math.isfinite(args.launch_altitude) and args.launch_altitude >= 0.0):
@@ -106,7 +115,7 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
                          seed=args.seed, flight=flight, signing_key=key,
                          launch_heading=math.radians(90.0 - args.launch_heading),
                          launch_altitude=args.launch_altitude, autopilot=autopilot_named(args.autopilot),
-                         mission_capacity=args.mission_capacity)
+                         mission_capacity=args.mission_capacity, wind_estimate_error=estimate_error)
 
 
 COORDINATE_OPTIONS = ("--home", "--wind")

@@ -399,7 +399,8 @@ class MissionFollower:
             self._advance(self.current)
             return None
         if self._takeoff_line is None:
-            course = state.psi
+            # the launch's ground course: holding the heading in a steady wind keeps that track (ArduPlane)
+            course = math.atan2(vel[1], vel[0]) if _norm(vel) > 0.1 else state.psi
             if (self.autopilot.takeoff_uses_position and target is not None
                     and _norm(_sub(target[:2], pos)) > self.autopilot.takeoff_min_distance_m):
                 course = math.atan2(target[1] - pos[1], target[0] - pos[0])

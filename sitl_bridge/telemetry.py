@@ -79,6 +79,21 @@ def home_position(home: EnuOrigin, sim_time: float) -> mavlink2.MAVLink_home_pos
         0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(sim_time * 1e6))
 
 
+def wind(east_m_s: float, north_m_s: float) -> mavlink2.MAVLink_wind_message:
+    """ArduPilot's WIND (#168) of an air velocity (east, north) m/s: the direction it blows *from* in degrees
+    (-180..180, as ArduPilot's ``send_wind`` computes ``degrees(atan2(-wind.y, -wind.x))`` in NED) and speed."""
+    direction = math.degrees(math.atan2(-east_m_s, -north_m_s))
+    return mavlink2.MAVLink_wind_message(direction, math.hypot(east_m_s, north_m_s), 0.0)
+
+
+def wind_cov(east_m_s: float, north_m_s: float, sim_time: float, speed_sigma_m_s: float
+             ) -> mavlink2.MAVLink_wind_cov_message:
+    """WIND_COV (#231): the air velocity in NED (wind_x north, wind_y east, wind_z down; m/s), the horizontal
+    variance and accuracy from the estimate's error, altitude unknown (NaN)."""
+    return mavlink2.MAVLink_wind_cov_message(int(sim_time * 1e6), north_m_s, east_m_s, 0.0,
+                                             speed_sigma_m_s**2, 0.0, math.nan, speed_sigma_m_s, 0.0)
+
+
 def sys_status(geofence_healthy: bool = False) -> mavlink2.MAVLink_sys_status_message:
     """SYS_STATUS: sensors present and healthy, a full simulated battery. No fence is present or enabled (the
     vehicle stores fences but enforces none); ``geofence_healthy`` sets the GEOFENCE health bit all the same,

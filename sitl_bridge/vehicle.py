@@ -62,6 +62,8 @@ _DEFAULT_INTERVALS = {
     mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25,
     mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+    mavlink2.MAVLINK_MSG_ID_WIND: 1.0,
+    mavlink2.MAVLINK_MSG_ID_WIND_COV: 1.0,
 }
 _ON_REQUEST = frozenset(_DEFAULT_INTERVALS) | {mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 # the commands that ask for one message, from before MAV_CMD_REQUEST_MESSAGE, and the message each asks for. Both
@@ -83,6 +85,9 @@ class VehicleConfig:
     ``autopilot``: the firmware personality (``mavlink_mission.autopilots``: ArduPlane by default, or PX4): how
     items are stored, numbered, read back and flown, the HEARTBEAT and the custom modes.
     ``mission_capacity``: items the flight plan holds (None: the personality's default).
+    ``wind_estimate_error``: (m/s, deg) standard deviations of the seeded error of the wind the vehicle reports
+    (WIND on ArduPilot, WIND_COV on both): its estimate is the steady wind plus that error, drawn once per
+    vehicle from ``seed``, never the truth itself; the gusts are not in it.
     """
 
     home: EnuOrigin
@@ -99,6 +104,7 @@ class VehicleConfig:
     launch_heading: float = 0.0
     launch_altitude: float = 0.0
     mission_capacity: int | None = None
+    wind_estimate_error: tuple[float, float] = (0.5, 5.0)
     mission_timeout_s: float = 1.5
     mission_retries: int = 5
     max_messages_per_poll: int = 200
@@ -140,6 +146,20 @@ def open_link(url: str, system_id: int, component_id: int, signing_key: bytes | 
     return conn
 
 
+def estimated_wind(east_m_s: float, north_m_s: float, error: tuple[float, float], rng: np.random.Generator
+                   ) -> tuple[float, float]:
+    """The wind a vehicle's estimator reports for the steady wind (east, north) m/s: its speed off by a normal
+    draw of ``error[0]`` m/s (never below 0) and its direction by one of ``error[1]`` degrees."""
+    speed_error, direction_error = rng.normal(0.0, 1.0, 2) * np.array(error, dtype=float)
+    speed = math.hypot(east_m_s, north_m_s)
+    if speed == 0.0 and speed_error <= 0.0:
+        return 0.0, 0.0
+    bearing = math.atan2(north_m_s, east_m_s) if speed > 0.0 else 0.0
+    estimate = max(speed + float(speed_error), 0.0)
+    angle = bearing - math.radians(float(direction_error))
+    return estimate * math.cos(angle), estimate * math.sin(angle)
+
+
 class SimulatedVehicle:
     """A fixed-wing vehicle that speaks MAVLink 2 on its endpoints; start()/stop() or use as a context manager."""
 
@@ -151,6 +171,8 @@ class SimulatedVehicle:
                                     max_retries=config.mission_retries, system_id=config.system_id,
                                     component_id=config.component_id)
         self._rng = np.random.default_rng(config.seed)
+        self._wind_estimate = estimated_wind(config.flight.wind_east, config.flight.wind_north,
+                                             config.wind_estimate_error, np.random.default_rng([config.seed, 168]))
         self._state = FlightState(psi=config.launch_heading, airspeed=config.flight.cruise_airspeed)
         self._flying = False
         self._armed = False
@@ -461,6 +483,10 @@ class SimulatedVehicle:
             return telemetry.home_position(cfg.home, self._sim_time)
         if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return telemetry.autopilot_version(self._uid())
+        if msg_id == mavlink2.MAVLINK_MSG_ID_WIND:  # ArduPilot's own message; PX4 sends only WIND_COV
+            return telemetry.wind(*self._wind_estimate) if cfg.autopilot.sends_wind else None
+        if msg_id == mavlink2.MAVLINK_MSG_ID_WIND_COV:
+            return telemetry.wind_cov(*self._wind_estimate, self._sim_time, cfg.wind_estimate_error[0])
         return None
 
     def _emit_streams(self) -> None:

@@ -38,6 +38,7 @@ from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS
 from gcs_planner.missions import Mission, MissionItem, read_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
 from gcs_planner.planning.runs import origin_of
+from solver.wind import air_heading_for_course
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
 
@@ -248,6 +249,13 @@ def _home_of(mission: Mission) -> EnuOrigin | None:
     return EnuOrigin(home.x / 1e7, home.y / 1e7, alt)
 
 
+def launch_point(mission: Mission) -> EnuOrigin:
+    """Where the embedded vehicle launches for ``mission``: its home, else its first positioned item (QGroundControl
+    and MAVSDK missions without a home put the takeoff where the vehicle stands)."""
+    home = _home_of(mission)
+    return home if home is not None else origin_of(mission)
+
+
 def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
               plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
               progress: Progress | None, telemetry_hook=None, endless: str | None = None) -> FlightRun:
@@ -336,13 +344,12 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     say = progress or (lambda _msg: None)
     mission = read_mission(mission_path)
     embedded = isinstance(vehicle, EmbeddedVehicle)
-    home = _home_of(mission) if embedded else None
+    home = None
     notes: tuple[str, ...] = ()
     if embedded:
+        home = launch_point(mission)
         start = VehicleStart(course_rad=vehicle.launch_heading_rad)
-        if home is None:
-            # QGroundControl and MAVSDK missions without a home put the takeoff where the vehicle stands
-            home = origin_of(mission)
+        if _home_of(mission) is None:
             start = VehicleStart(position_deg=(home.lat_deg, home.lon_deg), course_rad=vehicle.launch_heading_rad)
             notes = ("the mission has no home: the embedded vehicle launches at its first positioned item",)
     say("loading the solver (the first run after installing compiles it, once)")
@@ -356,6 +363,8 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     if embedded:
         _check_wind(vehicle.wind, plan)
     launch = plan.route.launch_course_rad if plan.route.launch_course_rad is not None else 0.0
+    if any(options.wind_m_s) and plan.route.launch_course_rad is not None:  # the nose points where it holds the course
+        launch = air_heading_for_course(launch, plan.route.cruise_m_s, options.wind_m_s)
     optimized = optimized_plan(plan)
     summary = PlanSummary(
         runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,

@@ -25,6 +25,7 @@ class PlanInfo:
     firmware_type: int | None = None
     vehicle_type: int | None = None
     global_plan_altitude_mode: int | None = None
+    planned_wind_m_s: tuple[float, float] | None = None  # wayfinder's: the wind a timed mission was planned for
 
 
 @dataclass

@@ -13,7 +13,8 @@ Read:
 - DO_JUMP param1 is a ``doJumpId`` in the file (as QGroundControl writes it) and becomes the target's seq;
 - ``plannedHomePosition`` [lat, lon, alt] -> ``Mission.home`` (NAV_WAYPOINT, MAV_FRAME_GLOBAL; alt ``null`` = NaN);
 - ``cruiseSpeed``, ``hoverSpeed``, ``groundStation``, ``firmwareType``, ``vehicleType``,
-  ``globalPlanAltitudeMode`` are kept; ``geoFence`` (polygons, circles, breachReturn) and ``rallyPoints`` become
+  ``globalPlanAltitudeMode`` are kept, and wayfinder's own ``wayfinderPlannedWind`` ({``east``, ``north``} m/s:
+  the wind a timed mission was planned for; other tools ignore a key they do not know); ``geoFence`` (polygons, circles, breachReturn) and ``rallyPoints`` become
   fence/rally MissionItems as QGroundControl uploads them.
 
 Written the way QGroundControl writes (sorted keys, 4-space indent, ``doJumpId`` = seq + 1). A .plan has no
@@ -410,6 +411,7 @@ def parse_plan(text: str, name: str) -> Mission:
         firmware_type=_get(mission_obj, "firmwareType", mission_where, "int", required=False),
         vehicle_type=_get(mission_obj, "vehicleType", mission_where, "int", required=False),
         global_plan_altitude_mode=_get(mission_obj, "globalPlanAltitudeMode", mission_where, "int", required=False),
+        planned_wind_m_s=_parse_planned_wind(mission_obj.get(PLANNED_WIND_KEY), mission_where),
     )
     fence = _parse_fence(root["geoFence"], top.child("geoFence")) if root.get("geoFence") is not None else []
     rally = _parse_rally(root["rallyPoints"], top.child("rallyPoints")) if root.get("rallyPoints") is not None else []
@@ -536,6 +538,19 @@ def _check_read_back(mission: Mission, text: str, name: str) -> None:
         raise MissionFileError(name, f"a .plan cannot hold this mission unchanged: {problem}")
 
 
+PLANNED_WIND_KEY = "wayfinderPlannedWind"
+
+
+def _parse_planned_wind(value: Any, where) -> tuple[float, float] | None:
+    """``{"east": E, "north": N}`` (m/s) -> (E, N); None when absent; MissionFileError when malformed."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or not all(isinstance(value.get(k), (int, float)) and
+                                              math.isfinite(value.get(k)) for k in ("east", "north")):
+        raise where.child(f".{PLANNED_WIND_KEY}").error(f"expected {{\"east\": m/s, \"north\": m/s}}, got {value!r}")
+    return float(value["east"]), float(value["north"])
+
+
 def format_plan(mission: Mission, name: str = "<mission>") -> str:
     """.plan JSON text for ``mission``; MissionFileError if it is invalid or not expressible in a .plan."""
     try:
@@ -558,6 +573,9 @@ def format_plan(mission: Mission, name: str = "<mission>") -> str:
         "globalPlanAltitudeMode": info.global_plan_altitude_mode,
     }
     mission_obj.update({key: value for key, value in optional.items() if value is not None})
+    if info.planned_wind_m_s is not None:
+        east, north = info.planned_wind_m_s
+        mission_obj[PLANNED_WIND_KEY] = {"east": float(east), "north": float(north)}
     if mission.home is not None:
         home = mission.home
         mission_obj["plannedHomePosition"] = [decode_position(home.x, home.frame), decode_position(home.y, home.frame),

@@ -40,13 +40,14 @@ MAX_RADIUS_M = 255
 """ArduPlane stores param2 in a byte."""
 
 
-def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float,
+def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float | np.ndarray,
                        next_xy: tuple[float, float] | None = None) -> np.ndarray:
     """Integer acceptance radius (m) of each of ``points[1:]`` (see the module docstring), shape (P - 1,).
 
     ``points``: (P, 2) the run's start and then every waypoint the timed mission flies, ENU metres;
-    ``own``: (P - 1,) True where the waypoint is the mission's own (not inserted); ``next_xy``: where the
-    vehicle goes after the last one (None: nowhere known).
+    ``own``: (P - 1,) True where the waypoint is the mission's own (not inserted); ``turn_radius_m``: the
+    turn radius there, one for all or (P - 1,) (in wind, g^2 / a_max with g the planned ground speed there: the
+    track turns wider downwind); ``next_xy``: where the vehicle goes after the last one (None: nowhere known).
     """
     points = np.asarray(points, dtype=float)
     gaps = np.hypot(*np.diff(points, axis=0).T)

@@ -56,6 +56,9 @@ class PlanningOptions:
             ``px4``): its items are emitted as that autopilot stores them, and its flight rules (acceptance,
             loiter radius and exit, takeoff, speed types) are what the schedule predicts. None: the mission
             file's (a .plan's firmwareType), else ``DEFAULT_AUTOPILOT`` (see ``for_mission``).
+        wind_m_s: the steady wind the plan is made for, (east, north) m/s, the direction the air moves
+            toward: the solver flies the turns in the air and times the legs over the ground, and the schedule
+            is in ground time. (0, 0): still air.
     """
 
     tolerance_m: float = DEFAULT_TOLERANCE_M
@@ -67,6 +70,12 @@ class PlanningOptions:
     anticipate_turns: bool = True
     time_step_s: float = 0.1
     autopilot: str | None = None
+    wind_m_s: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def wind_speed_m_s(self) -> float:
+        """The planning wind's speed (m/s)."""
+        return math.hypot(float(self.wind_m_s[0]), float(self.wind_m_s[1]))
 
     @property
     def autopilot_model(self) -> Autopilot:
@@ -95,6 +104,9 @@ class PlanningOptions:
         low, high = self.airspeed_range_m_s
         if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
             raise PlanningError(f"airspeed range must be 0 < min <= max, got {low!r}, {high!r} m/s")
+        wind = tuple(float(w) for w in self.wind_m_s)
+        if len(wind) != 2 or not all(math.isfinite(w) for w in wind):
+            raise PlanningError(f"wind must be (east, north) in m/s, got {self.wind_m_s!r}")
         if self.autopilot is not None and self.autopilot not in AUTOPILOT_NAMES:
             raise PlanningError(f"unknown autopilot {self.autopilot!r}; choose one of {', '.join(AUTOPILOT_NAMES)}")
         if not (math.isfinite(self.tolerance_m) and self.tolerance_m >= MIN_TOLERANCE_M):

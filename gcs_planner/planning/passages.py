@@ -23,6 +23,10 @@ Loiters (ArduPlane ``verify_loiter_*`` and ``AP_L1_Control::update_loiter``; PX4
 Straight items (LAND's approach, RTL's return, an unplanned positioned item)
     Toward the item's position at the airspeed, reached within ``reach_radius_m``.
 
+In a steady wind every straight is flown at the ground speed along it (the vehicle crabs to hold the track)
+and a circle is flown over the ground, faster downwind than upwind (``circle_time_s``); turns are flown in
+the air at the airspeed.
+
 Every approach (to a loiter's centre, to a point) starts with the turn from the vehicle's course onto the
 bearing to its aim at the minimum turn radius V^2 / a_max (the L1 law's demand saturates at the lateral
 limit in a large heading error), then flies straight: :func:`turn_then_straight`.
@@ -35,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavlink_mission.geodesy import wrap_angle
+from solver.wind import ground_speed_along
 
 XY = tuple[float, float]
 
@@ -86,10 +91,11 @@ class Takeoff:
 class Loiter:
     """A loiter item: its circle, how long it circles once joined, how it leaves.
 
-    ``hold_s``: seconds circled after joining (turns: 2 pi r N / V; time: the loiter time), None for a loiter
-    without end. ``climb_s``: a loiter to altitude's climb, which starts when the item does (the approach
-    climbs too): it holds until the climb is over. ``exit_on_heading``: ArduPlane's heading exit.
-    ``next_xy``: the next waypoint's position, which the heading exit points at (None: none).
+    ``hold_s``: seconds circled after joining (a loiter time), None for a loiter without end; ``hold_turns``:
+    turns circled after joining (a LOITER_TURNS; timed over the ground, so the wind counts). ``climb_s``: a
+    loiter to altitude's climb, which starts when the item does (the approach climbs too): it holds until the
+    climb is over. ``exit_on_heading``: ArduPlane's heading exit. ``next_xy``: the next waypoint's position,
+    which the heading exit points at (None: none).
     """
 
     circle: Circle
@@ -97,6 +103,7 @@ class Loiter:
     exit_on_heading: bool
     next_xy: XY | None
     climb_s: float = 0.0
+    hold_turns: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -109,6 +116,51 @@ class GoTo:
 
 
 Motion = Takeoff | Loiter | GoTo
+
+
+Wind = tuple[float, float]
+STILL: Wind = (0.0, 0.0)
+CIRCLE_STEP_RAD = math.radians(0.5)
+"""Resolution of the time integral around a loiter circle in the wind."""
+
+
+def _ground(course_rad: float | None, speed_m_s: float, wind_m_s: Wind) -> float:
+    """Ground speed along ``course_rad`` (``solver.wind.ground_speed_along``); the airspeed where the course is
+    unknown or cannot be held (the route refuses such a wind before it gets here)."""
+    if course_rad is None or wind_m_s == STILL:
+        return speed_m_s
+    try:
+        return ground_speed_along(course_rad, speed_m_s, wind_m_s)
+    except ValueError:
+        return speed_m_s
+
+
+def circle_time_s(circle: Circle, from_rad: float, to_rad: float, speed_m_s: float, wind_m_s: Wind = STILL) -> float:
+    """Seconds to fly ``circle`` over the ground from polar angle ``from_rad`` on to ``to_rad`` (in its direction):
+    the integral of r / g(theta), g the ground speed along the tangent."""
+    sweep = abs(to_rad - from_rad)
+    if wind_m_s == STILL or sweep == 0.0:
+        return sweep * circle.radius_m / speed_m_s
+    steps = max(int(math.ceil(sweep / CIRCLE_STEP_RAD)), 1)
+    angles = from_rad + circle.direction * (np.arange(steps) + 0.5) * (sweep / steps)
+    ground = np.array([_ground(tangent_course(circle, float(a)), speed_m_s, wind_m_s) for a in angles])
+    return float(np.sum(circle.radius_m * (sweep / steps) / ground))
+
+
+def advance_on_circle(circle: Circle, from_rad: float, seconds: float, speed_m_s: float,
+                      wind_m_s: Wind = STILL) -> float:
+    """The polar angle reached after flying ``circle`` for ``seconds`` from ``from_rad`` (over the ground)."""
+    if wind_m_s == STILL:
+        return from_rad + circle.direction * speed_m_s * seconds / circle.radius_m
+    angle, left = from_rad, seconds
+    while left > 0.0:
+        g = _ground(tangent_course(circle, angle + circle.direction * CIRCLE_STEP_RAD / 2.0), speed_m_s, wind_m_s)
+        dt = circle.radius_m * CIRCLE_STEP_RAD / g
+        if dt >= left:
+            return angle + circle.direction * CIRCLE_STEP_RAD * left / dt
+        angle += circle.direction * CIRCLE_STEP_RAD
+        left -= dt
+    return angle
 
 
 def _course(a: XY, b: XY) -> float | None:
@@ -153,24 +205,26 @@ def turn_then_straight(start_xy: XY, course_rad: float | None, aim_xy: XY, radiu
 
 
 def goto_passage(motion: GoTo, start_xy: XY, start_course_rad: float | None, speed_m_s: float,
-                 turn_radius_m: float = 0.0) -> Passage:
-    """From ``start_xy`` to within ``reach_radius_m`` of the target at ``speed_m_s``, turning first."""
+                 turn_radius_m: float = 0.0, wind_m_s: Wind = STILL) -> Passage:
+    """From ``start_xy`` to within ``reach_radius_m`` of the target at ``speed_m_s``, turning first; the
+    straight at the ground speed along it in ``wind_m_s``."""
     approach = turn_then_straight(start_xy, start_course_rad, motion.target_xy, turn_radius_m)
-    distance = approach.turn_m + max(approach.straight_m - motion.reach_radius_m, 0.0)
-    seconds = distance / speed_m_s
+    straight = max(approach.straight_m - motion.reach_radius_m, 0.0)
+    seconds = approach.turn_m / speed_m_s + straight / _ground(approach.course_rad, speed_m_s, wind_m_s)
     course = approach.course_rad if approach.course_rad is not None else start_course_rad
     return Passage(reach_s=seconds, leave_s=None if motion.final else seconds, leave_xy=motion.target_xy,
                    leave_course_rad=course)
 
 
-def takeoff_passage(motion: Takeoff, start_xy: XY, start_course_rad: float | None, speed_m_s: float) -> Passage:
-    """The straight climb-out: ``speed_m_s * climb_s`` along the course (see the module docstring)."""
+def takeoff_passage(motion: Takeoff, start_xy: XY, start_course_rad: float | None, speed_m_s: float,
+                    wind_m_s: Wind = STILL) -> Passage:
+    """The straight climb-out: ``climb_s`` at the ground speed along the course (see the module docstring)."""
     course = start_course_rad
     if motion.toward_xy is not None:
         course = _course(start_xy, motion.toward_xy) if _course(start_xy, motion.toward_xy) is not None else course
     if course is None:
         return Passage(reach_s=motion.climb_s, leave_s=motion.climb_s, leave_xy=None, leave_course_rad=None)
-    run = speed_m_s * motion.climb_s
+    run = _ground(course, speed_m_s, wind_m_s) * motion.climb_s
     end = (start_xy[0] + run * math.cos(course), start_xy[1] + run * math.sin(course))
     return Passage(reach_s=motion.climb_s, leave_s=motion.climb_s, leave_xy=end, leave_course_rad=course)
 
@@ -205,7 +259,7 @@ def heading_exit_angle(circle: Circle, from_angle_rad: float, target_xy: XY,
 
 
 def loiter_passage(motion: Loiter, start_xy: XY, start_course_rad: float | None, speed_m_s: float,
-                   turn_radius_m: float = 0.0) -> Passage:
+                   turn_radius_m: float = 0.0, wind_m_s: Wind = STILL) -> Passage:
     """Approach, circle and exit of a loiter (see the module docstring)."""
     circle = motion.circle
     approach = turn_then_straight(start_xy, start_course_rad, circle.center, turn_radius_m)
@@ -217,23 +271,26 @@ def loiter_passage(motion: Loiter, start_xy: XY, start_course_rad: float | None,
         join = start_course_rad - circle.direction * math.pi / 2.0
     else:
         join = 0.0
-    reach_s = (approach.turn_m + abs(approach.straight_m - circle.radius_m)) / speed_m_s
+    reach_s = (approach.turn_m / speed_m_s
+               + abs(approach.straight_m - circle.radius_m) / _ground(approach.course_rad, speed_m_s, wind_m_s))
     if motion.hold_s is None:
         return Passage(reach_s=reach_s, leave_s=None, leave_xy=None, leave_course_rad=None)
-    hold_s = max(motion.hold_s, motion.climb_s - reach_s)
-    done = join + circle.direction * speed_m_s * hold_s / circle.radius_m
+    turned = join + circle.direction * 2.0 * math.pi * motion.hold_turns
+    turns_s = circle_time_s(circle, join, turned, speed_m_s, wind_m_s)
+    hold_s = max(motion.hold_s + turns_s, motion.climb_s - reach_s)
+    done = advance_on_circle(circle, join, hold_s, speed_m_s, wind_m_s)
     leave = done
     if motion.exit_on_heading and motion.next_xy is not None:
         leave = heading_exit_angle(circle, done, motion.next_xy)
-    arc_s = abs(leave - done) * circle.radius_m / speed_m_s
+    arc_s = circle_time_s(circle, done, leave, speed_m_s, wind_m_s)
     return Passage(reach_s=reach_s, leave_s=reach_s + hold_s + arc_s, leave_xy=point_on(circle, leave),
                    leave_course_rad=tangent_course(circle, leave))
 
 
 def fly_passage(motion: Motion, start_xy: XY | None, start_course_rad: float | None, speed_m_s: float,
-                turn_radius_m: float = 0.0) -> Passage | None:
-    """The passage of ``motion`` flown from ``start_xy`` on ``start_course_rad`` at ``speed_m_s``, approaches
-    turning at ``turn_radius_m``; None without a start."""
+                turn_radius_m: float = 0.0, wind_m_s: Wind = STILL) -> Passage | None:
+    """The passage of ``motion`` flown from ``start_xy`` on ``start_course_rad`` at ``speed_m_s`` in the
+    steady ``wind_m_s`` (east, north m/s), approaches turning at ``turn_radius_m``; None without a start."""
     if start_xy is None and isinstance(motion, Takeoff):
         start_xy = motion.launch_xy
         if start_xy is None:
@@ -241,7 +298,7 @@ def fly_passage(motion: Motion, start_xy: XY | None, start_course_rad: float | N
     if start_xy is None:
         return None
     if isinstance(motion, Takeoff):
-        return takeoff_passage(motion, start_xy, start_course_rad, speed_m_s)
+        return takeoff_passage(motion, start_xy, start_course_rad, speed_m_s, wind_m_s)
     if isinstance(motion, Loiter):
-        return loiter_passage(motion, start_xy, start_course_rad, speed_m_s, turn_radius_m)
-    return goto_passage(motion, start_xy, start_course_rad, speed_m_s, turn_radius_m)
+        return loiter_passage(motion, start_xy, start_course_rad, speed_m_s, turn_radius_m, wind_m_s)
+    return goto_passage(motion, start_xy, start_course_rad, speed_m_s, turn_radius_m, wind_m_s)

@@ -22,6 +22,7 @@ from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, VehicleStart, route_mission
 from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
 import solver
+from solver.wind import ground_speed_along
 
 if TYPE_CHECKING:
     from solver import IterationRecord, Solution
@@ -67,8 +68,10 @@ class LegSummary:
         path_length_m: optimized path length (m).
         waypoint_error_m: distance of the leg's end waypoint from the optimized path's node (m).
         energy: lateral-acceleration energy sum 1/2 a^2 dt over the leg (m^2/s^3).
-        drawn_time_s: the straight leg's length at the same speed (s).
+        drawn_time_s: the straight leg's length at the ground speed along it (s).
         drawn_length_m: the straight leg's length (m).
+        ground_speed_m_s: the optimized leg's mean ground speed, length / time (m/s).
+        wind_along_m_s: the planning wind's component along the straight leg (m/s, + tailwind).
     """
 
     to_item: int
@@ -78,6 +81,8 @@ class LegSummary:
     energy: float
     drawn_time_s: float
     drawn_length_m: float
+    ground_speed_m_s: float = math.nan
+    wind_along_m_s: float = 0.0
 
 
 def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], None]] = None,
@@ -118,21 +123,28 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
 
 
 def leg_summaries(run: PlannedRun, solution: Solution) -> list[LegSummary]:
-    """Per leg of ``run``: optimized time, length, waypoint error and energy beside the straight leg as drawn."""
+    """Per leg of ``run``: optimized time, length, ground speed, waypoint error and energy beside the straight leg
+    as drawn (flown at the ground speed along it in the planning wind)."""
     points = run.problem.segment_endpoints
+    wind = run.problem.wind_m_s
     legs = []
     for leg in range(run.num_legs):
         first, last = run.leg_nodes(leg)
         steps = np.diff(solution.states[first:last + 1, :2], axis=0)
         dt = np.diff(solution.times[first:last + 1])
         drawn = math.dist(points[leg], points[leg + 1])
+        course = math.atan2(points[leg + 1][1] - points[leg][1], points[leg + 1][0] - points[leg][0])
+        ground = ground_speed_along(course, run.speed_m_s, wind) if drawn > 0.0 else run.speed_m_s
+        length = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
         legs.append(LegSummary(
             to_item=run.waypoint_items[leg],
             planned_time_s=float(solution.segment_times[leg]),
-            path_length_m=float(np.hypot(steps[:, 0], steps[:, 1]).sum()),
+            path_length_m=length,
             waypoint_error_m=float(solution.waypoint_errors_m[leg]),
             energy=float(0.5 * np.sum(solution.controls[first:last] ** 2 * dt)),
-            drawn_time_s=drawn / run.speed_m_s,
+            drawn_time_s=drawn / ground,
             drawn_length_m=drawn,
+            ground_speed_m_s=length / float(solution.segment_times[leg]),
+            wind_along_m_s=float(wind[0] * math.cos(course) + wind[1] * math.sin(course)),
         ))
     return legs

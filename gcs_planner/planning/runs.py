@@ -71,6 +71,8 @@ from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES, TERRAIN_FRA
 from mavlink_mission.geodesy import EnuOrigin, wrap_angle
 from mavlink_mission.item import MAV_CMD
 from solver import WaypointProblem
+from solver.problem import MAX_WIND_FRACTION
+from solver.wind import air_heading_for_course, ground_speed_along
 
 MIN_SEPARATION_M = 1.0
 """Consecutive positions closer than this (m) are refused: no fixed-wing turns through them sensibly."""
@@ -128,6 +130,8 @@ class PlannedRun:
         speed_m_s: airspeed of the run (m/s).
         speed_source: where the speed came from ("DO_CHANGE_SPEED item 3", "cruise speed", "default", ...).
         extension_m: distance of the soft terminal target beyond the last waypoint (m).
+        final_course_rad: the ground course of the last leg's chord (rad), which the run ends on (the
+            problem's target heading is the air heading that holds it in the wind).
         run_out: the timed mission adds a waypoint at the soft terminal target, after the last waypoint. For an
             autopilot that takes a waypoint at its controller's switch distance (PX4's fixed wing, whatever
             the item's radius) and a run that ends before a loiter, a land, an RTL, a DO_JUMP or the mission's end: the
@@ -146,6 +150,7 @@ class PlannedRun:
     speed_m_s: float
     speed_source: str
     extension_m: float
+    final_course_rad: float = 0.0
     run_out: bool = False
 
     @property
@@ -274,12 +279,27 @@ def course_between(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
+def ground_speed_or_refuse(course_rad: float, speed_m_s: float, wind_m_s: tuple[float, float], what: str) -> float:
+    """Ground speed (m/s) along ``course_rad`` at airspeed ``speed_m_s`` in ``wind_m_s``
+    (``solver.wind.ground_speed_along``); PlanningError naming ``what`` when the wind does not let the vehicle
+    hold that course or make progress along it."""
+    try:
+        return ground_speed_along(course_rad, speed_m_s, wind_m_s)
+    except ValueError:
+        wind = math.hypot(*wind_m_s)
+        raise PlanningError(f"{what}: a {wind:.1f} m/s wind leaves no ground speed along it at {speed_m_s:g} m/s "
+                            "airspeed; fly faster or another day") from None
+
+
 def segment_timing(
-    points: np.ndarray, start_course_rad: float, speed_m_s: float, accel_limit_m_s2: float
+    points: np.ndarray, start_course_rad: float, speed_m_s: float, accel_limit_m_s2: float,
+    wind_m_s: tuple[float, float] = (0.0, 0.0), labels: Sequence[str] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-segment time guess (S,) and bounds (S, 2), seconds, for the polyline ``points`` (S+1, 2) metres.
 
-    lower = d/V; upper = d/V + 2 pi V/a + TIME_MARGIN_S; guess = d/V + |turn into the segment| * V/a.
+    With g the ground speed along the chord in ``wind_m_s`` (V in still air): lower = d/g; upper = d/g +
+    (2 pi V/a + TIME_MARGIN_S) V / (V - |w|) (one full turn in the air, with room for the drift it adds);
+    guess = d/g + |turn into the segment| V/a. ``labels`` name the segments' ends in a refusal.
     """
     legs = np.diff(points, axis=0)
     dist = np.hypot(legs[:, 0], legs[:, 1])
@@ -287,8 +307,14 @@ def segment_timing(
     previous = np.concatenate([[start_course_rad], courses[:-1]])
     turns = np.abs(wrap_angle(courses - previous))
     turn_time = speed_m_s / accel_limit_m_s2
-    lower = dist / speed_m_s
-    upper = lower + 2.0 * math.pi * turn_time + TIME_MARGIN_S
+    ground = np.array([
+        ground_speed_or_refuse(float(c), speed_m_s, wind_m_s,
+                               f"the leg from {labels[k]} to {labels[k + 1]}" if labels is not None and
+                               k + 1 < len(labels) else f"segment {k}")
+        for k, c in enumerate(courses)])
+    lower = dist / ground
+    drift = speed_m_s / (speed_m_s - math.hypot(*wind_m_s))
+    upper = lower + (2.0 * math.pi * turn_time + TIME_MARGIN_S) * drift
     guess = np.minimum(lower + turns * turn_time, upper)
     return guess, np.column_stack([lower, upper])
 
@@ -376,23 +402,25 @@ def loiter_motion(stored: MissionItem, center_xy: tuple[float, float], speed_m_s
 
     The circle is the autopilot's (``Autopilot.loiter_circle``: radius 0 is its default, WP_LOITER_RAD 60 m
     on ArduPlane, NAV_LOITER_RAD 80 m on PX4); the hold is the turns (param1, 2 pi r N of arc at
-    ``speed_m_s``), the time (param1 s), None for LOITER_UNLIM; a loiter to altitude holds until its climb of
+    ``speed_m_s`` over the ground), the time (param1 s), None for LOITER_UNLIM; a loiter to altitude holds until its climb of
     ``climb_s`` is over.
     """
     radius, direction = autopilot.loiter_circle(stored)
     circle = Circle(center=center_xy, radius_m=radius, direction=direction)
     command = stored.command
+    turns = 0.0
     if command == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
         hold: float | None = None
     elif command == mavlink2.MAV_CMD_NAV_LOITER_TURNS:
-        turns = float(stored.param1) if math.isfinite(stored.param1) else 0.0
-        hold = max(turns, 0.0) * 2.0 * math.pi * radius / speed_m_s
+        turns = max(float(stored.param1), 0.0) if math.isfinite(stored.param1) else 0.0
+        hold = 0.0
     elif command == mavlink2.MAV_CMD_NAV_LOITER_TIME:
         hold = max(float(stored.param1), 0.0) if math.isfinite(stored.param1) else 0.0
     else:
         hold = 0.0
     return Loiter(circle=circle, hold_s=hold, exit_on_heading=autopilot.loiter_exit_on_heading(stored),
-                  next_xy=next_xy, climb_s=max(climb_s, 0.0) if command == mavlink2.MAV_CMD_NAV_LOITER_TO_ALT else 0.0)
+                  next_xy=next_xy, climb_s=max(climb_s, 0.0) if command == mavlink2.MAV_CMD_NAV_LOITER_TO_ALT else 0.0,
+                  hold_turns=turns)
 
 
 LOITER_COMMANDS = frozenset({mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
@@ -485,18 +513,25 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
                 "a fixed-wing cannot turn through them; merge or move them", named)
     speed = cursor.speed
     accel = options.accel_limit_m_s2
+    wind = (float(options.wind_m_s[0]), float(options.wind_m_s[1]))
+    if math.hypot(*wind) >= MAX_WIND_FRACTION * speed:
+        raise PlanningError(f"{labels[1]}-{labels[-1]}: a {math.hypot(*wind):.1f} m/s wind is at least "
+                            f"{MAX_WIND_FRACTION:.0%} of the {speed:g} m/s airspeed they are flown at: the vehicle "
+                            "cannot hold its track", [i for i in owners if i is not None])
     start_course = cursor.course if cursor.course is not None else course_between(points[0], points[1])
     if cursor.course is None and cursor.item is None and cursor.launch_course is None:
         cursor.launch_course = start_course  # the mission starts with this run: the vehicle points at it
     final_course = course_between(points[-2], points[-1])
-    extension = speed * EXTENSION_S
+    final_ground = ground_speed_or_refuse(final_course, speed, wind, f"the leg into {labels[-1]}")
+    extension = final_ground * EXTENSION_S
+    # the solver's heading is the air heading: the ground courses are turned into the headings that hold them
     target = (points[-1][0] + extension * math.cos(final_course),
-              points[-1][1] + extension * math.sin(final_course), final_course)
+              points[-1][1] + extension * math.sin(final_course), air_heading_for_course(final_course, speed, wind))
     all_points = np.array(points + [target[:2]], dtype=float)
-    guess, bounds = segment_timing(all_points, start_course, speed, accel)
+    guess, bounds = segment_timing(all_points, start_course, speed, accel, wind, labels + ["its run-out"])
     nodes = max(int(math.ceil(float(guess.max()) / options.time_step_s)), 4)
     problem = WaypointProblem(
-        start=(points[0][0], points[0][1], start_course),
+        start=(points[0][0], points[0][1], air_heading_for_course(start_course, speed, wind)),
         target=target,
         waypoints=[tuple(p) for p in points[1:]],
         segment_time_guess_s=guess.tolist(),
@@ -505,6 +540,7 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
         speed_m_s=speed,
         accel_limit_m_s2=accel,
         time_weight=options.time_weight,
+        wind_m_s=wind,
     )
     waypoints = [mission.items[i] for i in indices]
     starts = [cursor.alt] + [(float(w.z), w.frame) for w in waypoints[:-1]]
@@ -520,6 +556,7 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
         speed_m_s=speed,
         speed_source=cursor.speed_source,
         extension_m=extension,
+        final_course_rad=final_course,
     )
 
 
@@ -580,11 +617,12 @@ def _pass_nav_item(cursor: _Cursor, index: int, motion: Motion | None, mission: 
             course = course_between(launch, ahead)  # ArduPlane climbs on its heading: toward what comes next
             if cursor.item is None and cursor.launch_course is None:
                 cursor.launch_course = course
-    passage = fly_passage(motion, cursor.xy, course, cursor.vehicle_speed, turn_radius)
+    wind = options.wind_m_s
+    passage = fly_passage(motion, cursor.xy, course, cursor.vehicle_speed, turn_radius, wind)
     leave = passage
     if isinstance(motion, Loiter) and motion.hold_s is None and cursor.xy is not None:
         # a loiter without end: should the operator move the mission on, the vehicle leaves on its heading exit
-        leave = fly_passage(replace(motion, hold_s=0.0), cursor.xy, course, cursor.vehicle_speed, turn_radius)
+        leave = fly_passage(replace(motion, hold_s=0.0), cursor.xy, course, cursor.vehicle_speed, turn_radius, wind)
     if leave is None or leave.leave_xy is None:
         return passage
     number = mission.number(index)
@@ -681,7 +719,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
         runs.append(run)
         last = pending[-1]
         cursor.xy = tuple(run.problem.target[:2]) if run.run_out else run.problem.waypoints[-1]
-        cursor.course = run.problem.target[2]
+        cursor.course = run.final_course_rad
         cursor.item = last
         cursor.label = f"item {mission.number(last)}"
         cursor.alt = (float(mission.items[last].z), mission.items[last].frame)

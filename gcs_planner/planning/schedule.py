@@ -32,8 +32,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.passages import fly_passage, turn_then_straight
-from gcs_planner.planning.runs import MissionRoute, flyable_speed, speed_change
+from gcs_planner.planning.runs import MissionRoute, flyable_speed, ground_speed_or_refuse, speed_change
 from mavlink_mission.item import MissionItem
+from mavlink_mission.wind import Wind
 
 SCHEDULE_COLUMNS = ("seq", "visit", "planned_time_s", "lat_deg", "lon_deg", "alt_m", "original_seq")
 MAX_VISITS = 1_000_000
@@ -153,7 +154,10 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
             if current_run != timing.run or run_base is None:  # entered by a jump: flown to from here
                 approach = turn_then_straight(xy, course, timing.xy, speed**2 / options.accel_limit_m_s2) \
                     if xy is not None else None
-                t = t + (approach.turn_m + approach.straight_m) / speed if approach is not None else t
+                if approach is not None:
+                    ground = ground_speed_or_refuse(approach.course_rad, speed, options.wind_m_s, "the jump back") \
+                        if approach.course_rad is not None else speed
+                    t = t + approach.turn_m / speed + approach.straight_m / ground
                 run_base, current_run = t - timing.run_time_s, timing.run
             else:
                 t = run_base + timing.run_time_s
@@ -184,7 +188,8 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
             current_run = None
             passage = None
             if routed.motion is not None:
-                passage = fly_passage(routed.motion, xy, course, speed, speed**2 / options.accel_limit_m_s2)
+                passage = fly_passage(routed.motion, xy, course, speed, speed**2 / options.accel_limit_m_s2,
+                                      options.wind_m_s)
             if passage is None:
                 record(pc, t)
             else:
@@ -212,15 +217,26 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
     return Schedule(rows=rows, visits=visits, notes=tuple(notes), endless=endless)
 
 
+def wind_comment(wind_m_s: tuple[float, float]) -> str:
+    """The schedule CSV's first line: the wind its ground times assume."""
+    wind = Wind.from_east_north(float(wind_m_s[0]), float(wind_m_s[1]))
+    if wind.speed_m_s == 0.0:
+        return "# wayfinder schedule, ground time; planned for still air"
+    return (f"# wayfinder schedule, ground time; planned for {wind.describe()} (east {wind_m_s[0]:.2f}, north "
+            f"{wind_m_s[1]:.2f} m/s)")
+
+
 def write_schedule_csv(visits: Sequence[ScheduleRow], path: str | Path, *, first_number: int = 0,
-                       original_first_number: int = 0) -> None:
-    """Write ``visits`` as CSV with columns ``SCHEDULE_COLUMNS``, one row per visit in flight order.
+                       original_first_number: int = 0, wind_m_s: tuple[float, float] = (0.0, 0.0)) -> None:
+    """Write ``visits`` as CSV with columns ``SCHEDULE_COLUMNS``, one row per visit in flight order, after one
+    ``#`` comment line that says the wind the times assume (``wind_comment``).
 
     ``seq`` is numbered as the written timed mission numbers its items (``first_number`` for the first, 1 in a
     .plan or a WPL file with a home row) and ``original_seq`` as the original file numbers them. Unknown values
     are empty cells; times to the millisecond, positions to 1e-7 degrees, altitude to 1 mm.
     """
     with open(path, "w", newline="", encoding="utf-8") as handle:
+        handle.write(wind_comment(wind_m_s) + "\n")
         writer = csv.writer(handle)
         writer.writerow(SCHEDULE_COLUMNS)
         for row in visits:

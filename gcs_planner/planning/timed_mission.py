@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs_planner.missions import Mission, MissionFileError, MissionItem, first_number_in_file, write_mission
+from gcs_planner.missions import Mission, MissionFileError, MissionItem, PlanInfo, first_number_in_file, write_mission
 from gcs_planner.planning.acceptance import acceptance_radii_m
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.geodesy import xy_to_geodetic
@@ -65,7 +65,8 @@ class TimedMission:
     (DO_JUMP loops unrolled); ``notes``: what the schedule could not cover (a loop forever). ``new_seq``:
     original item index -> seq in the timed mission. ``tolerance_m``: the decimation tolerance;
     ``autopilot``: the autopilot it was made for; ``endless``: why the mission never ends (a LOITER_UNLIM, a
-    DO_JUMP forever: it is then flown and scheduled for its first pass), None if it ends.
+    DO_JUMP forever: it is then flown and scheduled for its first pass), None if it ends; ``wind_m_s``: the
+    steady wind (east, north m/s) it was planned for: the schedule is ground time in that wind.
     """
 
     mission: Mission
@@ -76,6 +77,7 @@ class TimedMission:
     notes: tuple[str, ...] = ()
     autopilot: str = "ardupilot"
     endless: str | None = None
+    wind_m_s: tuple[float, float] = (0.0, 0.0)
 
     @property
     def inserted_waypoints(self) -> int:
@@ -100,7 +102,8 @@ class TimedMission:
         """Write every visit as CSV (``schedule.SCHEDULE_COLUMNS``): ``seq`` numbered from ``first_number``
         (default: the timed mission's own numbering), ``original_seq`` from ``original_first_number``."""
         first = self.mission.first_number if first_number is None else first_number
-        write_schedule_csv(self.visits, path, first_number=first, original_first_number=original_first_number)
+        write_schedule_csv(self.visits, path, first_number=first, original_first_number=original_first_number,
+                           wind_m_s=self.wind_m_s)
 
 
 def schedule_path(output: str | Path) -> Path:
@@ -251,13 +254,27 @@ def _set_acceptance(items: list[MissionItem], timings: list[ItemTiming], run: Pl
     """Give the run's waypoints (inserted, and its own whose param2 is 0) their acceptance radius, in place."""
     points = np.array([run.problem.start[:2]] + [timings[seq].xy for seq in waypoint_seqs], dtype=float)
     own = np.array([timings[seq].original is not None for seq in waypoint_seqs])
-    radii = acceptance_radii_m(points, own, run.turn_radius_m, _next_position_after(route, run.target_item))
+    turn_radius = run.turn_radius_m
+    if any(run.problem.wind_m_s):  # the ground track turns at g^2 / a: wider downwind, tighter upwind
+        times = np.array([0.0] + [timings[seq].run_time_s for seq in waypoint_seqs])
+        ground = _ground_speeds(points, times)
+        turn_radius = ground[1:] ** 2 / run.problem.accel_limit_m_s2
+    radii = acceptance_radii_m(points, own, turn_radius, _next_position_after(route, run.target_item))
     for seq, radius in zip(waypoint_seqs, radii):
         item = items[seq]
         inserted = timings[seq].original is None
         own = route.stored[timings[seq].original] if not inserted else None
         if inserted or (own is not None and own.param2 == 0.0):
             items[seq] = replace(item, param2=float(radius))
+
+
+def _ground_speeds(points: np.ndarray, times_s: np.ndarray) -> np.ndarray:
+    """Planned ground speed (m/s) at each of ``points`` (P, 2) flown at ``times_s`` (P,): the chord between its
+    neighbours over their time difference (one-sided at the ends)."""
+    before = np.concatenate([[0], np.arange(len(points) - 1)])
+    after = np.concatenate([np.arange(1, len(points)), [len(points) - 1]])
+    span = np.hypot(*(points[after] - points[before]).T)
+    return span / np.maximum(times_s[after] - times_s[before], 1e-9)
 
 
 def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRoute, timed_first: int) -> PlanningError:
@@ -312,12 +329,12 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         last = j == run.num_legs - 1
         run_waypoints.setdefault(r, []).append(len(items))
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
-                              leave_course_rad=run.problem.target[2] if last else None))
+                              leave_course_rad=run.final_course_rad if last else None))
         if last and run.run_out:
             emit(_run_out_item(run, mission.items[index]),
                  ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
                             xy=(float(run.problem.target[0]), float(run.problem.target[1])),
-                            leave_course_rad=run.problem.target[2]))
+                            leave_course_rad=run.final_course_rad))
 
     if options.anticipate_turns and autopilot.uses_item_acceptance:
         for r, seqs in run_waypoints.items():
@@ -338,13 +355,17 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         stored = autopilot.storable_mission(renumbered)
     except ItemRefused as exc:
         raise _refused(exc, originals, route, mission.first_number) from None
-    timed = replace(mission, items=stored)
+    info = mission.plan_info or PlanInfo(ground_station="wayfinder", vehicle_type=mavlink2.MAV_TYPE_FIXED_WING)
+    wind = (float(options.wind_m_s[0]), float(options.wind_m_s[1]))
+    timed = replace(mission, items=stored, plan_info=replace(
+        info, planned_wind_m_s=wind,
+        firmware_type=autopilot.mav_autopilot if info.firmware_type is None else info.firmware_type))
     timed.source = None
     timed.validate()
     schedule = walk_schedule(stored, timings, route)
     return TimedMission(mission=timed, schedule=schedule.rows, new_seq=new_seq, tolerance_m=tolerance_m,
                         visits=schedule.visits, notes=route.notes + schedule.notes, autopilot=autopilot.name,
-                        endless=schedule.endless)
+                        endless=schedule.endless, wind_m_s=wind)
 
 
 def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:

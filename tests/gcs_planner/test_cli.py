@@ -102,7 +102,7 @@ def test_plan_every_mission(path, tmp_path):
     # the schedule beside it: a row per visit, times never decreasing; on the first pass one row per item,
     # numbered as the .plan written (first item 1) and the originals as their own file numbers them
     with open(tmp_path / "timed.plan.schedule.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
+        rows = list(csv.DictReader(line for line in handle if not line.startswith("#")))
     first = [r for r in rows if r["visit"] == "1"]
     assert sorted(int(r["seq"]) for r in first) == list(range(1, len(timed.items) + 1))
     times = [float(r["planned_time_s"]) for r in rows if r["planned_time_s"]]
@@ -231,7 +231,8 @@ def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp
     assert path == str(circuit) and vehicle.speedup == 50.0 and vehicle.wind == Wind(5.0, 270.0)
     assert vehicle.launch_heading_rad == pytest.approx(-math.pi / 2)  # 180 deg true: south
     assert kwargs["compare_as_drawn"] is True and kwargs["start"] is None
-    assert options == PlanningOptions(tolerance_m=1.5, time_weight=20.0)
+    # the simulated wind is planned for too (no --plan-wind): air moving east at 5 m/s
+    assert options == PlanningOptions(tolerance_m=1.5, time_weight=20.0, wind_m_s=(5.0, 0.0))
     assert not Path(report).exists()
     assert main(["fly", str(circuit), "--wind", "east"]) == 2
     with pytest.raises(argparse.ArgumentTypeError, match="SPEED,FROM_DEG"):

@@ -382,24 +382,31 @@ def waypoints(n: int, *, lat0: int = 473977418, lon0: int = 85455939) -> list[Mi
 def test_proxy_drops_about_the_asked_fraction_each_way() -> None:
     echo = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     echo.bind(("127.0.0.1", 0))
+    echo.settimeout(0.5)
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    received = []
+
+    def drain() -> None:  # read as it arrives: an unread socket overflows at a few hundred datagrams
+        try:
+            while True:
+                received.append(echo.recvfrom(100)[0])
+        except (socket.timeout, OSError):
+            pass
+
+    reader = threading.Thread(target=drain, daemon=True)
     try:
         with LossyUdpProxy(echo.getsockname()[1], loss=0.1, seed=7) as proxy:
+            reader.start()
             front = int(proxy.url.rsplit(":", 1)[1])
             for i in range(400):
                 client.sendto(b"%d" % i, ("127.0.0.1", front))
+                if i % 50 == 49:
+                    time.sleep(0.02)  # as a radio paces its datagrams: the proxy's own socket must not overflow
             deadline = time.monotonic() + 10.0  # the proxy thread may lag on a busy machine
             while proxy.forwarded["up"] + proxy.dropped["up"] < 400 and time.monotonic() < deadline:
                 time.sleep(0.01)
-            echo.settimeout(0.5)
-            got = 0
-            try:
-                while True:
-                    data, addr = echo.recvfrom(100)
-                    got += 1
-            except socket.timeout:
-                pass
-        assert got == proxy.forwarded["up"]
+            reader.join(timeout=5.0)
+        assert len(received) == proxy.forwarded["up"]
         assert 20 <= proxy.dropped["up"] <= 60
     finally:
         echo.close()

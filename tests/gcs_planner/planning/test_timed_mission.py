@@ -308,9 +308,10 @@ def test_schedule_csv_holds_every_visit_numbered_as_the_files(plans, tmp_path):
         out = tmp_path / f"{name.replace(':', '_')}-timed.plan"
         csv_path = write_timed_mission(timed, out)
         with open(csv_path, newline="") as handle:
-            rows = list(csv.reader(handle))
+            rows = list(csv.reader(line for line in handle if not line.startswith("#")))
         assert tuple(rows[0]) == SCHEDULE_COLUMNS
         assert len(rows) == len(timed.visits) + 1
+        assert csv_path.read_text().splitlines()[0] == "# wayfinder schedule, ground time; planned for still air"
         original_first = plan.mission.first_number
         for row, visit in zip(rows[1:], timed.visits):
             item = timed.mission.items[visit.seq]
@@ -338,7 +339,7 @@ def test_schedule_numbers_match_a_wpl_file_with_a_home_row(path, tmp_path):
     seqs_in_file = [int(line.split("\t")[0]) for line in out.read_text().splitlines()[1:]]
     assert seqs_in_file[0] == 0 and plan.mission.home is not None  # the home row
     with open(csv_path, newline="") as handle:
-        rows = list(csv.DictReader(handle))
+        rows = list(csv.DictReader(line for line in handle if not line.startswith("#")))
     assert [int(r["seq"]) for r in rows if r["visit"] == "1"] == seqs_in_file[1:]
     original_lines = [int(line.split()[0]) for line in Path(path).read_text().splitlines()[1:] if line.strip()]
     kept = [int(r["original_seq"]) for r in rows if r["original_seq"] and r["visit"] == "1"]
@@ -387,7 +388,7 @@ def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
         # and the schedule beside it has a row per visit, numbered as the file numbers its items
         first = 1 if suffix == ".plan" or timed.home is not None else 0
         with open(csv_path, newline="") as handle:
-            listed = [int(row[0]) for row in list(csv.reader(handle))[1:]]
+            listed = [int(row[0]) for row in list(csv.reader(line for line in handle if not line.startswith("#")))[1:]]
         assert listed == [row.seq + first for row in plan.timed.visits]
     assert written >= len(OWN_FILES) - 1  # every mission but the one with fence and rally fits a .waypoints
 
