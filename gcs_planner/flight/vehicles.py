@@ -21,17 +21,20 @@ class EmbeddedVehicle:
 
     ``launch_heading_rad`` (CCW from east): the course it leaves the launch tube on; None: the course the plan
     assumes (toward the first waypoint, as ``gcs-planner plan`` plans it). ``signing_key``: MAVLink 2 signing.
+    ``gust_sigma_m_s``: standard deviation of the seeded gusts on top of the steady wind (m/s; 0: none).
     """
 
     speedup: float = 100.0
     wind: Wind = CALM
     seed: int = 0
+    gust_sigma_m_s: float = 0.0
     launch_heading_rad: float | None = None
     signing_key: bytes | None = None
     connect_timeout_s: float = 10.0
 
     def describe(self) -> str:
-        return f"embedded simulated vehicle, speedup {self.speedup:g}x, {self.wind.describe()}, seed {self.seed}"
+        gusts = f", gusts {self.gust_sigma_m_s:g} m/s RMS" if self.gust_sigma_m_s > 0.0 else ""
+        return f"embedded simulated vehicle, speedup {self.speedup:g}x, {self.wind.describe()}{gusts}, seed {self.seed}"
 
     def open(self, stack: ExitStack, home: EnuOrigin, autopilot: str, launch_heading_rad: float):
         """Start a vehicle at ``home`` (closed by ``stack``) and return a connected VehicleLink to it."""
@@ -43,7 +46,8 @@ class EmbeddedVehicle:
         east, north = self.wind.east_north_m_s
         config = VehicleConfig(
             home=home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
-            flight=FlightParams(wind_east=east, wind_north=north), launch_heading=launch_heading_rad,
+            flight=FlightParams(wind_east=east, wind_north=north, gust_sigma=self.gust_sigma_m_s),
+            launch_heading=launch_heading_rad,
             signing_key=self.signing_key, autopilot=autopilot_named(autopilot),
         )
         vehicle = stack.enter_context(SimulatedVehicle(config))

@@ -136,7 +136,7 @@ def plan_geometry(plan: "MissionPlan") -> PlanGeometry:
         paths.append(as_enu3(solution.states[:, :2], up))
         for j, index in enumerate(run.waypoint_items):
             waypoints.append((*run.problem.waypoints[j], ups[j]))
-            labels.append(f"WP {index}")
+            labels.append(f"WP {plan.mission.number(index)}")  # as the mission file numbers it
     def enu(item) -> tuple[float, float, float]:
         return (*item_xy(item, origin), item_up_m(item.z, item.frame, origin))
 

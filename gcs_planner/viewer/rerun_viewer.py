@@ -47,6 +47,8 @@ from gcs_planner.viewer.entities import (
     MAP_TARGET,
     MAP_TRACK,
     MAP_VEHICLE,
+    PLAN_WIND,
+    WIND_ARROW_S,
     PASSES,
     PLAN_AS_DRAWN,
     PLAN_PATH,
@@ -61,6 +63,7 @@ from gcs_planner.viewer.entities import (
     VEHICLE_BODY,
     WORLD,
 )
+from mavlink_mission.wind import Wind
 from gcs_planner.viewer.geometry import as_enu3, body_quaternions_xyzw, enu_to_lat_lon, growing_strip_indices, plan_geometry
 from gcs_planner.viewer.viewer import Viewer
 from mavlink_mission.geodesy import EnuOrigin
@@ -179,6 +182,20 @@ class RerunViewer(Viewer):
                       timed_item_seqs=geometry.timed_item_seqs, path_up_m=[p[:, 2] for p in geometry.paths_enu])
         for index, solution in enumerate(plan.solutions):
             self.log_solver_history(solution.history, index)
+        self._log_wind(plan.options.wind_m_s, geometry.waypoints_enu)
+
+    def _log_wind(self, wind_m_s, waypoints_enu) -> None:
+        """The planning wind as an arrow over the mission (the air's travel in WIND_ARROW_S), if there is one."""
+        east, north = (float(w) for w in wind_m_s)
+        if east == 0.0 and north == 0.0:
+            return
+        rr = self._rr
+        points = np.asarray(waypoints_enu, dtype=float).reshape(-1, 3)
+        centre = points.mean(axis=0) if len(points) else np.zeros(3)
+        vector = np.array([east, north, 0.0]) * WIND_ARROW_S
+        label = Wind.from_east_north(east, north).describe()
+        self._rec.log(PLAN_WIND, rr.Arrows3D(origins=[centre - vector / 2.0], vectors=[vector], labels=[label],
+                                             colors=[(80, 160, 255)]), static=True)
 
     def log_solver_history(self, history, run_index: int = 0) -> None:
         rr = self._rr

@@ -472,12 +472,29 @@ def test_cli_plan_with_rerun_save_records_the_plan(tmp_path, capsys):
     geometry = vw.plan_geometry(plan)
     assert len(items) == len(geometry.timed_items_enu) > len(plan.mission.items)
     _, (labels,) = rec.rows("/" + entities.PLAN_WAYPOINTS, "Points3D:labels")
-    assert labels == [f"WP {i}" for run in plan.runs for i in run.waypoint_items]
+    assert labels == [f"WP {plan.mission.number(i)}" for run in plan.runs for i in run.waypoint_items] == [
+        "WP 1", "WP 2", "WP 3"]  # as QGroundControl numbers the .plan
     # waypoints drawn at their mission altitude above home (relative frame)
     _, (wps,) = rec.rows("/" + entities.PLAN_WAYPOINTS, "Points3D:positions")
     assert np.asarray(wps)[:, 2] == pytest.approx([plan.runs[0].waypoint_alts_m[j] for j in range(len(wps))])
     assert f"/{entities.SOLVER}/run_0/cost" in rec.entities
     assert "gcs-planner view" in capsys.readouterr().err
+    assert "/" + entities.PLAN_WIND not in rec.entities  # still air: no wind arrow
+
+
+def test_a_plan_in_the_wind_shows_the_wind_as_an_arrow(tmp_path):
+    from gcs_planner.cli import main
+
+    rrd = tmp_path / "plan.rrd"
+    assert main(["plan", str(SCENARIO2), "-o", str(tmp_path / "timed.plan"), "--wind", "10,90", "--rerun", "save",
+                 str(rrd)]) == 0
+    rec = Recording(rrd)
+    _, (vectors,) = rec.rows("/" + entities.PLAN_WIND, "Arrows3D:vectors")
+    # from the east at 10 m/s: the air moves west, 10 m/s for WIND_ARROW_S seconds
+    np.testing.assert_allclose(np.asarray(vectors[0], dtype=float), [-10.0 * entities.WIND_ARROW_S, 0.0, 0.0],
+                               atol=1e-4)
+    _, (labels,) = rec.rows("/" + entities.PLAN_WIND, "Arrows3D:labels")
+    assert labels == ["wind 10 m/s from 90 deg"]
 
 
 def test_run_view_is_the_cli_view_handler(tmp_path, monkeypatch):
