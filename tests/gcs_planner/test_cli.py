@@ -426,3 +426,41 @@ def test_clear_is_explicit_and_read_back(circuit, vehicle):
     assert code == 0, err
     assert "cleared the mission" in stdout and "0 items" in stdout
     assert _vehicle_items(url) == []
+
+
+@pytest.mark.timeout(60)
+def test_upload_plans_for_the_wind_the_vehicle_reports(circuit, tmp_path):
+    """--wind vehicle: the plan is made for the vehicle's own estimate (WIND / WIND_COV), and says so in the
+    saved plan; --wind vehicle without --connect, or a vehicle that reports no wind, is one clear line."""
+    from sitl_bridge.flight_model import FlightParams
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    home = read_mission(circuit).home
+    east, north = Wind(9.0, 300.0).east_north_m_s
+    port = free_port()
+    config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z), endpoints=(f"udpout:127.0.0.1:{port}",),
+                           speedup=20.0, flight=FlightParams(wind_east=east, wind_north=north), seed=5)
+    saved = tmp_path / "timed.plan"
+    with SimulatedVehicle(config):
+        code, stdout, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", f"udpin:127.0.0.1:{port}",
+                                     "--wind", "vehicle", "--save-timed", str(saved), "--timeout", "5"])
+    assert code == 0, err
+    line = next(line for line in stdout.splitlines() if line.startswith("planning for the vehicle's wind estimate"))
+    planned = read_mission(saved).plan_info.planned_wind_m_s
+    reported = Wind.from_east_north(*planned)
+    assert reported.describe() in line
+    assert math.dist(planned, (east, north)) < 3.0 and planned != pytest.approx((east, north))  # an estimate
+    assert "planned for wind" in stdout
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--wind", "vehicle", "--dry-run"])
+    assert_one_line_error(code, err, "--wind vehicle needs --connect URL")
+
+
+@pytest.mark.timeout(30)
+def test_a_vehicle_that_reports_no_wind_is_said_so(circuit, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).parent / "link"))  # the link tests' fake vehicle
+    from test_link_fakes import Behaviour, FakeVehicle
+
+    with FakeVehicle(Behaviour(autopilot=m2.MAV_AUTOPILOT_ARDUPILOTMEGA)) as vehicle:
+        code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", vehicle.url, "--wind",
+                                "vehicle", "--timeout", "1"])
+    assert_one_line_error(code, err, "the vehicle reported no wind (WIND or WIND_COV) within 1 s")
