@@ -277,6 +277,7 @@ def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem 
     finally:
         if telemetry_hook is not None:
             hooks.remove(telemetry_hook)
+    say(f"{label}: measuring the flight ({len(log.position_time_s)} samples)")
     return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log))
 
 

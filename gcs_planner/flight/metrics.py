@@ -194,21 +194,74 @@ def closest_approach(track_m: np.ndarray, times_s: np.ndarray, point_m: np.ndarr
     return float(dist[i]), t, i
 
 
-def distances_to_polyline(points_m: np.ndarray, polyline_m: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Distance (m) of each of ``points_m`` (N, 2) to the polyline ``polyline_m`` (M, 2); shape (N,)."""
+PIECE_M = 10.0
+"""Polyline segments are split into pieces no longer than this (m) for the nearest-segment search."""
+ALL_PAIRS_LIMIT = 2_000_000
+"""Up to this many point-segment pairs the distances are computed all at once (a scenario's flight: a few
+hundred samples against a few hundred nodes, no import); beyond, through the k-d tree (scipy.spatial, whose
+import costs about 0.3 s)."""
+
+
+def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) of each of ``points`` (N, 2) to the segment a[k]-b[k] (each (N, 2)); shape (N,)."""
+    ab = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    u = np.clip(np.einsum("ij,ij->i", points - a, ab) / length2, 0.0, 1.0)
+    d = points - (a + u[:, None] * ab)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def distances_to_polyline(points_m: np.ndarray, polyline_m: np.ndarray) -> np.ndarray:
+    """Distance (m) of each of ``points_m`` (N, 2) to the polyline ``polyline_m`` (M, 2); shape (N,).
+
+    Small inputs (N M <= ALL_PAIRS_LIMIT) all pairs at once; larger ones exactly in O((N + M) log M): the segments, split into pieces of at most PIECE_M, are indexed by their
+    midpoints in a k-d tree (scipy's ``cKDTree``). A piece of half-length h whose midpoint is at distance m
+    from a point is at least m - h away, so only the pieces whose midpoints lie within (the distance to the
+    nearest midpoint's piece) + the largest h can be nearer; those are measured exactly.
+    """
     points_m = np.asarray(points_m, dtype=float).reshape(-1, 2)
     polyline_m = np.asarray(polyline_m, dtype=float).reshape(-1, 2)
+    if len(points_m) == 0:
+        return np.zeros(0)
     if len(polyline_m) == 1:
         return np.hypot(*(points_m - polyline_m[0]).T)
-    a, ab = polyline_m[:-1], np.diff(polyline_m, axis=0)
+    if len(points_m) * (len(polyline_m) - 1) <= ALL_PAIRS_LIMIT:
+        return _all_pairs(points_m, polyline_m[:-1], polyline_m[1:])
+    a, b = _pieces(polyline_m[:-1], polyline_m[1:])
+    from scipy.spatial import cKDTree
+
+    mid = 0.5 * (a + b)
+    half = 0.5 * np.hypot(*(b - a).T)
+    tree = cKDTree(mid)
+    _, nearest = tree.query(points_m)
+    best = _segment_distances(points_m, a[nearest], b[nearest])
+    candidates = tree.query_ball_point(points_m, best + float(half.max()) + 1e-9)
+    counts = np.fromiter((len(c) for c in candidates), dtype=int, count=len(candidates))
+    flat = np.fromiter((k for c in candidates for k in c), dtype=int, count=int(counts.sum()))
+    owner = np.repeat(np.arange(len(points_m)), counts)
+    distances = _segment_distances(points_m[owner], a[flat], b[flat])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    return np.minimum(best, np.minimum.reduceat(distances, starts))
+
+
+def _all_pairs(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of each point to the nearest of the segments a[i]-b[i], all pairs at once (small inputs)."""
+    ab = b - a
     length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-    out = np.empty(len(points_m))
-    for start in range(0, len(points_m), chunk):
-        p = points_m[start:start + chunk, None, :]  # (n, 1, 2)
-        u = np.clip(np.einsum("nmj,mj->nm", p - a[None], ab) / length2, 0.0, 1.0)
-        d = p - (a[None] + u[..., None] * ab[None])
-        out[start:start + chunk] = np.sqrt(np.min(np.einsum("nmj,nmj->nm", d, d), axis=1))
-    return out
+    p = points[:, None, :]
+    u = np.clip(np.einsum("nmj,mj->nm", p - a[None], ab) / length2, 0.0, 1.0)
+    d = p - (a[None] + u[..., None] * ab[None])
+    return np.sqrt(np.min(np.einsum("nmj,nmj->nm", d, d), axis=1))
+
+
+def _pieces(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The segments a[i]-b[i] split into equal pieces no longer than PIECE_M: (starts, ends)."""
+    n = np.maximum(np.ceil(np.hypot(*(b - a).T) / PIECE_M).astype(int), 1)
+    seg = np.repeat(np.arange(len(a)), n)
+    k = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    f0, f1 = k / n[seg], (k + 1) / n[seg]
+    ab = b - a
+    return a[seg] + f0[:, None] * ab[seg], a[seg] + f1[:, None] * ab[seg]
 
 
 def trapezoid_energy(times_s: np.ndarray, accel_m_s2: np.ndarray, t0: float, t1: float) -> float:

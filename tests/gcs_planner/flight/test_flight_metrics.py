@@ -71,8 +71,28 @@ def test_closest_approach_of_a_point_beyond_the_track_is_its_end():
 def test_distances_to_polyline():
     line = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]])
     points = np.array([[50.0, 2.0], [103.0, 50.0], [-3.0, -4.0], [110.0, 110.0]])
-    np.testing.assert_allclose(distances_to_polyline(points, line, chunk=2),
-                               [2.0, 3.0, 5.0, math.hypot(10.0, 10.0)])
+    np.testing.assert_allclose(distances_to_polyline(points, line), [2.0, 3.0, 5.0, math.hypot(10.0, 10.0)])
+
+
+def test_distances_to_polyline_through_the_k_d_tree_are_the_brute_force_ones(monkeypatch):
+    """Large inputs go through the k-d tree of polyline pieces: exactly the distances of a plain loop over every
+    segment, on random weaving polylines with long and short segments."""
+    import gcs_planner.flight.metrics as metrics
+
+    monkeypatch.setattr(metrics, "ALL_PAIRS_LIMIT", 0)
+    rng = np.random.default_rng(3)
+    for count in (2, 7, 400):
+        line = np.cumsum(rng.normal(0.0, 60.0, (count, 2)), axis=0)
+        points = rng.uniform(line.min(axis=0) - 80.0, line.max(axis=0) + 80.0, (500, 2))
+        brute = []
+        for p in points:
+            best = math.inf
+            for a, b in zip(line[:-1], line[1:]):
+                ab = b - a
+                u = min(max(float((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0), 1.0)
+                best = min(best, float(np.hypot(*(p - (a + u * ab)))))
+            brute.append(best)
+        np.testing.assert_allclose(distances_to_polyline(points, line), brute, atol=1e-9)
 
 
 def test_launch_time_is_moved_back_to_the_last_stationary_sample():
