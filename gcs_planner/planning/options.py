@@ -31,6 +31,8 @@ DEFAULT_TOLERANCE_M = 2.0
 """Default largest distance (m) of the dense optimized path from the timed mission's polyline."""
 MIN_TOLERANCE_M = 0.05
 """Smallest decimation tolerance accepted (m)."""
+DEFAULT_FENCE_MARGIN_M = 5.0
+"""Default clearance (m) the plan keeps from every fence zone's boundary (``gcs_planner.planning.fencing``)."""
 DEFAULT_AUTOPILOT = "ardupilot"
 """The firmware a timed mission is made for when neither the caller nor the mission file says."""
 _AUTOPILOT_OF_FIRMWARE_TYPE = {3: "ardupilot", 12: "px4"}
@@ -56,6 +58,7 @@ class PlanningOptions:
             ``px4``): its items are emitted as that autopilot stores them, and its flight rules (acceptance,
             loiter radius and exit, takeoff, speed types) are what the schedule predicts. None: the mission
             file's (a .plan's firmwareType), else ``DEFAULT_AUTOPILOT`` (see ``for_mission``).
+        fence_margin_m: clearance kept from every zone of the mission's fence (m; ``planning.fencing``).
     """
 
     tolerance_m: float = DEFAULT_TOLERANCE_M
@@ -67,6 +70,7 @@ class PlanningOptions:
     anticipate_turns: bool = True
     time_step_s: float = 0.1
     autopilot: str | None = None
+    fence_margin_m: float = DEFAULT_FENCE_MARGIN_M
 
     @property
     def autopilot_model(self) -> Autopilot:
@@ -97,6 +101,8 @@ class PlanningOptions:
             raise PlanningError(f"airspeed range must be 0 < min <= max, got {low!r}, {high!r} m/s")
         if self.autopilot is not None and self.autopilot not in AUTOPILOT_NAMES:
             raise PlanningError(f"unknown autopilot {self.autopilot!r}; choose one of {', '.join(AUTOPILOT_NAMES)}")
+        if not (math.isfinite(self.fence_margin_m) and self.fence_margin_m >= 0.0):
+            raise PlanningError(f"fence margin must be non-negative, got {self.fence_margin_m!r} m")
         if not (math.isfinite(self.tolerance_m) and self.tolerance_m >= MIN_TOLERANCE_M):
             raise PlanningError(f"decimation tolerance must be at least {MIN_TOLERANCE_M} m, got "
                                 f"{self.tolerance_m!r} m")

@@ -18,6 +18,7 @@ import numpy as np
 
 from gcs_planner.missions import Mission
 from gcs_planner.planning.errors import PlanningError
+from gcs_planner.planning.fencing import PlannedFence, worst_zone
 from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, VehicleStart, route_mission
 from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
@@ -28,6 +29,8 @@ if TYPE_CHECKING:
 
 WAYPOINT_TOLERANCE_M = 0.01
 """Largest accepted distance (m) of a waypoint from its node in the solution."""
+ZONE_TOLERANCE_M = 0.01
+"""Largest accepted shortfall (m) of a node's clearance from a fence zone against the margin."""
 
 RunCallback = Callable[[int, "IterationRecord"], None]
 """Progress: (run index, the solver's record of one iteration)."""
@@ -80,13 +83,34 @@ class LegSummary:
     drawn_length_m: float
 
 
+def _fence_refusal(run: PlannedRun, solution: Solution, fence: PlannedFence, items: str) -> PlanningError | None:
+    """The PlanningError of a run whose best path still breaks a zone's margin (naming the zone), else None."""
+    if not fence or not run.problem.zones or solution.zone_violation_m <= ZONE_TOLERANCE_M:
+        return None
+    margins = [zone.margin_m for zone in run.problem.zones]
+    found = worst_zone(fence, solution.states[1:, :2], margins)
+    if found is None:
+        return None
+    zone, short, point = found
+    side = "inside" if zone.inclusion else "outside"
+    return PlanningError(
+        f"items {items} (from {run.start_label}): no turn-limited path at {run.speed_m_s:g} m/s keeps "
+        f"{margins[zone.number - 1]:g} m {side} {zone.describe()}: the best path found keeps only "
+        f"{margins[zone.number - 1] - short:.1f} m (at {point[0]:.0f} m east, {point[1]:.0f} m north of home); widen "
+        "the fence, move the waypoints or lower --fence-margin", run.waypoint_items)
+
+
 def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], None]] = None,
-              mission: Mission | None = None) -> Solution:
+              mission: Mission | None = None, fence: PlannedFence = PlannedFence()) -> Solution:
     """Solve ``run.problem`` with C-PDDP; PlanningError naming the run's items (numbered as ``mission`` numbers
-    them) unless every waypoint is met."""
+    them) unless every waypoint is met and every node keeps the ``fence`` margin (the error then names the zone
+    the best attempt breaks)."""
     solution = solver.solve(run.problem, method="cpddp", callback=callback)
     number = mission.number if mission is not None else (lambda index: index)
     items = ", ".join(str(number(i)) for i in run.waypoint_items)
+    refused = _fence_refusal(run, solution, fence, items)
+    if refused is not None:
+        raise refused
     if not solution.converged:
         raise PlanningError(
             f"items {items} (from {run.start_label}): no feasible turn-limited path found "
@@ -113,7 +137,7 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
     solutions = []
     for index, run in enumerate(route.runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
-        solutions.append(solve_run(run, per_iteration, mission))
+        solutions.append(solve_run(run, per_iteration, mission, route.fence))
     return MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
 
 

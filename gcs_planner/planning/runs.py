@@ -36,6 +36,12 @@ Time bounds and discretization (per segment j of straight length d_j, speed V, l
     One node count n for all segments (the solver's contract): n = ceil(max guess / time_step_s), so that no
     segment's step exceeds about ``time_step_s`` at its guess.
 
+Fence
+    The mission's fence (``gcs_planner.planning.fencing``) is a constraint of every run's problem, with the
+    options' margin; a waypoint outside it or within the margin, or a run starting outside it, is refused
+    (PlanningError naming the item and the zone), and the soft terminal target is brought back toward the last
+    waypoint until the stretch to it keeps the margin.
+
 Refused, never changed
     Consecutive positions (start included) closer than ``MIN_SEPARATION_M``, waypoints without a usable global
     position, a run with no known start position: ``PlanningError`` naming the items as the user's file numbers
@@ -63,6 +69,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs_planner.missions import Mission, MissionItem
 from gcs_planner.planning.errors import PlanningError
+from gcs_planner.planning.fencing import (PlannedFence, check_waypoint, fenced_extension, mission_fence,
+                                          solver_zones, start_margins)
 from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy
 from gcs_planner.planning.options import DEFAULT_SPEED_M_S, PlanningOptions
 from gcs_planner.planning.passages import Circle, GoTo, Loiter, Motion, Passage, Takeoff, fly_passage
@@ -222,7 +230,9 @@ class MissionRoute:
         items: one RoutedItem per Mission.items entry, in order.
         runs: the planned runs, in mission order.
         options: what it was planned with (the autopilot settled).
-        notes: what the route changed to suit the autopilot (items moved to the frame it takes them in).
+        notes: what the route changed to suit the autopilot (items moved to the frame it takes them in), and
+            runs whose start lies within the fence margin.
+        fence: the mission's fence in the ENU plane of ``origin`` and the margin the runs keep.
     """
 
     mission: Mission
@@ -236,6 +246,7 @@ class MissionRoute:
     runs: tuple[PlannedRun, ...]
     options: PlanningOptions
     notes: tuple[str, ...] = ()
+    fence: PlannedFence = PlannedFence()
 
 
 # --------------------------------------------------------------------------------------------- geometry
@@ -468,8 +479,10 @@ def _check_waypoint(mission: Mission, index: int) -> None:
 
 
 def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: EnuOrigin,
-              options: PlanningOptions) -> PlannedRun:
-    """The PlannedRun of waypoint ``indices`` flown from ``cursor``."""
+              options: PlanningOptions, fence: PlannedFence = PlannedFence(),
+              notes: list[str] | None = None) -> PlannedRun:
+    """The PlannedRun of waypoint ``indices`` flown from ``cursor``, inside ``fence`` (notes appended to
+    ``notes``)."""
     if cursor.xy is None:
         raise PlanningError(f"item {mission.number(indices[0])}: no start position (mission has no home and nothing positioned "
                             "before this waypoint)", [indices[0]])
@@ -483,6 +496,14 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
             raise PlanningError(
                 f"{labels[k]} and {labels[k + 1]} are {gap:.2f} m apart (less than {MIN_SEPARATION_M:g} m): "
                 "a fixed-wing cannot turn through them; merge or move them", named)
+    margins = [fence.margin_m] * len(fence.zones)
+    if fence:
+        for index, xy in zip(indices, points[1:]):
+            check_waypoint(fence, xy, f"item {mission.number(index)}", [index])
+        margins, start_notes = start_margins(fence, points[0], cursor.label,
+                                             [cursor.item] if cursor.item is not None else [])
+        if notes is not None:
+            notes += start_notes
     speed = cursor.speed
     accel = options.accel_limit_m_s2
     start_course = cursor.course if cursor.course is not None else course_between(points[0], points[1])
@@ -490,6 +511,8 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
         cursor.launch_course = start_course  # the mission starts with this run: the vehicle points at it
     final_course = course_between(points[-2], points[-1])
     extension = speed * EXTENSION_S
+    if fence:
+        extension = fenced_extension(fence, margins, points[-1], final_course, extension)
     target = (points[-1][0] + extension * math.cos(final_course),
               points[-1][1] + extension * math.sin(final_course), final_course)
     all_points = np.array(points + [target[:2]], dtype=float)
@@ -505,6 +528,7 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
         speed_m_s=speed,
         accel_limit_m_s2=accel,
         time_weight=options.time_weight,
+        zones=solver_zones(fence, margins) if fence else (),
     )
     waypoints = [mission.items[i] for i in indices]
     starts = [cursor.alt] + [(float(w.z), w.frame) for w in waypoints[:-1]]
@@ -647,6 +671,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
     origin = origin_of(mission, start.position_deg) if has_waypoints else _origin_or_none(mission, start.position_deg)
     base_speed, base_source = default_speed(mission, options.speed_m_s)
     home_xy = _home_xy(mission, origin)
+    fence = mission_fence(mission, origin, options.fence_margin_m)
     if start.position_deg is not None and origin is not None:
         start_xy = geodetic_to_xy(float(start.position_deg[0]), float(start.position_deg[1]), origin)
         label, alt = "vehicle position", None
@@ -672,7 +697,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
         final course. ``before_navigation``: the run ends before a navigation item or the mission's end."""
         if not pending:
             return
-        run = _make_run(mission, pending, cursor, origin, options)
+        run = _make_run(mission, pending, cursor, origin, options, fence, notes)
         if before_navigation and not autopilot.uses_item_acceptance:
             run = replace(run, run_out=True)
         for leg, index in enumerate(pending):
@@ -717,4 +742,4 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
                         start_course_rad=start.course_rad,
                         launch_course_rad=start.course_rad if start.course_rad is not None else cursor.launch_course,
                         cruise_m_s=own_cruise, items=tuple(routed),
-                        runs=tuple(runs), options=options, notes=tuple(notes))
+                        runs=tuple(runs), options=options, notes=tuple(notes), fence=fence)

@@ -1,7 +1,5 @@
 """The fence geometry both ends share, against truths computed here another way: a winding-number
 point-in-polygon, boundary distances from a dense sampling of the edges, and the px4_fixed_wing.plan fence."""
-import math
-
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -24,28 +22,10 @@ from mavlink_mission.fence import (
 )
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.item import MissionItem
+from fence_truth import boundary_distance, winding_inside
 
 HOME = EnuOrigin(-35.363261, 149.165230, 584.0)
 L_SHAPE = np.array([(0, 0), (300, 0), (300, 100), (100, 100), (100, 300), (0, 300)], dtype=float)
-
-
-def winding_inside(vertices, point) -> bool:
-    """Winding number of the closed polygon about ``point`` (sum of signed angles): inside when it is +-1."""
-    total = 0.0
-    for a, b in zip(vertices, np.roll(vertices, -1, axis=0)):
-        u, v = a - point, b - point
-        total += math.atan2(u[0] * v[1] - u[1] * v[0], u @ v)
-    return abs(round(total / (2 * math.pi))) == 1
-
-
-def sampled_boundary_distance(vertices, point, step=0.01) -> float:
-    """Distance to the boundary from the edges sampled every ``step`` metres (an upper bound within step/2)."""
-    best = math.inf
-    for a, b in zip(vertices, np.roll(vertices, -1, axis=0)):
-        n = int(math.ceil(np.hypot(*(b - a)) / step))
-        pts = a + np.linspace(0, 1, n + 1)[:, None] * (b - a)
-        best = min(best, float(np.min(np.hypot(*(pts - point).T))))
-    return best
 
 
 def _item(command, east, north, param1=0.0, frame=mavlink2.MAV_FRAME_GLOBAL):
@@ -95,7 +75,7 @@ def test_containment_and_signed_distance_match_independent_truth():
     inside = polygon_contains(zone.vertices_m, points)
     d = signed_distance(zone, points)
     for p, got_in, got_d in zip(points, inside, d):
-        truth = sampled_boundary_distance(zone.vertices_m, p)
+        truth = boundary_distance(zone.vertices_m, p)
         assert got_in == winding_inside(zone.vertices_m, p)
         assert abs(abs(got_d) - truth) < 0.01
         assert (got_d < 0) == got_in

@@ -1,0 +1,158 @@
+"""The mission's geofence in the planner: zones the solver keeps to, points it refuses, what the plan clears.
+
+The fence is ``Mission.fence`` (a .plan's geoFence, a fence downloaded from the vehicle, or ``--fence FILE``),
+read as the firmwares read it (:mod:`mavlink_mission.fence`) in the plane of the route's origin (home).
+
+Every zone is a constraint of every run's problem, with the options' ``fence_margin_m``: stay that far inside
+each inclusion zone and that far outside each exclusion zone (:class:`solver.PolygonZone`,
+:class:`solver.CircleZone`). All inclusion zones hold at once, ArduPilot's reading of several inclusion zones
+(their intersection, ``AC_PolyFence_loader::breached``); PX4 allows their union, so on PX4 the plan is the
+stricter of the two. Refused, with one line naming the item and the zone (PlanningError):
+
+* a waypoint outside an inclusion zone or inside an exclusion zone, or within the margin of one;
+* a run that starts (home, the vehicle's position, the end of a takeoff climb-out or a loiter exit) outside
+  the fence. A start inside the fence but within the margin is flown from: that run keeps, from that zone,
+  the clearance the start has (a note says so);
+* a fence the solver cannot satisfy (``plan.solve_run``, naming the zone the best attempt still breaks).
+
+The run's soft terminal target (``runs.EXTENSION_S`` beyond its last waypoint) is brought back toward the
+waypoint until the stretch between them keeps the margin (``fenced_extension``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from gcs_planner.planning.errors import PlanningError
+from mavlink_mission.fence import FenceError, FenceZone, clearance, parse_fence, segment_clearance
+from mavlink_mission.geodesy import EnuOrigin
+from solver import CircleZone, PolygonZone
+
+if TYPE_CHECKING:
+    from gcs_planner.missions import Mission
+
+START_SLACK_M = 0.05
+"""A run start inside the fence but within the margin keeps its clearance less this (m) from that zone."""
+EXTENSION_STEPS = 20
+"""Resolution of the search for the longest fence-keeping terminal extension (fractions of it)."""
+
+
+@dataclass(frozen=True)
+class PlannedFence:
+    """The fence a route is planned inside.
+
+    Attributes:
+        zones: the fence's zones in the route's ENU plane (metres), in the fence's order.
+        margin_m: the clearance kept from every zone's boundary (m).
+    """
+
+    zones: tuple[FenceZone, ...] = ()
+    margin_m: float = 0.0
+
+    def __bool__(self) -> bool:
+        return bool(self.zones)
+
+
+def mission_fence(mission: "Mission", origin: EnuOrigin | None, margin_m: float) -> PlannedFence:
+    """The fence of ``mission`` in the plane of ``origin``; PlanningError naming the fence item if malformed."""
+    if not mission.fence:
+        return PlannedFence(margin_m=margin_m)
+    try:
+        fence = parse_fence(mission.fence)
+    except FenceError as exc:
+        raise PlanningError(f"the mission's fence: {exc}") from None
+    if not fence or origin is None:
+        return PlannedFence(margin_m=margin_m)
+    return PlannedFence(zones=fence.local_zones(origin), margin_m=margin_m)
+
+
+def solver_zones(fence: PlannedFence, margins_m: Sequence[float] | None = None) -> list:
+    """The solver's zones (``solver.PolygonZone`` / ``solver.CircleZone``) of ``fence``, one per zone.
+
+    ``margins_m``: each zone's margin (default the fence's). PlanningError naming the zone if the solver refuses
+    its shape (a self-intersecting or degenerate polygon).
+    """
+    margins = [fence.margin_m] * len(fence.zones) if margins_m is None else list(margins_m)
+    out = []
+    for zone, margin in zip(fence.zones, margins):
+        try:
+            if zone.is_circle:
+                out.append(CircleZone(zone.center_m, zone.radius_m, inclusion=zone.inclusion, margin_m=margin))
+            else:
+                out.append(PolygonZone(np.array(zone.vertices_m), inclusion=zone.inclusion, margin_m=margin))
+        except ValueError as exc:
+            raise PlanningError(f"{zone.describe()}: {exc}") from None
+    return out
+
+
+def where(zone: FenceZone) -> tuple[str, str]:
+    """('outside', 'inside') words of a point on the wrong side of ``zone``, and of one on the right side."""
+    return ("outside", "inside") if zone.inclusion else ("inside", "outside")
+
+
+def check_waypoint(fence: PlannedFence, xy: tuple[float, float], label: str, items: Sequence[int]) -> None:
+    """PlanningError unless the waypoint ``label`` (e.g. 'item 4') at ``xy`` keeps the margin from every zone."""
+    for zone in fence.zones:
+        gap = float(clearance(zone, [xy])[0])
+        wrong, right = where(zone)
+        if gap < 0.0:
+            raise PlanningError(f"{label} lies {wrong} {zone.describe()} by {-gap:.1f} m; move it {right} the fence",
+                                items)
+        if gap < fence.margin_m:
+            raise PlanningError(f"{label} is {gap:.1f} m {right} {zone.describe()}, within the {fence.margin_m:g} m "
+                                f"fence margin; move it, or lower --fence-margin", items)
+
+
+def start_margins(fence: PlannedFence, xy: tuple[float, float], label: str, items: Sequence[int]
+                  ) -> tuple[list[float], list[str]]:
+    """Each zone's margin for a run starting at ``xy`` (``label``), and notes for those the start reduces.
+
+    PlanningError when the start lies on the wrong side of a zone (the vehicle would start in breach).
+    """
+    margins, notes = [], []
+    for zone in fence.zones:
+        gap = float(clearance(zone, [xy])[0])
+        wrong, right = where(zone)
+        if gap <= 0.0:
+            raise PlanningError(f"the run from {label} starts {wrong} {zone.describe()} by {-gap:.1f} m: the vehicle "
+                                "would be in breach before the first waypoint", items)
+        if gap < fence.margin_m + START_SLACK_M:
+            kept = max(gap - START_SLACK_M, 0.0)
+            margins.append(kept)
+            notes.append(f"the run from {label} starts {gap:.1f} m {right} {zone.describe()}, within the "
+                         f"{fence.margin_m:g} m margin: that run keeps {kept:.1f} m from it")
+        else:
+            margins.append(fence.margin_m)
+    return margins, notes
+
+
+def fenced_extension(fence: PlannedFence, margins_m: Sequence[float], last_xy: tuple[float, float],
+                     course_rad: float, length_m: float) -> float:
+    """The longest extension (m, at most ``length_m``) beyond the run's last waypoint ``last_xy`` along
+    ``course_rad`` whose straight stretch keeps every zone's margin (``margins_m``); searched in
+    ``EXTENSION_STEPS`` steps, never below one step."""
+    direction = np.array([math.cos(course_rad), math.sin(course_rad)])
+    start = np.asarray(last_xy, dtype=float)
+    for k in range(EXTENSION_STEPS, 0, -1):
+        length = length_m * k / EXTENSION_STEPS
+        end = start + length * direction
+        if all(segment_clearance(zone, start, end) >= margin for zone, margin in zip(fence.zones, margins_m)):
+            return length
+    return length_m / EXTENSION_STEPS
+
+
+def worst_zone(fence: PlannedFence, points: np.ndarray, margins_m: Sequence[float] | None = None
+               ) -> tuple[FenceZone, float, np.ndarray] | None:
+    """The zone whose margin ``points`` (M, 2) break the most: (zone, how far short of its margin in m, the
+    point); None if every point keeps every margin."""
+    margins = [fence.margin_m] * len(fence.zones) if margins_m is None else list(margins_m)
+    worst = None
+    for zone, margin in zip(fence.zones, margins):
+        short = margin - clearance(zone, points)
+        k = int(np.argmax(short))
+        if short[k] > 0.0 and (worst is None or short[k] > worst[1]):
+            worst = (zone, float(short[k]), np.asarray(points[k], dtype=float))
+    return worst

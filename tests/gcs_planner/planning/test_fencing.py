@@ -1,0 +1,153 @@
+"""The mission's fence in the planner: every run's problem keeps it, refusals name the item and the zone."""
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as m2
+
+from fence_truth import circle_clearances, polygon_clearances
+from gcs_planner.missions import Mission
+from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission, route_mission
+from gcs_planner.planning.fencing import EXTENSION_STEPS, START_SLACK_M
+from gcs_planner.planning.geodesy import xy_to_geodetic
+from gcs_planner.planning.runs import EXTENSION_S
+from mavlink_mission.geodesy import EnuOrigin
+from mavlink_mission.item import MissionItem
+from solver import CircleZone, PolygonZone
+
+HOME = EnuOrigin(-35.363261, 149.165230, 584.0)
+SQUARE = [(-100.0, -100.0), (600.0, -100.0), (600.0, 500.0), (-100.0, 500.0)]
+
+
+def _latlon(east, north):
+    lat, lon = xy_to_geodetic(np.array([east], float), np.array([north], float), HOME)
+    return round(float(lat[0]) * 1e7), round(float(lon[0]) * 1e7)
+
+
+def waypoint(east, north):
+    x, y = _latlon(east, north)
+    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m2.MAV_CMD_NAV_WAYPOINT, x=x, y=y,
+                       z=60.0)
+
+
+def fence_item(command, east, north, param1):
+    x, y = _latlon(east, north)
+    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=command, param1=param1, x=x, y=y,
+                       mission_type=m2.MAV_MISSION_TYPE_FENCE)
+
+
+def polygon(vertices, inclusion=True):
+    command = m2.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion else m2.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    return [fence_item(command, e, n, float(len(vertices))) for e, n in vertices]
+
+
+def circle(east, north, radius, inclusion=False):
+    command = m2.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if inclusion else m2.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    return [fence_item(command, east, north, radius)]
+
+
+def fenced(waypoints, fence, home=(0.0, 0.0)):
+    hx, hy = _latlon(*home)
+    items = [MissionItem(**{**waypoint(*p).__dict__, "seq": i}) for i, p in enumerate(waypoints)]
+    numbered = [MissionItem(**{**f.__dict__, "seq": i}) for i, f in enumerate(fence)]
+    mission = Mission(items=items, home=MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=m2.MAV_CMD_NAV_WAYPOINT,
+                                                    x=hx, y=hy, z=HOME.alt_m),
+                      fence=numbered, first_number=1)
+    mission.validate()
+    return mission
+
+
+def test_every_run_problem_holds_the_fence_with_the_margin():
+    mission = fenced([(300, 0), (400, 300), (100, 400)], polygon(SQUARE) + circle(250, 250, 40))
+    route = route_mission(mission, PlanningOptions(fence_margin_m=7.0))
+    (run,) = route.runs
+    square, keepout = run.problem.zones
+    assert isinstance(square, PolygonZone) and square.inclusion and square.margin_m == 7.0
+    np.testing.assert_allclose(square.vertices, SQUARE, atol=0.02)
+    assert isinstance(keepout, CircleZone) and not keepout.inclusion and keepout.radius_m == 40.0
+    assert route.fence.margin_m == 7.0 and len(route.fence.zones) == 2
+
+
+def test_the_plan_keeps_the_margin_at_every_node_by_independent_geometry():
+    # the drawn leg (400, 300) -> (100, 400) crosses the no-fly circle through its centre
+    mission = fenced([(300, 0), (400, 300), (100, 400)], polygon(SQUARE) + circle(250, 350, 40))
+    plan = plan_mission(mission)
+    (solution,) = plan.solutions
+    nodes = solution.states[1:, :2]
+    inside_square = polygon_clearances(SQUARE, True, nodes[::5])
+    outside_circle = circle_clearances((250, 350), 40.0, False, nodes)
+    assert inside_square.min() >= 5.0 - 0.05 and outside_circle.min() >= 5.0 - 0.05
+    assert solution.max_waypoint_error_m < 0.01
+    unfenced = fenced([(300, 0), (400, 300), (100, 400)], [])
+    free = plan_mission(unfenced).solutions[0]
+    assert circle_clearances((250, 350), 40.0, False, free.states[:, :2]).min() < 0  # it would have gone through
+
+
+@pytest.mark.parametrize("where, words", [
+    ((700.0, 200.0), "item 2 lies outside fence zone 1 (inclusion polygon of 4 vertices, fence items 0-3) by 100.0 m"),
+    ((597.0, 200.0), "item 2 is 3.0 m inside fence zone 1 (inclusion polygon of 4 vertices, fence items 0-3), within "
+                     "the 5 m fence margin"),
+    ((250.0, 250.0), "item 2 lies inside fence zone 2 (exclusion circle, 40 m radius, fence item 4) by 40.0 m"),
+])
+def test_a_waypoint_outside_or_within_the_margin_is_refused_naming_item_and_zone(where, words):
+    mission = fenced([(300, 0), where, (100, 400)], polygon(SQUARE) + circle(250, 250, 40))
+    with pytest.raises(PlanningError) as info:
+        route_mission(mission)
+    assert words in str(info.value)
+    assert info.value.items == (1,)
+
+
+def test_a_smaller_margin_accepts_a_waypoint_near_the_boundary():
+    mission = fenced([(300, 0), (597.0, 200.0), (100, 400)], polygon(SQUARE))
+    (run,) = route_mission(mission, PlanningOptions(fence_margin_m=2.0)).runs
+    assert run.problem.zones[0].margin_m == 2.0
+
+
+def test_a_start_outside_the_fence_is_refused():
+    mission = fenced([(300, 0), (400, 300)], polygon(SQUARE))
+    start = VehicleStart(position_deg=tuple(d * 1e-7 for d in _latlon(-150.0, 0.0)), course_rad=0.0)
+    with pytest.raises(PlanningError, match=r"the run from vehicle position starts outside fence zone 1 .* by 50\.0 m"):
+        route_mission(mission, start=start)
+
+
+def test_a_start_within_the_margin_keeps_the_clearance_it_has_and_says_so():
+    mission = fenced([(300, 0), (400, 300)], polygon(SQUARE), home=(-98.0, 0.0))
+    route = route_mission(mission)
+    (run,) = route.runs
+    assert run.problem.zones[0].margin_m == pytest.approx(2.0 - START_SLACK_M, abs=0.02)
+    assert any("starts 2.0 m inside fence zone 1" in note and "keeps 1.9 m" in note for note in route.notes)
+
+
+def test_the_terminal_extension_stops_short_of_the_margin():
+    # the last leg runs east toward the fence's east side: its last waypoint 12 m inside, 7 m short of the margin;
+    # the 30 m extension is shortened to the longest of its twentieths that keeps the margin: 4 of them, 6 m
+    mission = fenced([(300, 0), (588.0, 0.0)], polygon(SQUARE))
+    (run,) = route_mission(mission).runs
+    full = 30.0 * EXTENSION_S
+    assert run.extension_m == pytest.approx(full * 4 / EXTENSION_STEPS)
+    assert polygon_clearances(SQUARE, True, [run.problem.target[:2]])[0] >= 5.0 - 0.05
+    assert math.isclose(run.problem.target[1], 0.0, abs_tol=0.1)
+
+
+def test_a_fence_no_turn_can_keep_is_refused_naming_the_zone():
+    # a 16 m wide L corridor, 6 m of it beyond the margins: a 30 m/s vehicle turns on a 30 m radius, and no
+    # quarter circle that wide goes round the inner corner (its centre is at least 24 m from both lanes' far sides)
+    corridor = [(-20.0, -8.0), (408.0, -8.0), (408.0, 400.0), (392.0, 400.0), (392.0, 8.0), (-20.0, 8.0)]
+    mission = fenced([(200.0, 0.0), (400.0, 200.0)], polygon(corridor))
+    with pytest.raises(PlanningError) as info:
+        plan_mission(mission)
+    text = str(info.value)
+    assert "items 1, 2 (from home): no turn-limited path at 30 m/s keeps 5 m inside fence zone 1" in text
+    assert "widen the fence" in text
+
+
+def test_a_malformed_fence_is_refused_naming_the_fence_item():
+    broken = polygon(SQUARE)[:3] + circle(250, 250, 40)
+    broken = [MissionItem(**{**broken[0].__dict__, "param1": 4.0})] + broken[1:]
+    with pytest.raises(PlanningError, match=r"the mission's fence: fence item 3: vertex 4 of a 4-vertex polygon"):
+        route_mission(fenced([(300, 0), (400, 300)], broken))
+
+
+def test_fence_margin_must_be_non_negative():
+    with pytest.raises(PlanningError, match="fence margin"):
+        route_mission(fenced([(300, 0)], polygon(SQUARE)), PlanningOptions(fence_margin_m=-1.0))
