@@ -1,5 +1,6 @@
 """Fence geometry computed another way than ``mavlink_mission.fence``, as the tests' independent truth:
-winding-number containment and boundary distances from the polygon's edges sampled densely."""
+winding-number containment (not crossing numbers), boundary distances edge by edge from the projection onto
+each edge's line."""
 from __future__ import annotations
 
 import math
@@ -19,32 +20,30 @@ def winding_inside(vertices, point) -> bool:
     return abs(round(total / (2 * math.pi))) == 1
 
 
-def sampled_boundary(vertices, step_m: float = 0.01) -> np.ndarray:
-    """The closed polygon's edges sampled every ``step_m`` metres, (P, 2)."""
+def edge_distances(vertices, points) -> np.ndarray:
+    """Distance of each point (M, 2) to the closed polygon's boundary, edge by edge: the foot of the
+    perpendicular on the edge's line when it falls on the edge, else the nearer end; (M,)."""
     vertices = np.asarray(vertices, dtype=float)
-    out = []
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    best = np.full(len(p), np.inf)
     for a, b in zip(vertices, np.roll(vertices, -1, axis=0)):
-        n = max(int(math.ceil(np.hypot(*(b - a)) / step_m)), 1)
-        out.append(a + np.linspace(0, 1, n + 1)[:, None] * (b - a))
-    return np.vstack(out)
+        along = b - a
+        length = float(np.hypot(*along))
+        unit = along / length
+        s = (p - a) @ unit
+        normal = np.abs((p - a) @ np.array([-unit[1], unit[0]]))
+        ends = np.minimum(np.hypot(*(p - a).T), np.hypot(*(p - b).T))
+        best = np.minimum(best, np.where((s >= 0) & (s <= length), normal, ends))
+    return best
 
 
-def boundary_distance(vertices, point, step_m: float = 0.01) -> float:
-    """Distance of ``point`` to the polygon's boundary from its sampled edges (an upper bound within step/2)."""
-    samples = sampled_boundary(vertices, step_m)
-    return float(np.min(np.hypot(*(samples - np.asarray(point, dtype=float)).T)))
-
-
-def polygon_clearances(vertices, inclusion: bool, points, step_m: float = 0.05) -> np.ndarray:
+def polygon_clearances(vertices, inclusion: bool, points) -> np.ndarray:
     """Clearance of each point (M, 2) from a polygon zone: distance to its boundary, positive on the side the zone
     allows (inside an inclusion zone, outside an exclusion zone)."""
-    samples = sampled_boundary(vertices, step_m)
-    out = []
-    for p in np.asarray(points, dtype=float).reshape(-1, 2):
-        d = float(np.min(np.hypot(*(samples - p).T)))
-        inside = winding_inside(vertices, p)
-        out.append(d if inside == inclusion else -d)
-    return np.array(out)
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    d = edge_distances(vertices, p)
+    inside = np.array([winding_inside(vertices, q) for q in p], dtype=bool)
+    return np.where(inside == inclusion, d, -d)
 
 
 def circle_clearances(center, radius_m: float, inclusion: bool, points) -> np.ndarray:

@@ -8,7 +8,11 @@ The timed mission is the original mission with, per optimized run:
   Douglas-Peucker on the leg's dense nodes (each kept chord's farthest dense point, measured to the chord
   *segment*, must lie within the tolerance, else the chord is split there). Every dense point is then within
   the tolerance of the polyline, curved parts get many items and straight parts none. The tolerance applied
-  is ``tolerance_m - DEGE7_ROUNDING_M`` so that the degE7 rounding of the inserted positions cannot break it;
+  is ``tolerance_m - DEGE7_ROUNDING_M`` so that the degE7 rounding of the inserted positions cannot break it.
+  With a fence, every chord must also keep each zone's margin, or the clearance of the dense points it
+  replaces where that is less (``keep_fence``): a chord that cuts a corner the fence holds the path around is
+  split at its dense point farthest from it, so decimation keeps points where the fence needs them. Two
+  neighbouring nodes are the solver's own straight step and are never split;
 * the original waypoint ending each leg, at its own position;
 * for PX4, after a run that ends before a loiter, land, RTL or the mission's end, a run-out waypoint at the
   run's soft terminal target (``PlannedRun.run_out``), so that the vehicle flies through the last waypoint.
@@ -44,17 +48,21 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from gcs_planner.missions import Mission, MissionFileError, MissionItem, first_number_in_file, write_mission
 from gcs_planner.planning.acceptance import acceptance_radii_m
 from gcs_planner.planning.errors import PlanningError
-from gcs_planner.planning.geodesy import xy_to_geodetic
+from gcs_planner.planning.fencing import PlannedFence
+from gcs_planner.planning.geodesy import item_xy, xy_to_geodetic
 from gcs_planner.planning.options import DEFAULT_TOLERANCE_M
 from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun
 from gcs_planner.planning.schedule import ItemTiming, ScheduleRow, walk_schedule, write_schedule_csv
 from mavlink_mission.autopilots import ItemRefused
+from mavlink_mission.fence import clearance, segment_clearance
 
 if TYPE_CHECKING:
     from solver import Solution
 
 DEGE7_ROUNDING_M = 0.01
 """Bound on the horizontal shift (m) from rounding a position to degE7 (half a unit is <= 5.6 mm)."""
+FENCE_SLACK_M = 0.001
+"""A chord may come this much (m) closer to a zone than its margin (or its dense points) before it is split."""
 
 __all__ = ["ScheduleRow", "TimedMission", "build_timed_mission", "schedule_path", "write_timed_mission"]
 @dataclass
@@ -65,7 +73,9 @@ class TimedMission:
     (DO_JUMP loops unrolled); ``notes``: what the schedule could not cover (a loop forever). ``new_seq``:
     original item index -> seq in the timed mission. ``tolerance_m``: the decimation tolerance;
     ``autopilot``: the autopilot it was made for; ``endless``: why the mission never ends (a LOITER_UNLIM, a
-    DO_JUMP forever: it is then flown and scheduled for its first pass), None if it ends.
+    DO_JUMP forever: it is then flown and scheduled for its first pass), None if it ends. ``run_paths``: per
+    run, the polyline the timed mission tells the vehicle to fly (ENU m, from the items' degE7 positions): the
+    run's start, then each of its waypoints, inserted and own, and its run-out waypoint if any.
     """
 
     mission: Mission
@@ -76,6 +86,7 @@ class TimedMission:
     notes: tuple[str, ...] = ()
     autopilot: str = "ardupilot"
     endless: str | None = None
+    run_paths: tuple[np.ndarray, ...] = ()
 
     @property
     def inserted_waypoints(self) -> int:
@@ -148,6 +159,30 @@ def douglas_peucker(points: np.ndarray, tolerance_m: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
+def keep_fence(dense: np.ndarray, kept: np.ndarray, fence: PlannedFence, margins_m: Sequence[float]) -> np.ndarray:
+    """``kept`` (ascending indices of ``dense`` (M, 2), ends included) with indices added until every chord
+    between consecutive kept points keeps, from each zone of ``fence``, its margin (``margins_m``) or the
+    clearance of the dense points it replaces where that is less (within FENCE_SLACK_M). A chord that does not
+    is split at its dense point farthest from it; neighbouring nodes are never split."""
+    if not fence:
+        return kept
+    gaps = np.vstack([clearance(zone, dense) for zone in fence.zones])  # (Z, M)
+    keep = np.zeros(len(dense), dtype=bool)
+    keep[kept] = True
+    stack = list(zip(kept[:-1], kept[1:]))
+    while stack:
+        lo, hi = stack.pop()
+        if hi - lo < 2:
+            continue
+        needed = np.minimum(np.asarray(margins_m, dtype=float), gaps[:, lo:hi + 1].min(axis=1)) - FENCE_SLACK_M
+        if all(segment_clearance(zone, dense[lo], dense[hi]) >= need for zone, need in zip(fence.zones, needed)):
+            continue
+        mid = lo + 1 + int(np.argmax(point_segment_distances(dense[lo + 1:hi], dense[lo], dense[hi])))
+        keep[mid] = True
+        stack += [(lo, mid), (mid, hi)]
+    return np.flatnonzero(keep)
+
+
 def polyline_distances(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """Distance (m) of each point (M, 2) to the polyline (P, 2) (nearest of its segments); shape (M,)."""
     if len(polyline) == 1:
@@ -196,14 +231,16 @@ class _Leg:
     end_time_s: float
 
 
-def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float) -> _Leg:
-    """Decimated inserted waypoints of ``leg`` of ``run`` (times from the run's start)."""
+def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float,
+               fence: PlannedFence = PlannedFence()) -> _Leg:
+    """Decimated inserted waypoints of ``leg`` of ``run`` (times from the run's start), chords keeping ``fence``."""
     first, last = run.leg_nodes(leg)
     dense = solution.states[first:last + 1, :2].copy()
     end_item = mission.items[run.waypoint_items[leg]]
     dense[0] = run.problem.start[:2] if leg == 0 else run.problem.waypoints[leg - 1]
     dense[-1] = run.problem.waypoints[leg]
-    kept = douglas_peucker(dense, tolerance_m - DEGE7_ROUNDING_M)[1:-1]
+    kept = douglas_peucker(dense, tolerance_m - DEGE7_ROUNDING_M)
+    kept = keep_fence(dense, kept, fence, [zone.margin_m for zone in run.problem.zones])[1:-1]
     z_start = run.leg_start_alts_m[leg]
     z_end = float(end_item.z)
     steps = np.hypot(*np.diff(dense, axis=0).T)
@@ -305,7 +342,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         run, solution = runs[r], solutions[r]
         if j == 0:
             emit(speed_item(run.speed_m_s), ItemTiming(original=None, run=r, run_time_s=0.0))
-        leg = _leg_items(run, solution, j, mission, tolerance_m)
+        leg = _leg_items(run, solution, j, mission, tolerance_m, route.fence)
         for inserted, time_s, xy in zip(leg.items, leg.times_s, leg.xy):
             run_waypoints.setdefault(r, []).append(len(items))
             emit(inserted, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
@@ -314,6 +351,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
                               leave_course_rad=run.problem.target[2] if last else None))
         if last and run.run_out:
+            run_waypoints.setdefault(-1 - r, []).append(len(items))  # the run-out: flown, but no acceptance radius
             emit(_run_out_item(run, mission.items[index]),
                  ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
                             xy=(float(run.problem.target[0]), float(run.problem.target[1])),
@@ -321,7 +359,8 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
 
     if options.anticipate_turns and autopilot.uses_item_acceptance:
         for r, seqs in run_waypoints.items():
-            _set_acceptance(items, timings, runs[r], route, seqs)
+            if r >= 0:
+                _set_acceptance(items, timings, runs[r], route, seqs)
 
     originals = [timing.original for timing in timings]
     renumbered = []
@@ -342,9 +381,17 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
     timed.source = None
     timed.validate()
     schedule = walk_schedule(stored, timings, route)
+    paths = tuple(_run_path(run, [stored[seq] for seq in run_waypoints.get(r, []) + run_waypoints.get(-1 - r, [])])
+                  for r, run in enumerate(runs))
     return TimedMission(mission=timed, schedule=schedule.rows, new_seq=new_seq, tolerance_m=tolerance_m,
                         visits=schedule.visits, notes=route.notes + schedule.notes, autopilot=autopilot.name,
-                        endless=schedule.endless)
+                        endless=schedule.endless, run_paths=paths)
+
+
+def _run_path(run: PlannedRun, items: Sequence[MissionItem]) -> np.ndarray:
+    """The polyline (P, 2) the timed mission flies for ``run``: its start, then ``items``' degE7 positions (m)."""
+    points = [tuple(run.problem.start[:2])] + [item_xy(item, run.origin) for item in items]
+    return np.asarray(points, dtype=float)
 
 
 def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:

@@ -22,7 +22,7 @@ from mavlink_mission.fence import (
 )
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.item import MissionItem
-from fence_truth import boundary_distance, winding_inside
+from fence_truth import edge_distances, winding_inside
 
 HOME = EnuOrigin(-35.363261, 149.165230, 584.0)
 L_SHAPE = np.array([(0, 0), (300, 0), (300, 100), (100, 100), (100, 300), (0, 300)], dtype=float)
@@ -74,10 +74,10 @@ def test_containment_and_signed_distance_match_independent_truth():
     points = rng.uniform(-50, 350, size=(400, 2))
     inside = polygon_contains(zone.vertices_m, points)
     d = signed_distance(zone, points)
-    for p, got_in, got_d in zip(points, inside, d):
-        truth = boundary_distance(zone.vertices_m, p)
+    truth = edge_distances(zone.vertices_m, points)
+    for p, got_in, got_d, true_d in zip(points, inside, d, truth):
         assert got_in == winding_inside(zone.vertices_m, p)
-        assert abs(abs(got_d) - truth) < 0.01
+        assert abs(abs(got_d) - true_d) < 1e-9
         assert (got_d < 0) == got_in
     assert np.all(clearance(zone, points) == -d)  # inclusion: allowed inside
 

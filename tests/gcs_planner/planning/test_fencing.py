@@ -3,58 +3,14 @@ import math
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as m2
 
 from fence_truth import circle_clearances, polygon_clearances
-from gcs_planner.missions import Mission
+from fenced_missions import SQUARE, latlon, circle, fenced, polygon
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission, route_mission
 from gcs_planner.planning.fencing import EXTENSION_STEPS, START_SLACK_M
-from gcs_planner.planning.geodesy import xy_to_geodetic
 from gcs_planner.planning.runs import EXTENSION_S
-from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.item import MissionItem
 from solver import CircleZone, PolygonZone
-
-HOME = EnuOrigin(-35.363261, 149.165230, 584.0)
-SQUARE = [(-100.0, -100.0), (600.0, -100.0), (600.0, 500.0), (-100.0, 500.0)]
-
-
-def _latlon(east, north):
-    lat, lon = xy_to_geodetic(np.array([east], float), np.array([north], float), HOME)
-    return round(float(lat[0]) * 1e7), round(float(lon[0]) * 1e7)
-
-
-def waypoint(east, north):
-    x, y = _latlon(east, north)
-    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m2.MAV_CMD_NAV_WAYPOINT, x=x, y=y,
-                       z=60.0)
-
-
-def fence_item(command, east, north, param1):
-    x, y = _latlon(east, north)
-    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=command, param1=param1, x=x, y=y,
-                       mission_type=m2.MAV_MISSION_TYPE_FENCE)
-
-
-def polygon(vertices, inclusion=True):
-    command = m2.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion else m2.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-    return [fence_item(command, e, n, float(len(vertices))) for e, n in vertices]
-
-
-def circle(east, north, radius, inclusion=False):
-    command = m2.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if inclusion else m2.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
-    return [fence_item(command, east, north, radius)]
-
-
-def fenced(waypoints, fence, home=(0.0, 0.0)):
-    hx, hy = _latlon(*home)
-    items = [MissionItem(**{**waypoint(*p).__dict__, "seq": i}) for i, p in enumerate(waypoints)]
-    numbered = [MissionItem(**{**f.__dict__, "seq": i}) for i, f in enumerate(fence)]
-    mission = Mission(items=items, home=MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=m2.MAV_CMD_NAV_WAYPOINT,
-                                                    x=hx, y=hy, z=HOME.alt_m),
-                      fence=numbered, first_number=1)
-    mission.validate()
-    return mission
 
 
 def test_every_run_problem_holds_the_fence_with_the_margin():
@@ -105,7 +61,7 @@ def test_a_smaller_margin_accepts_a_waypoint_near_the_boundary():
 
 def test_a_start_outside_the_fence_is_refused():
     mission = fenced([(300, 0), (400, 300)], polygon(SQUARE))
-    start = VehicleStart(position_deg=tuple(d * 1e-7 for d in _latlon(-150.0, 0.0)), course_rad=0.0)
+    start = VehicleStart(position_deg=tuple(d * 1e-7 for d in latlon(-150.0, 0.0)), course_rad=0.0)
     with pytest.raises(PlanningError, match=r"the run from vehicle position starts outside fence zone 1 .* by 50\.0 m"):
         route_mission(mission, start=start)
 

@@ -447,3 +447,57 @@ def test_a_do_jump_forever_is_scheduled_for_its_first_pass_and_said_so(path):
                                    for it in mission.items[:jump_index + 1]])
     with pytest.raises(PlanningError, match=f"item {mission.number(jump_index)}: DO_JUMP repeats forever .*PX4"):
         plan_mission(loop, PlanningOptions(autopilot="px4"))
+
+
+# --------------------------------------------------------------------------------------------- fence
+
+
+def test_keep_fence_splits_the_chords_that_cut_a_corner_the_fence_holds():
+    from fence_truth import polygon_clearances
+    from gcs_planner.planning.fencing import PlannedFence
+    from gcs_planner.planning.timed_mission import keep_fence
+    from mavlink_mission.fence import FenceZone
+
+    # a path rounding a square's corner (an exclusion zone) 10 m off, on a 10 m radius, nodes 0.26-0.5 m apart
+    block = np.array([(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)])
+    zone = FenceZone(1, False, (0, 1, 2, 3), vertices_m=block)
+    t = np.linspace(0.0, np.pi / 2, 60)
+    path = np.vstack([np.column_stack([np.linspace(50, 100, 101), np.full(101, -10.0)]),
+                      np.column_stack([100 + 10 * np.sin(t), -10 * np.cos(t)])[1:],
+                      np.column_stack([np.full(100, 110.0), np.linspace(0, 50, 101)[1:]])])
+    dense_gap = polygon_clearances(block, False, path).min()
+    assert dense_gap == pytest.approx(10.0, abs=0.06)
+    plain = douglas_peucker(path, 8.0)
+    assert polygon_clearances(block, False, _densified(path[plain])).min() < 7.5  # DP alone cuts into the margin
+    fence = PlannedFence(zones=(zone,), margin_m=8.0)
+    kept = keep_fence(path, plain, fence, [8.0])
+    assert set(plain) <= set(kept) and len(kept) > len(plain)
+    assert polygon_clearances(block, False, _densified(path[kept])).min() >= 8.0 - 0.06
+
+
+def _densified(polyline, step=0.25):
+    from mavlink_mission.fence import densify
+
+    return densify(polyline, step)
+
+
+def test_the_timed_mission_keeps_the_fence_the_dense_path_keeps():
+    from fence_truth import polygon_clearances
+    from fenced_missions import L_SHAPE, fenced, polygon
+
+    # the drawn leg (300, 0) -> (0, 300) cuts the L's inner corner; the plan goes round it with the margin
+    mission = fenced([(300, 0), (0, 300)], polygon(L_SHAPE))
+    plan = plan_mission(mission, PlanningOptions(tolerance_m=5.0, fence_margin_m=5.0))
+    (run,), (solution,) = plan.runs, plan.solutions
+    dense = solution.states[:run.last_waypoint_node + 1, :2]
+    first, last = run.leg_nodes(1)
+    plain = douglas_peucker(solution.states[first:last + 1, :2], 5.0 - 0.01)
+    dense_gap = polygon_clearances(L_SHAPE, True, _densified(dense, 0.25)).min()
+    assert polygon_clearances(L_SHAPE, True, _densified(solution.states[first:last + 1, :2][plain])).min() \
+        < dense_gap - 0.5  # the plain decimation would cut the corner
+    (path,) = plan.timed.run_paths
+    flown = polygon_clearances(L_SHAPE, True, _densified(path, 0.25))
+    assert flown.min() >= dense_gap - 0.03 and flown.min() > 4.0
+    # the timed path: start, the run's waypoints in order, its own waypoints exactly
+    assert np.allclose(path[0], run.problem.start[:2]) and len(path) == 1 + plan.timed.inserted_waypoints + 2
+    assert np.allclose(path[-1], run.problem.waypoints[-1], atol=0.02)
