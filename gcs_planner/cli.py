@@ -33,6 +33,7 @@ from gcs_planner.errors import WayfinderError
 from gcs_planner.planning.options import (
     DEFAULT_AIRSPEED_RANGE_M_S,
     DEFAULT_CLIMB_RATE_M_S,
+    DEFAULT_FENCE_MARGIN_M,
     DEFAULT_TIME_WEIGHT,
     DEFAULT_TOLERANCE_M,
     PlanningOptions,
@@ -190,6 +191,13 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
                         help="the firmware the timed mission is for: how it stores, numbers and flies the items "
                              "(default: the connected vehicle's; else a .plan's firmwareType; else ardupilot). "
                              "fly's embedded vehicle simulates it")
+    parser.add_argument("--fence", metavar="FILE", default=None,
+                        help="plan inside the geoFence of this .plan (polygons and circles, inclusion and exclusion) "
+                             "instead of the mission's own: for QGC WPL missions, which cannot hold one")
+    parser.add_argument("--fence-margin", type=_positive(float, "--fence-margin", allow_zero=True),
+                        default=DEFAULT_FENCE_MARGIN_M, metavar="M",
+                        help="clearance the plan keeps from every fence boundary, metres (default "
+                             f"{DEFAULT_FENCE_MARGIN_M:g})")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -232,6 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
     upload.add_argument("--clear", action="store_true",
                         help="erase the vehicle's mission (MISSION_CLEAR_ALL) and upload nothing; the only way "
                              "this command empties a vehicle")
+    upload.add_argument("--no-fence", action="store_true",
+                        help="upload the mission only: leave the vehicle's fence and rally points as they are (by "
+                             "default the mission's fence and rally points are uploaded after it, each verified)")
     upload.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
                         help=f"seconds to wait for the vehicle's heartbeat and position (default "
                              f"{DEFAULT_TIMEOUT_S:g})")
@@ -275,7 +286,7 @@ def planning_options(args: argparse.Namespace) -> PlanningOptions:
     """The PlanningOptions of a parsed command line."""
     return PlanningOptions(tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
                            climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
-                           autopilot=args.autopilot)
+                           autopilot=args.autopilot, fence_margin_m=args.fence_margin)
 
 
 def _autopilot_of_vehicle(args: argparse.Namespace, link) -> None:
@@ -295,10 +306,22 @@ def _viewer_for(rerun: RerunTarget):
     return importlib.import_module("gcs_planner.viewer")
 
 
-def _read(path: str) -> Mission:
+def _read(path: str, fence_path: str | None = None) -> Mission:
+    """The mission at ``path``, with the fence of ``fence_path`` (``--fence``) in place of its own if given."""
     from gcs_planner.missions import read_mission
 
-    return read_mission(path)
+    mission = read_mission(path)
+    return _with_fence(mission, fence_path)
+
+
+def _with_fence(mission: Mission, fence_path: str | None) -> Mission:
+    """``mission`` with the geoFence of the .plan ``fence_path`` as its fence (itself when None)."""
+    if fence_path is None:
+        return mission
+    from gcs_planner.missions import read_fence
+
+    mission.fence = read_fence(fence_path)
+    return mission
 
 
 def _signing_key(path: str | None) -> bytes | None:
@@ -402,6 +425,7 @@ def format_plan_report(plan: MissionPlan) -> str:
         lines.append("time s / length m: optimized (left) and straight legs at the same speed (right; no vehicle "
                      "flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
                      "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a).")
+    lines += format_fence_report(plan)
     timed = plan.timed
     end_s = timed.planned_end_s
     end = f", planned time {end_s:.1f} s" if end_s is not None else ""
@@ -411,6 +435,38 @@ def format_plan_report(plan: MissionPlan) -> str:
                  f"path within {timed.tolerance_m:g} m{end}")
     lines += [f"note: {note}" for note in timed.notes]
     return "\n".join(lines)
+
+
+def _percent(change: float, base: float) -> str:
+    return f" ({100.0 * change / base:+.1f} %)" if base else ""
+
+
+def format_fence_report(plan: MissionPlan) -> list[str]:
+    """The fence lines of the plan table: each zone's closest approach (planned path, timed mission, the plan
+    made without the fence) and what the fence costs in time and energy; [] without a fence."""
+    from gcs_planner.planning import fence_summary
+
+    summary = fence_summary(plan)
+    if summary is None:
+        return []
+    width = max(len(c.zone.describe()) for c in summary.zones)
+    lines = [f"fence: {len(summary.zones)} zone{'s' if len(summary.zones) > 1 else ''}, margin {summary.margin_m:g} m; "
+             "closest approach to each, m (negative: across it)",
+             f"  {'zone':<{width}} {'planned':>8} {'timed':>8} {'unfenced':>9}"]
+    for c in summary.zones:
+        unfenced = "-" if c.unfenced_m is None else f"{c.unfenced_m:.2f}"
+        lines.append(f"  {c.zone.describe():<{width}} {c.planned_m:>8.2f} {c.timed_m:>8.2f} {unfenced:>9}")
+    if summary.unfenced_time_s is None:
+        lines.append("fence cost: unknown (the runs planned without the fence did not all converge)")
+    else:
+        dt = summary.time_s - summary.unfenced_time_s
+        de = summary.energy - summary.unfenced_energy
+        lines.append(f"fence cost: time {dt:+.2f} s{_percent(dt, summary.unfenced_time_s)}, energy {de:+.1f} m^2/s^3"
+                     f"{_percent(de, summary.unfenced_energy)} against the plan without it "
+                     f"({summary.unfenced_time_s:.2f} s, {summary.unfenced_energy:.1f} m^2/s^3)")
+    lines.append("planned: the optimized path; timed: the timed mission's polyline; unfenced: the same runs planned "
+                 "without the fence")
+    return lines
 
 
 def _save(timed: TimedMission, output: str, out: TextIO) -> None:
@@ -426,7 +482,7 @@ def _save(timed: TimedMission, output: str, out: TextIO) -> None:
 def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission)
+    mission = _read(args.mission, args.fence)
     _require_something_to_fly(mission)
     plan = _plan(mission, args, err)
     _save(plan.timed, args.output, out)
@@ -488,7 +544,7 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.from_vehicle and args.connect is None:
         raise CliError("--from-vehicle needs --connect URL")
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission) if args.mission is not None else None
+    mission = _read(args.mission, args.fence) if args.mission is not None else None
     if mission is not None:
         _require_something_to_fly(mission)
     key = _signing_key(args.signing_key_file)
@@ -502,10 +558,32 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(f"connected to system {link.info.system_id} ({link.info.autopilot_name}) at {args.connect}", file=out)
         _autopilot_of_vehicle(args, link)
         start = None
+        fence_on_vehicle = False
         if args.from_vehicle:
             mission, start = _from_vehicle(link, mission, args.timeout, out)
+            if args.fence is not None:
+                mission = _with_fence(mission, args.fence)
+            elif not mission.fence:
+                mission.fence = _vehicle_fence(link, out)
+                fence_on_vehicle = bool(mission.fence)
         plan = _plan(mission, args, err, start)
-        return _finish_upload(plan, args, out, viewer, link=link, err=err)
+        return _finish_upload(plan, args, out, viewer, link=link, err=err, fence_on_vehicle=fence_on_vehicle)
+
+
+def _vehicle_fence(link, out: TextIO) -> list:
+    """The fence the vehicle holds (a MISSION_REQUEST_LIST of mission_type FENCE), [] if it has none or keeps
+    no fence plan (MAV_MISSION_UNSUPPORTED)."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    from gcs_planner.link import MissionRejected
+
+    try:
+        fence = list(link.download(mavlink2.MAV_MISSION_TYPE_FENCE).items)
+    except MissionRejected:
+        return []
+    if fence:
+        print(f"downloaded the vehicle's fence ({len(fence)} items): the plan keeps to it", file=out)
+    return fence
 
 
 def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO):
@@ -532,7 +610,8 @@ def _from_vehicle(link, mission: Mission | None, timeout_s: float, out: TextIO):
     return mission, VehicleStart(position_deg=(state.lat_deg, state.lon_deg), course_rad=state.course_rad)
 
 
-def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link, err: TextIO) -> int:
+def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link, err: TextIO,
+                   fence_on_vehicle: bool = False) -> int:
     print(format_plan_report(plan), file=out)
     if args.save_timed is not None:
         _save(plan.timed, args.save_timed, out)
@@ -549,7 +628,34 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
         bar.close()
     print(f"uploaded {verified.upload.items} items ({verified.upload.sent_count} on the wire) and verified them by "
           f"read-back in {verified.duration_s:.2f} s", file=out)
+    _upload_fence_and_rally(plan.mission, link, out, skip=args.no_fence, fence_on_vehicle=fence_on_vehicle)
     return EXIT_OK
+
+
+def _upload_fence_and_rally(mission: Mission, link, out: TextIO, *, skip: bool, fence_on_vehicle: bool) -> None:
+    """After the mission, upload its fence, then its rally points (mission_type FENCE, RALLY), each verified by
+    read-back: QGroundControl's order (``PlanMasterController::_sendMissionComplete`` starts the geofence,
+    ``_sendGeoFenceComplete`` the rally points). ``skip`` (``--no-fence``) leaves the vehicle's as they are; a
+    fence that came from the vehicle is not sent back."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    from gcs_planner.link import LinkError
+
+    if skip:
+        if mission.fence or mission.rally:
+            print("--no-fence: the vehicle's fence and rally points were left as they are", file=out)
+        return
+    plans = (("fence", [] if fence_on_vehicle else mission.fence, mavlink2.MAV_MISSION_TYPE_FENCE),
+             ("rally points", mission.rally, mavlink2.MAV_MISSION_TYPE_RALLY))
+    for label, items, mission_type in plans:
+        if not items:
+            continue
+        try:
+            verified = link.upload_and_verify(list(items), mission_type=mission_type)
+        except LinkError as exc:
+            raise CliError(f"the mission is uploaded and verified, but the {label} upload failed: {exc}") from None
+        print(f"uploaded the {label} ({len(items)} items) and verified them by read-back in "
+              f"{verified.duration_s:.2f} s", file=out)
 
 
 def _writable(path: str, what: str) -> None:

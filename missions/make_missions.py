@@ -248,6 +248,77 @@ def no_home_row() -> Mission:
     return wpl_mission(items, with_home=False)
 
 
+# ------------------------------------------------------------------ fenced missions
+
+
+def _fence(zones: list[tuple[int, list[tuple[float, float]], float]]) -> list[MissionItem]:
+    """Fence items, QGroundControl's upload form: per zone (command, ENU points, radius): a polygon's vertices
+    each carrying the vertex count in param1, or a circle's centre with its radius in param1."""
+    items = []
+    for command_id, points, radius in zones:
+        param1 = radius if radius else float(len(points))
+        for east, north in points:
+            x, y = _degE7(east, north)
+            items.append(MissionItem(seq=0, frame=mavlink2.MAV_FRAME_GLOBAL, command=command_id, autocontinue=0,
+                                     param1=param1, x=x, y=y, z=0.0))
+    return numbered(items, mavlink2.MAV_MISSION_TYPE_FENCE)
+
+
+def _rally(points: list[tuple[float, float]], alt_m: float = ALTITUDE_M) -> list[MissionItem]:
+    return numbered([nav(mavlink2.MAV_CMD_NAV_RALLY_POINT, e, n, alt_m) for e, n in points],
+                    mavlink2.MAV_MISSION_TYPE_RALLY)
+
+
+SURVEY_L_FENCE = [(-90.0, -80.0), (100.0, -80.0), (100.0, 205.0), (470.0, 205.0), (470.0, 455.0), (-90.0, 455.0)]
+"""The fenced survey's inclusion polygon (ENU m): an L, its west arm holding home, its north arm the three
+survey lines with 30 m beyond their ends (25 m beyond the 5 m default margin)."""
+
+
+def fenced_survey() -> Mission:
+    """Three 500 m survey lines 80 m apart with hairpin turns, inside a tight L-shaped inclusion fence (30 m
+    beyond the line ends, where an unfenced plan swings out about 30 m), camera trigger on the lines, a return
+    leg inside the L, RTL; one rally point."""
+    C = mavlink2
+    lines = [((-60.0, 250.0), (440.0, 250.0)), ((440.0, 330.0), (-60.0, 330.0)), ((-60.0, 410.0), (440.0, 410.0))]
+    items = [waypoint(*lines[0][0], 80.0), command(C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 40.0, 0.0, 1.0)]
+    items.append(waypoint(*lines[0][1], 80.0))
+    for a, b in lines[1:]:
+        items += [waypoint(*a, 80.0), waypoint(*b, 80.0)]
+    items += [command(C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 0.0), waypoint(0.0, 300.0, 80.0),
+              MissionItem(seq=0, frame=REL, command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
+    result = mission(items)
+    result.fence = _fence([(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, SURVEY_L_FENCE, 0.0)])
+    result.rally = _rally([(0.0, 100.0)])
+    result.validate()
+    return result
+
+
+CIRCUIT_FIELD = [(-650.0, -450.0), (700.0, -450.0), (700.0, 850.0), (-650.0, 850.0)]
+"""The fenced circuit's field boundary (inclusion polygon, ENU m)."""
+CIRCUIT_KEEP_OUT = [(470.0, 330.0), (540.0, 330.0), (540.0, 460.0), (470.0, 460.0)]
+"""A farmyard east of the drawn leg from item 1 to item 2 (43 m from it), where an unfenced plan swings 80 m east
+of that leg (exclusion polygon, ENU m)."""
+NO_FLY_CIRCLE = ((50.0, 695.0), 70.0)
+"""A no-fly circle (centre ENU m, radius m) that the drawn leg from item 2 to item 3 crosses 45 m from its centre,
+and an unfenced plan, bulging 90 m north of that leg, too."""
+
+
+def fenced_circuit() -> Mission:
+    """A five-waypoint circuit inside a field boundary (inclusion polygon) with a keep-out polygon that the drawn
+    legs avoid but an unfenced plan's turns swing through, and a no-fly circle that a drawn leg crosses; RTL."""
+    C = mavlink2
+    corners = [(400.0, 100.0), (450.0, 650.0), (-350.0, 650.0), (-450.0, -100.0), (100.0, -300.0)]
+    items = [waypoint(*p, 80.0) for p in corners]
+    items.append(MissionItem(seq=0, frame=REL, command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+    result = mission(items)
+    (cx, cy), radius = NO_FLY_CIRCLE
+    result.fence = _fence([(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CIRCUIT_FIELD, 0.0),
+                           (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CIRCUIT_KEEP_OUT, 0.0),
+                           (C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, [(cx, cy)], radius)])
+    result.validate()
+    return result
+
+
 # ------------------------------------------------------------------ the hand-written PX4-style .plan
 
 PX4_POSITIONS = {  # name -> ENU (east, north) metres from HOME
@@ -436,6 +507,8 @@ def all_missions() -> dict[str, Mission]:
     out["do_jump_loop.waypoints"] = do_jump_loop()
     out["no_home_row.txt"] = no_home_row()
     out["px4_fixed_wing.plan"] = px4_fixed_wing()
+    out["fenced_survey.plan"] = fenced_survey()
+    out["fenced_circuit.plan"] = fenced_circuit()
     return out
 
 

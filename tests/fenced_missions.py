@@ -24,7 +24,7 @@ def waypoint(east, north):
 
 def fence_item(command, east, north, param1):
     x, y = latlon(east, north)
-    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=command, param1=param1, x=x, y=y,
+    return MissionItem(seq=0, frame=m2.MAV_FRAME_GLOBAL, command=command, autocontinue=0, param1=param1, x=x, y=y,
                        mission_type=m2.MAV_MISSION_TYPE_FENCE)
 
 

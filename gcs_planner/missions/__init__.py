@@ -9,10 +9,11 @@ from gcs_planner.missions.files import (
     first_number_in_file,
     format_mission_text,
     parse_mission_text,
+    read_fence,
     read_mission,
     write_mission,
 )
 from gcs_planner.missions.mission import Mission, PlanInfo
 
 __all__ = ["Mission", "MissionFileError", "MissionItem", "PlanInfo", "first_number_in_file", "format_mission_text",
-           "parse_mission_text", "read_mission", "write_mission"]
+           "parse_mission_text", "read_fence", "read_mission", "write_mission"]

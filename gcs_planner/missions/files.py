@@ -10,13 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from gcs_planner.missions.errors import MissionFileError
 from gcs_planner.missions.mission import Mission
 from gcs_planner.missions.plan_file import format_plan, looks_like_plan, parse_plan
 from gcs_planner.missions.wpl_file import format_wpl, looks_like_wpl, parse_wpl
+from mavlink_mission.item import MissionItem
 
-__all__ = ["MissionFileError", "read_mission", "write_mission", "parse_mission_text", "format_mission_text",
-           "first_number_in_file"]
+__all__ = ["MissionFileError", "read_mission", "read_fence", "write_mission", "parse_mission_text",
+           "format_mission_text", "first_number_in_file"]
 
 PLAN_EXTENSIONS = (".plan",)
 WPL_EXTENSIONS = (".waypoints", ".txt", ".mission")
@@ -70,6 +73,15 @@ def read_mission(path: str | Path) -> Mission:
     mission = parse_mission_text(text, path.name, path.suffix)
     mission.source = str(path)
     return mission
+
+
+def read_fence(path: str | Path) -> list[MissionItem]:
+    """The fence of the .plan at ``path`` (its geoFence as fence items, in QGroundControl's upload order): what
+    ``--fence FILE`` gives a mission whose own file cannot hold one. MissionFileError if it has no fence zone."""
+    mission = read_mission(path)
+    if not any(item.command != mavlink2.MAV_CMD_NAV_FENCE_RETURN_POINT for item in mission.fence):
+        raise MissionFileError(Path(path).name, "has no geoFence polygon or circle to use as the fence")
+    return list(mission.fence)
 
 
 def format_mission_text(mission: Mission, fmt: str, name: str = "<mission>") -> str:

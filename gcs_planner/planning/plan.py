@@ -11,7 +11,7 @@ A solve that does not converge, or leaves a waypoint further than ``WAYPOINT_TOL
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
@@ -22,6 +22,7 @@ from gcs_planner.planning.fencing import PlannedFence, worst_zone
 from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, VehicleStart, route_mission
 from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
+from mavlink_mission.fence import FenceZone, polyline_clearance
 import solver
 
 if TYPE_CHECKING:
@@ -38,11 +39,16 @@ RunCallback = Callable[[int, "IterationRecord"], None]
 
 @dataclass(frozen=True)
 class MissionPlan:
-    """A planned mission: its route (runs and items), the runs' solutions (same order) and the timed mission."""
+    """A planned mission: its route (runs and items), the runs' solutions (same order) and the timed mission.
+
+    ``unfenced``: with a fence, each run solved again without it (None where that solve did not converge), what
+    ``fence_summary`` prices the fence against; () without a fence or when not asked for.
+    """
 
     route: MissionRoute
     solutions: list[Solution]
     timed: TimedMission
+    unfenced: tuple[Solution | None, ...] = ()
 
     @property
     def mission(self) -> Mission:
@@ -126,11 +132,13 @@ def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], No
 
 
 def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(), *,
-                 start: VehicleStart = VehicleStart(), callback: Optional[RunCallback] = None) -> MissionPlan:
+                 start: VehicleStart = VehicleStart(), callback: Optional[RunCallback] = None,
+                 unfenced: bool = True) -> MissionPlan:
     """The route of ``mission``, each run solved and checked, and the timed mission.
 
     ``options``: the vehicle and the planner's choices; ``start``: plan from the vehicle's live state instead
-    of home; ``callback(run index, record)``: the solver's progress. Raises PlanningError for anything that
+    of home; ``callback(run index, record)``: the solver's progress; ``unfenced``: with a fence, also solve each
+    run without it (``MissionPlan.unfenced``, the price of the fence). Raises PlanningError for anything that
     cannot be planned.
     """
     route = route_mission(mission, options, start)
@@ -138,7 +146,75 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
     for index, run in enumerate(route.runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
         solutions.append(solve_run(run, per_iteration, mission, route.fence))
-    return MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
+    free: tuple[Solution | None, ...] = ()
+    if unfenced and route.fence:
+        free = tuple(_unfenced_solution(run) for run in route.runs)
+    return MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions), unfenced=free)
+
+
+def _unfenced_solution(run: PlannedRun) -> Solution | None:
+    """``run`` solved without its fence zones; None if that does not converge."""
+    solution = solver.solve(replace(run.problem, zones=()), method="cpddp")
+    return solution if solution.converged else None
+
+
+def _to_last_waypoint(run: PlannedRun, solution: Solution) -> tuple[float, float, np.ndarray]:
+    """(time s, energy m^2/s^3, path (M, 2) m) of ``solution`` up to the run's last waypoint (no extension)."""
+    last = run.last_waypoint_node
+    dt = np.diff(solution.times[:last + 1])
+    energy = float(0.5 * np.sum(solution.controls[:last] ** 2 * dt))
+    return float(solution.times[last]), energy, np.asarray(solution.states[:last + 1, :2])
+
+
+@dataclass(frozen=True)
+class ZoneClearance:
+    """The closest approach to one fence zone (m, on the side it allows; negative: the path crosses it).
+
+    ``planned_m``: the optimized path (its straight steps, up to each run's last waypoint); ``timed_m``: the
+    timed mission's polyline (``TimedMission.run_paths``); ``unfenced_m``: the plan made without the fence,
+    None when there is none.
+    """
+
+    zone: FenceZone
+    planned_m: float
+    timed_m: float
+    unfenced_m: float | None
+
+
+@dataclass(frozen=True)
+class FenceSummary:
+    """What the fence does to a plan: clearances per zone and its cost against the unfenced plan.
+
+    Times s, energies m^2/s^3 (1/2 sum a^2 dt), both up to each run's last waypoint, summed over the runs;
+    ``unfenced_*`` None when a run has no unfenced plan.
+    """
+
+    margin_m: float
+    zones: tuple[ZoneClearance, ...]
+    time_s: float
+    energy: float
+    unfenced_time_s: float | None
+    unfenced_energy: float | None
+
+
+def fence_summary(plan: MissionPlan) -> FenceSummary | None:
+    """The FenceSummary of ``plan``, None without a fence."""
+    fence = plan.route.fence
+    if not fence:
+        return None
+    fenced = [_to_last_waypoint(run, sol) for run, sol in zip(plan.runs, plan.solutions)]
+    free = [None if sol is None else _to_last_waypoint(run, sol) for run, sol in zip(plan.runs, plan.unfenced)]
+    complete = len(free) == len(plan.runs) and all(f is not None for f in free)
+    zones = []
+    for zone in fence.zones:
+        planned = min((polyline_clearance(zone, path) for _, _, path in fenced), default=math.inf)
+        timed = min((polyline_clearance(zone, path) for path in plan.timed.run_paths), default=math.inf)
+        unfenced = min(polyline_clearance(zone, f[2]) for f in free) if complete and free else None
+        zones.append(ZoneClearance(zone, planned, timed, unfenced))
+    return FenceSummary(
+        margin_m=fence.margin_m, zones=tuple(zones), time_s=sum(f[0] for f in fenced),
+        energy=sum(f[1] for f in fenced), unfenced_time_s=sum(f[0] for f in free) if complete else None,
+        unfenced_energy=sum(f[1] for f in free) if complete else None)
 
 
 def leg_summaries(run: PlannedRun, solution: Solution) -> list[LegSummary]:

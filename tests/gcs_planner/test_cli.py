@@ -425,3 +425,115 @@ def test_clear_is_explicit_and_read_back(circuit, vehicle):
     assert code == 0, err
     assert "cleared the mission" in stdout and "0 items" in stdout
     assert _vehicle_items(url) == []
+
+
+# --------------------------------------------------------------------------------------------- fence
+
+
+def _zone_rows(stdout):
+    """{zone description: (planned, timed, unfenced)} from the plan table's fence lines."""
+    rows = {}
+    for line in stdout.splitlines():
+        found = re.match(r"\s+(fence zone \d+ \(.*\))\s+(-?[\d.]+)\s+(-?[\d.]+)\s+(-?[\d.]+|-)$", line)
+        if found:
+            rows[found.group(1)] = tuple(float(v) if v != "-" else None for v in found.groups()[1:])
+    return rows
+
+
+def test_plan_table_shows_each_zone_clearance_and_the_fence_cost(tmp_path):
+    code, stdout, err = run_cli(["plan", str(MISSIONS / "fenced_survey.plan"), "-o", str(tmp_path / "t.plan")])
+    assert code == 0, err
+    assert "fence: 1 zone, margin 5 m" in stdout
+    ((zone, (planned, timed, unfenced)),) = _zone_rows(stdout).items()
+    assert zone == "fence zone 1 (inclusion polygon of 6 vertices, fence items 0-5)"
+    assert planned >= 4.95 and timed >= 4.95 and unfenced < 0  # without the fence the plan leaves it
+    assert re.search(r"fence cost: time [+-][\d.]+ s \([+-][\d.]+ %\), energy [+-][\d.]+ m\^2/s\^3", stdout)
+    assert read_mission(tmp_path / "t.plan").fence == read_mission(MISSIONS / "fenced_survey.plan").fence
+
+
+def test_fence_margin_option_sets_the_margin(tmp_path):
+    code, stdout, err = run_cli(["plan", str(MISSIONS / "fenced_circuit.plan"), "-o", str(tmp_path / "t.plan"),
+                                 "--fence-margin", "12"])
+    assert code == 0, err
+    assert "margin 12 m" in stdout
+    rows = _zone_rows(stdout)
+    assert all(planned >= 11.5 for planned, _, _ in rows.values())
+
+
+def test_fence_file_fences_a_wpl_mission_and_a_waypoint_outside_is_one_line(circuit, tmp_path):
+    # the fenced circuit's field ends 650 m west of home; the circuit's third waypoint (item 4 after its takeoff,
+    # numbered from the home row's 0) is 860 m west
+    code, _, err = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--fence",
+                            str(MISSIONS / "fenced_circuit.plan")])
+    assert_one_line_error(code, err, "item 4 lies outside fence zone 1 (inclusion polygon of 4 vertices, fence items "
+                                     "0-3) by 210.0 m")
+
+
+def test_fence_file_without_a_fence_is_one_line(circuit, tmp_path):
+    code, _, err = run_cli(["plan", str(circuit), "-o", str(tmp_path / "t.plan"), "--fence",
+                            str(MISSIONS / "paper_scenario2.plan")])
+    assert_one_line_error(code, err, "paper_scenario2.plan", "has no geoFence polygon or circle")
+
+
+def _vehicle_plans(url):
+    with connect(url, timeout_s=5.0) as link:
+        return (link.download_mission(), link.download_mission(m2.MAV_MISSION_TYPE_FENCE),
+                link.download_mission(m2.MAV_MISSION_TYPE_RALLY))
+
+
+@pytest.mark.timeout(60)
+def test_upload_sends_the_fence_and_rally_points_each_verified(vehicle):
+    url, _ = vehicle
+    source = read_mission(MISSIONS / "fenced_survey.plan")
+    code, stdout, err = run_cli(["upload-optimized-mission", str(MISSIONS / "fenced_survey.plan"), "--connect", url,
+                                 "--timeout", "5"])
+    assert code == 0, err
+    assert f"uploaded the fence ({len(source.fence)} items) and verified them by read-back" in stdout
+    assert f"uploaded the rally points ({len(source.rally)} items) and verified them by read-back" in stdout
+    items, fence, rally = _vehicle_plans(url)
+    assert len(items) > len(source.items)
+    assert fence == source.fence and rally == source.rally
+
+
+@pytest.mark.timeout(60)
+def test_no_fence_uploads_the_mission_only(vehicle):
+    url, _ = vehicle
+    code, stdout, err = run_cli(["upload-optimized-mission", str(MISSIONS / "fenced_survey.plan"), "--connect", url,
+                                 "--timeout", "5", "--no-fence"])
+    assert code == 0, err
+    assert "--no-fence: the vehicle's fence and rally points were left as they are" in stdout
+    items, fence, rally = _vehicle_plans(url)
+    assert items and fence == [] and rally == []
+
+
+@pytest.mark.timeout(60)
+def test_from_vehicle_plans_inside_the_fence_the_vehicle_holds(vehicle):
+    url, _ = vehicle
+    source = read_mission(MISSIONS / "fenced_circuit.plan")
+    with connect(url, timeout_s=5.0) as link:
+        link.upload_and_verify(source.items)
+        link.upload_and_verify(source.fence, mission_type=m2.MAV_MISSION_TYPE_FENCE)
+    code, stdout, err = run_cli(["upload-optimized-mission", "--from-vehicle", "--connect", url, "--timeout", "5"])
+    assert code == 0, err
+    assert f"downloaded the vehicle's fence ({len(source.fence)} items)" in stdout
+    rows = _zone_rows(stdout)
+    assert len(rows) == 3 and all(planned >= 4.8 for planned, _, _ in rows.values())
+    assert "uploaded the fence" not in stdout  # it is the vehicle's own
+    _, fence, _ = _vehicle_plans(url)
+    assert fence == source.fence
+
+
+def test_fence_file_fences_a_wpl_mission(circuit, tmp_path):
+    from fenced_missions import polygon
+
+    fence_file = tmp_path / "field.plan"
+    field = [(-1200.0, -900.0), (900.0, -900.0), (900.0, 1200.0), (-1200.0, 1200.0)]
+    home = read_mission(circuit).home
+    write_mission(Mission(items=[], home=home, fence=[replace(f, seq=i) for i, f in enumerate(polygon(field))]),
+                  fence_file)
+    out = tmp_path / "timed.plan"
+    code, stdout, err = run_cli(["plan", str(circuit), "-o", str(out), "--fence", str(fence_file)])
+    assert code == 0, err
+    (planned, timed, _), = _zone_rows(stdout).values()
+    assert planned > 5.0 and timed > 5.0
+    assert read_mission(out).fence == read_mission(fence_file).fence  # the timed mission carries its fence

@@ -107,3 +107,44 @@ def test_a_malformed_fence_is_refused_naming_the_fence_item():
 def test_fence_margin_must_be_non_negative():
     with pytest.raises(PlanningError, match="fence margin"):
         route_mission(fenced([(300, 0)], polygon(SQUARE)), PlanningOptions(fence_margin_m=-1.0))
+
+
+FENCED_EXAMPLES = ["fenced_survey.plan", "fenced_circuit.plan", "px4_fixed_wing.plan"]
+
+
+@pytest.mark.parametrize("name", FENCED_EXAMPLES)
+def test_fenced_examples_timed_path_stays_inside_and_keeps_every_waypoint(name):
+    from fence_truth import circle_clearances, polygon_clearances
+    from gcs_planner.missions import read_mission
+    from locations import MISSIONS
+    from mavlink_mission.fence import densify
+
+    mission = read_mission(MISSIONS / name)
+    plan = plan_mission(mission)
+    zones = plan.route.fence.zones
+    assert zones
+    for path in plan.timed.run_paths:
+        samples = densify(path, 1.0)
+        for zone in zones:
+            if zone.is_circle:
+                gaps = circle_clearances(zone.center_m, zone.radius_m, zone.inclusion, samples)
+            else:
+                gaps = polygon_clearances(zone.vertices_m, zone.inclusion, samples)
+            assert np.count_nonzero(gaps < 0.0) == 0  # the floor: no sample of the timed path outside the fence
+            assert gaps.min() >= 4.0  # and it keeps most of the 5 m margin (corners: see the plan's clearance)
+    for run, solution in zip(plan.runs, plan.solutions):
+        assert solution.max_waypoint_error_m < 0.01
+        for index in run.waypoint_items:  # every waypoint kept exactly: command, frame, degE7 position, altitude
+            kept, own = plan.timed.mission.items[plan.timed.new_seq[index]], plan.route.stored[index]
+            assert (kept.command, kept.frame, kept.x, kept.y, kept.z) == (own.command, own.frame, own.x, own.y, own.z)
+
+
+@pytest.mark.parametrize("name", ["fenced_survey.plan", "fenced_circuit.plan"])
+def test_without_the_fence_these_examples_would_leave_it(name):
+    from gcs_planner.missions import read_mission
+    from gcs_planner.planning import fence_summary
+    from locations import MISSIONS
+
+    summary = fence_summary(plan_mission(read_mission(MISSIONS / name)))
+    assert min(zone.unfenced_m for zone in summary.zones) < -20.0
+    assert min(zone.timed_m for zone in summary.zones) > 4.5
