@@ -2,7 +2,7 @@
 
     sitl-bridge --connect udpout:127.0.0.1:14550 [--connect ...] --home LAT,LON,ALT [--speedup N]
                 [--wind SPEED,FROM_DEG] [--gust SIGMA] [--seed N] [--signing-key-file PATH] [--duration S]
-                [--autopilot ardupilot|px4] [--mission-capacity N]
+                [--autopilot ardupilot|px4] [--mission-capacity N] [--fence-action report|rtl]
 
 User mistakes give one line on stderr and exit status 2; no traceback.
 """
@@ -19,6 +19,7 @@ from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.signing import SigningKeyError, load_signing_key
 from mavlink_mission.wind import WindError, parse_wind
 from sitl_bridge.flight_model import FlightParams
+from sitl_bridge.geofence import FENCE_ACTIONS
 from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
 
 _SCHEMES = ("udpout:", "udpin:", "udp:", "tcp:", "tcpin:")
@@ -72,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the flight modes (default ardupilot: ArduPlane)")
     p.add_argument("--mission-capacity", type=int, default=None, metavar="N",
                    help="items the flight plan holds (default: the personality's, ArduPlane 724, PX4 2000)")
+    p.add_argument("--fence-action", choices=FENCE_ACTIONS, default="report",
+                   help="what a breach of the uploaded fence makes the vehicle do after reporting it (FENCE_STATUS "
+                        "and STATUSTEXT): report only (default, so a flight is measured whole) or rtl")
     return p
 
 
@@ -106,7 +110,7 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
                          seed=args.seed, flight=flight, signing_key=key,
                          launch_heading=math.radians(90.0 - args.launch_heading),
                          launch_altitude=args.launch_altitude, autopilot=autopilot_named(args.autopilot),
-                         mission_capacity=args.mission_capacity)
+                         mission_capacity=args.mission_capacity, fence_action=args.fence_action)
 
 
 COORDINATE_OPTIONS = ("--home", "--wind")

@@ -79,12 +79,17 @@ def home_position(home: EnuOrigin, sim_time: float) -> mavlink2.MAVLink_home_pos
         0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(sim_time * 1e6))
 
 
-def sys_status(geofence_healthy: bool = False) -> mavlink2.MAVLink_sys_status_message:
-    """SYS_STATUS: sensors present and healthy, a full simulated battery. No fence is present or enabled (the
-    vehicle stores fences but enforces none); ``geofence_healthy`` sets the GEOFENCE health bit all the same,
-    as ArduPilot does while no fence is breached (``Autopilot.geofence_healthy_unless_breached``)."""
-    health = _SENSORS | (mavlink2.MAV_SYS_STATUS_GEOFENCE if geofence_healthy else 0)
-    return mavlink2.MAVLink_sys_status_message(_SENSORS, _SENSORS, health, 100, 12600, -1, 100, 0, 0, 0, 0, 0, 0)
+def sys_status(geofence_present: bool = False, geofence_enabled: bool = False,
+               geofence_healthy: bool = False) -> mavlink2.MAVLink_sys_status_message:
+    """SYS_STATUS: sensors present and healthy, a full simulated battery, and the MAV_SYS_STATUS_GEOFENCE bits as
+    ArduPilot sets them (``AC_Fence::sys_status_present/enabled/failed``): present with a fence, enabled unless
+    its action is report-only, healthy while none is breached, a fence or not
+    (``Autopilot.geofence_healthy_unless_breached``)."""
+    fence = mavlink2.MAV_SYS_STATUS_GEOFENCE
+    present = _SENSORS | (fence if geofence_present else 0)
+    enabled = _SENSORS | (fence if geofence_enabled else 0)
+    health = _SENSORS | (fence if geofence_healthy else 0)
+    return mavlink2.MAVLink_sys_status_message(present, enabled, health, 100, 12600, -1, 100, 0, 0, 0, 0, 0, 0)
 
 
 def autopilot_version(uid: int) -> mavlink2.MAVLink_autopilot_version_message:

@@ -22,6 +22,10 @@ at 100x speedup is 1000 messages per wall second), mission-protocol timeouts in 
 from a generator seeded with ``seed``, so a run is repeatable for the same commands at the same simulated
 times.
 
+The stored fence (mission_type FENCE) is enforced while flying (``sitl_bridge.geofence``): a breach is
+reported with FENCE_STATUS and STATUSTEXT as the autopilot reports it, then ``fence_action`` says what the
+vehicle does (``report``, the default, or ``rtl``).
+
 ``flown_track`` is the vehicle's own record, for tests; a ground station measures from telemetry.
 """
 from __future__ import annotations
@@ -43,8 +47,9 @@ from mavlink_mission.item import MissionItem
 from mavlink_mission.signing import require_signing
 from sitl_bridge import telemetry
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
+from sitl_bridge.geofence import FENCE_ACTIONS, FenceMonitor, statustext
 from sitl_bridge.guidance import CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower
-from sitl_bridge.mission_server import MissionServer, Outgoing, Peer
+from sitl_bridge.mission_server import FENCE, MissionServer, Outgoing, Peer
 from sitl_bridge.modes import base_mode
 
 log = logging.getLogger(__name__)
@@ -62,6 +67,7 @@ _DEFAULT_INTERVALS = {
     mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25,
     mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+    mavlink2.MAVLINK_MSG_ID_FENCE_STATUS: 1.0,  # sent only while a fence is stored, by an autopilot that sends it
 }
 _ON_REQUEST = frozenset(_DEFAULT_INTERVALS) | {mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 # the commands that ask for one message, from before MAV_CMD_REQUEST_MESSAGE, and the message each asks for. Both
@@ -83,6 +89,7 @@ class VehicleConfig:
     ``autopilot``: the firmware personality (``mavlink_mission.autopilots``: ArduPlane by default, or PX4): how
     items are stored, numbered, read back and flown, the HEARTBEAT and the custom modes.
     ``mission_capacity``: items the flight plan holds (None: the personality's default).
+    ``fence_action``: what a new fence breach makes the vehicle do: ``report`` (only report it) or ``rtl``.
     """
 
     home: EnuOrigin
@@ -99,6 +106,7 @@ class VehicleConfig:
     launch_heading: float = 0.0
     launch_altitude: float = 0.0
     mission_capacity: int | None = None
+    fence_action: str = "report"
     mission_timeout_s: float = 1.5
     mission_retries: int = 5
     max_messages_per_poll: int = 200
@@ -144,6 +152,8 @@ class SimulatedVehicle:
     """A fixed-wing vehicle that speaks MAVLink 2 on its endpoints; start()/stop() or use as a context manager."""
 
     def __init__(self, config: VehicleConfig):
+        if config.fence_action not in FENCE_ACTIONS:
+            raise ValueError(f"fence_action must be one of {', '.join(FENCE_ACTIONS)}, got {config.fence_action!r}")
         self.config = config
         capacity = config.mission_capacity if config.mission_capacity is not None else config.autopilot.mission_capacity
         self.server = MissionServer(autopilot=config.autopilot, home_row=self._home_row,
@@ -164,6 +174,8 @@ class SimulatedVehicle:
         self._next_due = {msg_id: 0.0 for msg_id in self._intervals}
         self._track: collections.deque[TrackPoint] = collections.deque(maxlen=config.track_limit)
         self._reached: list[int] = []
+        self._fence_items: tuple[MissionItem, ...] = ()
+        self._fence: FenceMonitor | None = None
         self._links: list[_Link] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -207,6 +219,16 @@ class SimulatedVehicle:
     def reached(self) -> list[int]:
         """Sequence numbers of MISSION_ITEM_REACHED sent, in order."""
         return list(self._reached)
+
+    @property
+    def fence_breaches(self) -> int:
+        """Fence breaches counted so far (FENCE_STATUS.breach_count), 0 without a fence."""
+        return self._fence.breach_count if self._fence is not None else 0
+
+    @property
+    def fence_breached(self) -> bool:
+        """Whether the vehicle is outside its fence now (as of its last fence check)."""
+        return self._fence is not None and self._fence.breached
 
     @property
     def flown_track(self) -> list[TrackPoint]:
@@ -325,6 +347,7 @@ class SimulatedVehicle:
                                               self._state.z, self._state.psi, self._state.airspeed,
                                               self._state.lateral_accel))
                 self._handle_events(events)
+                self._check_fence()
                 if self._follower.landed and self._mode == FlightMode.AUTO:
                     self._touchdown()
             self._steps += 1
@@ -350,6 +373,31 @@ class SimulatedVehicle:
                 self._send_all(self._mission_current())
             elif isinstance(ev, MissionComplete):
                 self._send_all(self._mission_current())
+
+    def _sync_fence(self) -> None:
+        """Pick up a newly stored fence (its monitor starts unbreached, count 0)."""
+        items = self.server.items(FENCE)
+        if items is self._fence_items:
+            return
+        self._fence_items = items
+        self._fence, problem = FenceMonitor.from_items(items, self.config.home, self.config.autopilot.fence_rules)
+        if problem is not None:
+            self._send_all(statustext(problem, mavlink2.MAV_SEVERITY_WARNING))
+
+    def _check_fence(self) -> None:
+        """Check the position against the fence when due; report a change and act on a new breach."""
+        self._sync_fence()
+        if self._fence is None:
+            return
+        change = self._fence.check(self._sim_time + self.config.dt, self._state.x, self._state.y)
+        if change is None:
+            return
+        if change.text is not None:
+            self._send_all(statustext(change.text, change.severity))
+        if change.notify:
+            self._send_all(self._fence.status())
+        if change.breached and self.config.fence_action == "rtl" and self._mode == FlightMode.AUTO:
+            self._set_mode(FlightMode.RTL)  # ArduPlane Plane::fence_check: set_mode(mode_rtl, FENCE_BREACHED)
 
     def _touchdown(self) -> None:
         """Landed: stop on the ground where we are and disarm, as ArduPlane does after landing."""
@@ -448,7 +496,17 @@ class SimulatedVehicle:
                                        base_mode(self._mode, self._armed), cfg.autopilot.custom_mode(self._mode),
                                        self._armed)
         if msg_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
-            return telemetry.sys_status(geofence_healthy=cfg.autopilot.geofence_healthy_unless_breached)
+            self._sync_fence()
+            reports = cfg.autopilot.geofence_healthy_unless_breached  # ArduPilot's AC_Fence::sys_status_*
+            present = reports and self._fence is not None
+            return telemetry.sys_status(geofence_present=present,
+                                        geofence_enabled=present and cfg.fence_action != "report",
+                                        geofence_healthy=reports and not self.fence_breached)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_FENCE_STATUS:
+            self._sync_fence()
+            if self._fence is None or not cfg.autopilot.fence_rules.sends_fence_status:
+                return None
+            return self._fence.status()
         if msg_id == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             return telemetry.global_position_int(self._snapshot(), self._sim_time)
         if msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from mavlink_mission.autopilots.model import (
     Autopilot,
+    FenceRules,
     FlightMode,
     ItemRefused,
     SpeedRequest,
@@ -46,5 +47,5 @@ def autopilot_of_heartbeat(mav_autopilot: int) -> Autopilot:
     return GENERIC
 
 
-__all__ = ["AUTOPILOTS", "AUTOPILOT_NAMES", "ARDUPLANE", "GENERIC", "PX4_FIXED_WING", "Autopilot", "FlightMode", "ItemRefused",
-           "SpeedRequest", "autopilot_named", "autopilot_of_heartbeat"]
+__all__ = ["AUTOPILOTS", "AUTOPILOT_NAMES", "ARDUPLANE", "GENERIC", "PX4_FIXED_WING", "Autopilot", "FenceRules",
+           "FlightMode", "ItemRefused", "SpeedRequest", "autopilot_named", "autopilot_of_heartbeat"]

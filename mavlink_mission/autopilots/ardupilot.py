@@ -52,6 +52,7 @@ from typing import Callable
 
 from mavlink_mission.autopilots.model import (
     Autopilot,
+    FenceRules,
     FlightMode,
     ItemRefused,
     R,
@@ -383,6 +384,14 @@ class ArduPlane(Autopilot):
     # MAV_SYS_STATUS_GEOFENCE``, and AC_Fence::sys_status_failed is false while no fence is present ("not failed
     # if not present") or none is breached; present and enabled are set only with a fence enabled.
     geofence_healthy_unless_breached = True
+    # Plane::fence_checks_async checks at 3 Hz (333 ms); AC_PolyFence_loader::breached: outside any inclusion
+    # zone (FENCE_OPTIONS without INCLUSION_UNION) or inside any exclusion zone; AC_Fence::record_breach sends
+    # MSG_FENCE_STATUS on a new breach, GCS_MAVLINK::send_fence_status streams it while the fence is enabled;
+    # AC_Fence::print_fence_message("breached", AC_FENCE_TYPE_POLYGON) is "Polygon fence breached" (NOTICE;
+    # mission-type circles are part of the polygon fence) and Plane::fence_check sends "Fence breach cleared".
+    fence_rules = FenceRules(check_interval_s=1.0 / 3.0, inclusion_union=False, sends_fence_status=True,
+                             breach_text="Polygon fence breached", breach_severity=R.MAV_SEVERITY_NOTICE,
+                             cleared_text="Fence breach cleared")
     wp_radius_m = WP_RADIUS_M
 
     def store(self, item: MissionItem, count: int) -> MissionItem:

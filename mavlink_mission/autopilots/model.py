@@ -90,6 +90,26 @@ def c_bool(value: float) -> float:
     return 1.0 if f32(value) > 0.0 else 0.0
 
 
+@dataclass(frozen=True)
+class FenceRules:
+    """How a firmware enforces its fence (mission_type FENCE) in flight; see the subclass for the source.
+
+    Attributes:
+        check_interval_s: how often the position is checked against the fence (s).
+        inclusion_union: several inclusion zones allow their union (else their intersection).
+        sends_fence_status: FENCE_STATUS (#162) is streamed while a fence is enabled and sent on a new breach.
+        breach_text / breach_severity: the STATUSTEXT of a new breach and its MAV_SEVERITY.
+        cleared_text: the STATUSTEXT when the breach clears (same severity), None if none is sent.
+    """
+
+    check_interval_s: float = 0.1
+    inclusion_union: bool = False
+    sends_fence_status: bool = False
+    breach_text: str = "Fence breached"
+    breach_severity: int = R.MAV_SEVERITY_CRITICAL
+    cleared_text: str | None = None
+
+
 class Autopilot:
     """A firmware's mission storage and flight rules. Subclasses fill the class attributes and the methods.
 
@@ -110,6 +130,7 @@ class Autopilot:
         uses_item_acceptance: a NAV_WAYPOINT's param2 sets where the vehicle takes it as reached (ArduPlane;
             PX4's fixed wing ignores it).
         loiter_altitude_tolerance_m: a LOITER_TO_ALT's altitude counts as reached this close (m).
+        fence_rules: how the fence is checked and a breach reported (:class:`FenceRules`).
     """
 
     name: str = ""
@@ -127,6 +148,7 @@ class Autopilot:
     geofence_healthy_unless_breached: bool = False
     uses_item_acceptance: bool = False
     loiter_altitude_tolerance_m: float = 5.0
+    fence_rules: FenceRules = FenceRules()
 
     # ------------------------------------------------------------------ storage
     def store(self, item: MissionItem, count: int) -> MissionItem:

@@ -32,6 +32,7 @@ import numpy as np
 
 from mavlink_mission.autopilots.model import (
     Autopilot,
+    FenceRules,
     FlightMode,
     ItemRefused,
     R,
@@ -119,6 +120,13 @@ class Px4FixedWing(Autopilot):
     # src/modules/mavlink/streams/SYS_STATUS.hpp fills its bits from the health report, one fillOutComponent per
     # component, and has none for MAV_SYS_STATUS_GEOFENCE: the bit is never set.
     geofence_healthy_unless_breached = False
+    # Geofence::isInsidePolygonOrCircle: inside the union of the inclusion zones and outside every exclusion zone;
+    # Navigator::geofence_breach_check sends mavlink_log_critical "Geofence violation" once per violation (reset
+    # when back inside) and no message when it ends; PX4 has no FENCE_STATUS stream (src/modules/mavlink/streams).
+    # The navigator checks on its position updates; 0.1 s here (the simulated position rate).
+    fence_rules = FenceRules(check_interval_s=0.1, inclusion_union=True, sends_fence_status=False,
+                             breach_text="Geofence violation", breach_severity=R.MAV_SEVERITY_CRITICAL,
+                             cleared_text=None)
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:
