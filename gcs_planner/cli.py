@@ -699,7 +699,7 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     def plan_and_fly(vehicle, link=None, start=None):
         flight = plan_flight(args.mission, options, vehicle, start=start, compare_as_drawn=args.compare_as_drawn,
-                             progress=progress)
+                             progress=progress, fence_path=args.fence)
         _freeze_startup_objects()
         print(format_flight_header(flight), file=out, flush=True)
         viewer = open_viewer_for(args.rerun)

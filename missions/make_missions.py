@@ -285,7 +285,7 @@ def fenced_survey() -> Mission:
     for a, b in lines[1:]:
         items += [waypoint(*a, 80.0), waypoint(*b, 80.0)]
     items += [command(C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 0.0), waypoint(0.0, 300.0, 80.0),
-              MissionItem(seq=0, frame=REL, command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
+              command(C.MAV_CMD_NAV_RETURN_TO_LAUNCH)]  # MAV_FRAME_MISSION, as QGroundControl writes RTL
     result = mission(items)
     result.fence = _fence([(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, SURVEY_L_FENCE, 0.0)])
     result.rally = _rally([(0.0, 100.0)])
@@ -308,8 +308,7 @@ def fenced_circuit() -> Mission:
     legs avoid but an unfenced plan's turns swing through, and a no-fly circle that a drawn leg crosses; RTL."""
     C = mavlink2
     corners = [(400.0, 100.0), (450.0, 650.0), (-350.0, 650.0), (-450.0, -100.0), (100.0, -300.0)]
-    items = [waypoint(*p, 80.0) for p in corners]
-    items.append(MissionItem(seq=0, frame=REL, command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+    items = [waypoint(*p, 80.0) for p in corners] + [command(C.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
     result = mission(items)
     (cx, cy), radius = NO_FLY_CIRCLE
     result.fence = _fence([(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CIRCUIT_FIELD, 0.0),

@@ -35,7 +35,7 @@ from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath,
 from gcs_planner.flight.recording import FlightLog, record_flight
 from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
-from gcs_planner.missions import Mission, MissionItem, read_mission
+from gcs_planner.missions import Mission, MissionItem, read_fence, read_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
 from gcs_planner.planning.runs import origin_of
 from mavlink_mission.geodesy import EnuOrigin
@@ -55,7 +55,10 @@ Progress = Callable[[str], None]
 
 @dataclass(frozen=True)
 class PlanSummary:
-    """How the optimized mission was planned. Times s, energy m^2/s^3, distances m."""
+    """How the optimized mission was planned. Times s, energy m^2/s^3, distances m.
+
+    With a fence: its zones, the margin, the timed mission's closest approach to any zone, and what the fence
+    costs against the plan without it (None when that plan is not known)."""
 
     runs: int
     converged: bool
@@ -67,6 +70,11 @@ class PlanSummary:
     tolerance_m: float
     anticipation_radius_m: float
     launch_heading_rad: float | None
+    fence_zones: int = 0
+    fence_margin_m: float = math.nan
+    fence_clearance_m: float = math.nan
+    fence_time_cost_s: float | None = None
+    fence_energy_cost: float | None = None
 
 
 @dataclass(frozen=True)
@@ -186,7 +194,13 @@ def optimized_plan(plan, label: str = "optimized") -> PlannedFlight:
     return PlannedFlight(label=label, waypoint_seqs=tuple(numbers), item_seqs=tuple(item_seqs),
                          waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
                          planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths), planned_energy=energy,
-                         visits=tuple(visits), end_seq=end_seq, end_visit=end_visit)
+                         visits=tuple(visits), end_seq=end_seq, end_visit=end_visit, **_fence_of(plan))
+
+
+def _fence_of(plan) -> dict:
+    """The PlannedFlight fields of the plan's fence: its zones and how its autopilot reads inclusion zones."""
+    return {"fence": plan.route.fence.zones,
+            "fence_inclusion_union": plan.options.autopilot_model.fence_rules.inclusion_union}
 
 
 def _run_first_seq(schedule, first_waypoint_seq: int) -> int:
@@ -233,7 +247,7 @@ def as_drawn_plan(plan, label: str = "as drawn") -> PlannedFlight:
     return PlannedFlight(label=label, waypoint_seqs=tuple(numbers), item_seqs=tuple(seqs),
                          waypoints_enu_m=np.asarray(points, dtype=float).reshape(-1, 2),
                          planned_arrival_s=np.asarray(times, dtype=float), runs=tuple(paths),
-                         end_seq=end_seq, end_visit=end_visit)
+                         end_seq=end_seq, end_visit=end_visit, **_fence_of(plan))
 
 
 # ------------------------------------------------------------------------------------------- flying
@@ -250,13 +264,20 @@ def _home_of(mission: Mission) -> EnuOrigin | None:
 
 def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
               plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
-              progress: Progress | None, telemetry_hook=None, endless: str | None = None) -> FlightRun:
-    """Upload and verify ``items``, fly them, record and measure against ``plan``.
+              progress: Progress | None, telemetry_hook=None, endless: str | None = None,
+              fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = ()) -> FlightRun:
+    """Upload and verify ``items``, then ``fence`` and ``rally`` (mission_type FENCE, RALLY; each verified), fly
+    them, record and measure against ``plan``.
 
     ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
     say = progress or (lambda _msg: None)
     say(f"{label}: uploading {len(items)} items")
     link.upload_and_verify(list(items), home=home)
+    for extra, mission_type in ((fence, mavlink2.MAV_MISSION_TYPE_FENCE), (rally, mavlink2.MAV_MISSION_TYPE_RALLY)):
+        if extra:
+            link.upload_and_verify(list(extra), mission_type=mission_type)
     if restart:
         link.set_current(0)
     say(f"{label}: verified; arming and starting")
@@ -307,6 +328,20 @@ class FlightPlan:
         return self.setup.flight_timeout_s(end if end is not None else math.nan)
 
 
+def _fence_summary_fields(plan) -> dict:
+    """The PlanSummary fence fields of ``plan`` ({} without a fence)."""
+    from gcs_planner.planning import fence_summary
+
+    summary = fence_summary(plan)
+    if summary is None:
+        return {}
+    known = summary.unfenced_time_s is not None
+    return {"fence_zones": len(summary.zones), "fence_margin_m": summary.margin_m,
+            "fence_clearance_m": min(zone.timed_m for zone in summary.zones),
+            "fence_time_cost_s": summary.time_s - summary.unfenced_time_s if known else None,
+            "fence_energy_cost": summary.energy - summary.unfenced_energy if known else None}
+
+
 MAX_WIND_FRACTION = 0.9
 """A wind above this fraction of the slowest planned airspeed is refused: the vehicle could not hold its track
 upwind (it would make less than a tenth of its airspeed of progress)."""
@@ -322,19 +357,23 @@ def _check_wind(wind: Wind, plan) -> None:
 
 def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(),
                 vehicle: Vehicle = EmbeddedVehicle(), *, start: VehicleStart | None = None,
-                compare_as_drawn: bool = False, progress: Progress | None = None) -> FlightPlan:
+                compare_as_drawn: bool = False, progress: Progress | None = None,
+                fence_path: str | Path | None = None) -> FlightPlan:
     """Read and plan ``mission_path`` for a flight on ``vehicle`` (the first half of ``fly_mission``); nothing
     is sent yet.
 
     The embedded vehicle launches at home on the course the plan assumes (its ``launch_heading_rad`` if given,
     else toward the first waypoint: the plan ``gcs-planner plan`` makes); a mission without home launches it at
     its first positioned item. ``start``: a connected vehicle's live state (``VehicleStart``), else home.
-    Raises a WayfinderError for what cannot be planned.
+    ``fence_path``: a .plan whose geoFence replaces the mission's fence (``--fence``); the fence (and the rally
+    points) are uploaded with each flight. Raises a WayfinderError for what cannot be planned.
     """
     from solver import warm_up
 
     say = progress or (lambda _msg: None)
     mission = read_mission(mission_path)
+    if fence_path is not None:
+        mission.fence = read_fence(fence_path)
     embedded = isinstance(vehicle, EmbeddedVehicle)
     home = _home_of(mission) if embedded else None
     notes: tuple[str, ...] = ()
@@ -363,7 +402,7 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
         timed_items=len(plan.timed.mission.items), inserted_waypoints=plan.timed.inserted_waypoints,
         tolerance_m=options.tolerance_m,
         anticipation_radius_m=max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0,
-        launch_heading_rad=launch if embedded else None,
+        launch_heading_rad=launch if embedded else None, **_fence_summary_fields(plan),
     )
     return FlightPlan(mission_path=str(mission_path), plan=plan, summary=summary, home=home or plan.runs[0].origin,
                       optimized=optimized, as_drawn=as_drawn_plan(plan) if compare_as_drawn else None,
@@ -402,11 +441,11 @@ def fly_plan(flight: FlightPlan, *, link=None, timeout_s: float | None = None, p
             plan, seq_offset=1 if vehicle_link.info.home_at_seq0 else 0, system_id=vehicle_link.info.system_id,
             component_id=vehicle_link.info.component_id)
         return vehicle_link, _fly_once(vehicle_link, "optimized", items, mission.home, flight.optimized, origin, bound,
-                                       False, say, hook, plan.timed.endless)
+                                       False, say, hook, plan.timed.endless, mission.fence, mission.rally)
 
     def drawn_flight(vehicle_link, restart: bool) -> FlightRun:
         return _fly_once(vehicle_link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
-                         restart, say, endless=plan.timed.endless)
+                         restart, say, endless=plan.timed.endless, fence=mission.fence, rally=mission.rally)
 
     notes = list(flight.notes)
     drawn = None
@@ -452,7 +491,8 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
                 connect_url: str | None = None, speedup: float = 100.0, wind: Wind = CALM,
                 signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
                 launch_heading_rad: float | None = None, timeout_s: float | None = None,
-                connect_timeout_s: float = 10.0, progress: Progress | None = None, viewer=None) -> FlyResult:
+                connect_timeout_s: float = 10.0, progress: Progress | None = None, viewer=None,
+                fence_path: str | Path | None = None) -> FlyResult:
     """Plan ``mission_path`` with ``options``, fly it and measure it: ``plan_flight`` then ``fly_plan``.
 
     ``connect_url``: a running vehicle (pymavlink URL), planned from its live position and course; None starts
@@ -461,20 +501,22 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     ``timeout_s``: wall-clock bound of each flight (default from the schedule and the speedup).
     ``connect_timeout_s``: how long to wait for the vehicle's heartbeat and position.
     ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
-    telemetry, live (the as-drawn flight is not logged: one flight per recording).
+    telemetry, live (the as-drawn flight is not logged: one flight per recording). ``fence_path``: a .plan whose
+    geoFence replaces the mission's (see ``plan_flight``).
     Raises a WayfinderError (MissionFileError, PlanningError, LinkError, FlightError) for what cannot be done.
     """
     started = time.monotonic()
     if connect_url is None:
         vehicle = EmbeddedVehicle(speedup=speedup, wind=wind, seed=seed, launch_heading_rad=launch_heading_rad,
                                   signing_key=signing_key, connect_timeout_s=connect_timeout_s)
-        flight = plan_flight(mission_path, options, vehicle, compare_as_drawn=compare_as_drawn, progress=progress)
+        flight = plan_flight(mission_path, options, vehicle, compare_as_drawn=compare_as_drawn, progress=progress,
+                             fence_path=fence_path)
         result = fly_plan(flight, timeout_s=timeout_s, progress=progress, viewer=viewer)
     else:
         vehicle = ConnectedVehicle(connect_url, signing_key=signing_key, connect_timeout_s=connect_timeout_s)
         with ExitStack() as stack:
             vehicle_link = vehicle.open(stack)
             flight = plan_flight(mission_path, options, vehicle, start=live_start(vehicle_link, connect_timeout_s),
-                                 compare_as_drawn=compare_as_drawn, progress=progress)
+                                 compare_as_drawn=compare_as_drawn, progress=progress, fence_path=fence_path)
             result = fly_plan(flight, link=vehicle_link, timeout_s=timeout_s, progress=progress, viewer=viewer)
     return replace(result, wall_time_s=time.monotonic() - started)

@@ -22,6 +22,12 @@ Everything is in the local ENU frame of the mission's home (metres) and in secon
   a = g tan(roll) (a coordinated turn: the acceleration the vehicle flew relative to the air, what the
   solver's control is; the headline number), and from the track, a = V_ground * d(course)/dt (ground
   referenced; equal to the first without wind). Integrated with the trapezoidal rule over the samples.
+- Fence (when the plan has one): over the whole flight from the launch, each telemetry sample's clearance from
+  each zone (``mavlink_mission.fence.clearance``: on the allowed side, negative across it) and whether it is
+  outside the fence as the vehicle's autopilot reads several inclusion zones; the samples outside, the time
+  they span (each 0.1 s sample counts for its interval), how many times the track left the fence, and the
+  breaches the vehicle itself reported: the rise of FENCE_STATUS.breach_count over the flight, or, from a
+  vehicle that sends no FENCE_STATUS (PX4), its breach STATUSTEXTs (``BREACH_TEXTS``).
 """
 from __future__ import annotations
 
@@ -32,6 +38,8 @@ import numpy as np
 
 from gcs_planner.flight.errors import FlightError
 from gcs_planner.flight.recording import FlightEvent, FlightLog
+from mavlink_mission.autopilots import AUTOPILOTS
+from mavlink_mission.fence import FenceZone, breached, clearance
 
 GRAVITY_M_S2 = 9.80665
 REACHED_WINDOW_S = 3.0
@@ -40,6 +48,8 @@ REACHED_LOOKBACK_S = 10.0
 """...and no earlier than this many seconds before that report."""
 SEARCH_SLACK_S = 10.0
 """Without a MISSION_ITEM_REACHED, the closest approach is searched up to twice the planned interval plus this."""
+BREACH_TEXTS = frozenset(autopilot.fence_rules.breach_text for autopilot in AUTOPILOTS.values())
+"""The STATUSTEXTs with which the autopilots announce a new fence breach."""
 ENERGY_FROM_ATTITUDE = "attitude roll: a = g tan(roll)"
 ENERGY_FROM_TRACK = "track: a = V_ground d(course)/dt"
 
@@ -78,6 +88,8 @@ class PlannedFlight:
         visits: which pass of each checked waypoint it is (W,): 1, then 2, ... for a DO_JUMP loop.
         end_seq / end_visit: the uploaded item whose ``end_visit``-th MISSION_ITEM_REACHED ends the flight
             (None: the last item).
+        fence: the fence's zones (ENU m, the plan's origin), () without a fence.
+        fence_inclusion_union: several inclusion zones allow their union (PX4) rather than their intersection.
     """
 
     label: str
@@ -90,6 +102,8 @@ class PlannedFlight:
     visits: tuple[int, ...] = ()
     end_seq: int | None = None
     end_visit: int = 1
+    fence: tuple[FenceZone, ...] = ()
+    fence_inclusion_union: bool = False
 
     @property
     def planned_total_time_s(self) -> float:
@@ -116,6 +130,38 @@ class WaypointResult:
 
 
 @dataclass(frozen=True)
+class FenceFlight:
+    """The flown track against the fence (see the module docstring; metres, seconds).
+
+    Attributes:
+        clearances_m: per zone, its description and the track's smallest clearance from it.
+        samples_outside: telemetry samples outside the fence.
+        time_outside_s: the time those samples span.
+        excursions: how many times the track left the fence.
+        vehicle_breaches: breaches the vehicle reported, None if it reported nothing of a fence (no FENCE_STATUS
+            and no breach STATUSTEXT: PX4 with no breach says nothing).
+        vehicle_source: what that count was read from ("FENCE_STATUS", "STATUSTEXT", "").
+    """
+
+    clearances_m: tuple[tuple[str, float], ...]
+    samples_outside: int
+    time_outside_s: float
+    excursions: int
+    vehicle_breaches: int | None
+    vehicle_source: str = ""
+
+    @property
+    def min_clearance_m(self) -> float:
+        """The smallest clearance from any zone (m), NaN without zones."""
+        return min((c for _, c in self.clearances_m), default=math.nan)
+
+    @property
+    def breached(self) -> bool:
+        """True if the track left the fence or the vehicle reported a breach."""
+        return self.samples_outside > 0 or bool(self.vehicle_breaches)
+
+
+@dataclass(frozen=True)
 class FlightReport:
     """The measured flight against its plan (see the module docstring for definitions; SI units)."""
 
@@ -134,6 +180,7 @@ class FlightReport:
     samples: int
     wall_time_s: float
     extra: dict = field(default_factory=dict)
+    fence: FenceFlight | None = None
 
     @property
     def max_miss_m(self) -> float:
@@ -359,6 +406,37 @@ def _window_energy(times_s: np.ndarray, accel: np.ndarray, windows: list[_Window
     return float(sum(trapezoid_energy(times_s, accel, w.t0, w.t1) for w in windows))
 
 
+def vehicle_breaches(flown: FlightLog, t_launch: float) -> tuple[int | None, str]:
+    """Breaches the vehicle reported during the flight, and from what: the rise of FENCE_STATUS.breach_count from
+    the last report before the launch (else the first) to the last report, or the breach STATUSTEXTs after the
+    launch when it sent no FENCE_STATUS; (None, "") when it sent neither."""
+    reports = flown.fence_reports
+    if reports:
+        before = [r for r in reports if r.time_s <= t_launch]
+        base = (before[-1] if before else reports[0]).breach_count
+        return max(r.breach_count for r in reports) - base, "FENCE_STATUS"
+    texts = [t for t in flown.status_texts if t.text in BREACH_TEXTS and not t.time_s < t_launch]
+    return (len(texts), "STATUSTEXT") if texts else (None, "")
+
+
+def fence_flight(plan: PlannedFlight, flown: FlightLog, t_launch: float) -> FenceFlight | None:
+    """The flown track from the launch against ``plan.fence`` (None without one)."""
+    if not plan.fence:
+        return None
+    after = flown.position_time_s >= t_launch
+    track = flown.position_enu_m[after, :2]
+    times = flown.position_time_s[after]
+    clearances = tuple((zone.describe(), float(np.min(clearance(zone, track))) if len(track) else math.nan)
+                       for zone in plan.fence)
+    outside = breached(plan.fence, track, inclusion_union=plan.fence_inclusion_union)
+    steps = np.diff(times, append=times[-1]) if len(times) else np.zeros(0)
+    excursions = int(np.count_nonzero(outside[1:] & ~outside[:-1]) + (1 if outside.size and outside[0] else 0))
+    count, source = vehicle_breaches(flown, t_launch)
+    return FenceFlight(clearances_m=clearances, samples_outside=int(np.count_nonzero(outside)),
+                       time_outside_s=float(np.sum(steps[outside])), excursions=excursions,
+                       vehicle_breaches=count, vehicle_source=source)
+
+
 def flight_metrics(plan: PlannedFlight, flown: FlightLog) -> FlightReport:
     """Measure ``flown`` against ``plan`` (definitions in the module docstring).
 
@@ -391,4 +469,5 @@ def flight_metrics(plan: PlannedFlight, flown: FlightLog) -> FlightReport:
         flown_energy_from_track=energy_track,
         mission_complete=flown.complete, end_reason=flown.end_reason,
         samples=int(flown.position_time_s.size), wall_time_s=flown.wall_time_s,
+        fence=fence_flight(plan, flown, t_launch),
     )

@@ -7,7 +7,9 @@
   vehicle's HOME_POSITION by default) and ground velocity, stamped with the vehicle's ``time_boot_ms``;
 - ATTITUDE -> roll (rad), stamped with ``time_boot_ms``;
 - VFR_HUD -> airspeed (m/s), stamped with the latest vehicle time seen (VFR_HUD carries none);
-- MISSION_CURRENT and MISSION_ITEM_REACHED -> events stamped with the latest vehicle time seen.
+- MISSION_CURRENT and MISSION_ITEM_REACHED -> events stamped with the latest vehicle time seen;
+- FENCE_STATUS (#162: breached now, breach count, type, time of the last breach) and STATUSTEXT (severity, text)
+  -> what the vehicle says of its fence, stamped with the latest vehicle time seen.
 
 All times are vehicle seconds since boot, so with the simulated vehicle they are simulated time whatever the
 speedup. Messages are taken through the pymavlink connection's ``message_hooks``, so telemetry that arrives
@@ -38,7 +40,7 @@ from mavlink_mission.geodesy import EnuOrigin, geodetic_to_enu
 MOVING_SPEED_M_S = 0.5
 """Ground speed (m/s) above which a position sample counts as moving (launch detection)."""
 _RECORDED = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-                       "HOME_POSITION"})
+                       "HOME_POSITION", "FENCE_STATUS", "STATUSTEXT"})
 
 ProgressCallback = Callable[[str], None]
 
@@ -49,6 +51,27 @@ class FlightEvent:
 
     time_s: float
     seq: int
+
+
+@dataclass(frozen=True)
+class FenceReport:
+    """One FENCE_STATUS at vehicle time ``time_s``: ``breached`` now, ``breach_count`` so far, ``breach_type``
+    (FENCE_BREACH), ``breach_time_s`` of the last breach (vehicle s since boot)."""
+
+    time_s: float
+    breached: bool
+    breach_count: int
+    breach_type: int
+    breach_time_s: float
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """One STATUSTEXT at vehicle time ``time_s``: MAV_SEVERITY ``severity`` and its ``text``."""
+
+    time_s: float
+    severity: int
+    text: str
 
 
 @dataclass(frozen=True)
@@ -71,6 +94,8 @@ class FlightLog:
         end_reason: why recording stopped, in words.
         wall_time_s: wall-clock duration of the recording.
         messages: number of messages recorded.
+        fence_reports: FENCE_STATUS messages in order of arrival.
+        status_texts: STATUSTEXT messages in order of arrival.
     """
 
     origin: EnuOrigin
@@ -88,6 +113,8 @@ class FlightLog:
     end_reason: str
     wall_time_s: float
     messages: int
+    fence_reports: tuple[FenceReport, ...] = ()
+    status_texts: tuple[StatusText, ...] = ()
 
     @property
     def last_time_s(self) -> float:
@@ -108,6 +135,8 @@ class _Recorder:
     airspeed: list = field(default_factory=list)  # (t, airspeed)
     reached: list = field(default_factory=list)
     current: list = field(default_factory=list)
+    fence: list = field(default_factory=list)
+    texts: list = field(default_factory=list)
     vehicle_time_s: float = math.nan
     mission_state_complete: bool = False
     messages: int = 0
@@ -136,6 +165,12 @@ class _Recorder:
                 self.current.append(FlightEvent(self.vehicle_time_s, seq))
             state = getattr(msg, "mission_state", 0)
             self.mission_state_complete = state == mavlink2.MISSION_STATE_COMPLETE
+        elif kind == "FENCE_STATUS":
+            self.fence.append(FenceReport(self.vehicle_time_s, bool(msg.breach_status), int(msg.breach_count),
+                                          int(msg.breach_type), msg.breach_time * 1e-3))
+        elif kind == "STATUSTEXT":
+            text = msg.text.decode("ascii", "replace") if isinstance(msg.text, bytes) else str(msg.text)
+            self.texts.append(StatusText(self.vehicle_time_s, int(msg.severity), text.rstrip("\x00")))
         elif kind == "HOME_POSITION" and self.origin is None:
             self.origin = EnuOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
 
@@ -157,6 +192,7 @@ class _Recorder:
             airspeed_time_s=hud[:, 0].copy(), airspeed_m_s=hud[:, 1].copy(), reached=tuple(self.reached),
             current=tuple(self.current), launch_time_s=launch_time(geo[:, 0], enu[:, :2], geo[:, 4:6]),
             complete=complete, end_reason=end_reason, wall_time_s=wall_time_s, messages=self.messages,
+            fence_reports=tuple(self.fence), status_texts=tuple(self.texts),
         )
 
 

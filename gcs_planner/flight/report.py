@@ -20,14 +20,21 @@ def format_plan_header(mission_path: str, home: EnuOrigin, vehicle: str, p) -> s
     """The lines printed before the flight: mission, home, vehicle and how it was planned (a PlanSummary)."""
     launch = "" if p.launch_heading_rad is None else \
         f", launching on {psi_to_heading_deg(p.launch_heading_rad):.0f} deg true"
-    return "\n".join([
+    lines = [
         f"mission  {mission_path}",
         f"home     {home.lat_deg:.6f}, {home.lon_deg:.6f}, {home.alt_m:g} m",
         f"vehicle  {vehicle}{launch}",
         f"plan     {p.runs} run(s), {p.planned_time_s:.2f} s, energy {p.planned_energy:.1f} m^2/s^3, planned in "
         f"{p.solve_time_s * 1e3:.1f} ms; timed mission {p.timed_items} items ({p.inserted_waypoints} inserted, "
         f"tolerance {p.tolerance_m:g} m, turn anticipation up to {p.anticipation_radius_m:g} m)",
-    ])
+    ]
+    if p.fence_zones:
+        cost = "unknown" if p.fence_time_cost_s is None else \
+            f"{p.fence_time_cost_s:+.2f} s, energy {p.fence_energy_cost:+.1f} m^2/s^3"
+        lines.append(f"fence    {p.fence_zones} zone{'s' if p.fence_zones > 1 else ''}, margin {p.fence_margin_m:g} m, "
+                     f"timed mission's closest approach {p.fence_clearance_m:.2f} m; costs {cost} against the plan "
+                     "without it")
+    return "\n".join(lines)
 
 
 def format_flight_header(flight: FlightPlan) -> str:
@@ -78,6 +85,9 @@ def format_report(result: FlyResult, *, header: bool = True, miss_threshold_m: f
     total_rows("xtrack m", lambda r: f"RMS {_f(r.cross_track_rms_m, '.2f')}  max {_f(r.cross_track_max_m, '.2f')}")
     total_rows("energy", lambda r: f"planned {_f(r.planned_energy, '.0f')}  flown {_f(r.flown_energy, '.0f')}")
     total_rows("complete", lambda r: f"{_completion(r)}, {r.samples} samples, {r.wall_time_s:.2f} s wall")
+    if opt.fence is not None:
+        total_rows("breaches", lambda r: _breaches(r.fence))
+        total_rows("fence m", lambda r: f"closest {_f(r.fence.min_clearance_m, '.2f')}" if r.fence else "-")
     lines.append(f"energy = 1/2 integral a^2 dt in m^2/s^3 from {opt.energy_source}, over the planned runs")
     if drawn is not None:
         faster = opt.flown_total_time_s < drawn.flown_total_time_s
@@ -85,10 +95,24 @@ def format_report(result: FlyResult, *, header: bool = True, miss_threshold_m: f
         lines.append(f"optimized vs as drawn: time {opt.flown_total_time_s - drawn.flown_total_time_s:+.2f} s "
                      f"({'faster' if faster else 'slower'}), energy {opt.flown_energy - drawn.flown_energy:+.0f} "
                      f"({'lower' if lower else 'higher'})")
+    if opt.fence is not None:
+        closest = "; ".join(f"{zone} {gap:.2f} m" for zone, gap in opt.fence.clearances_m)
+        source = opt.fence.vehicle_source or "nothing: no FENCE_STATUS, no breach STATUSTEXT"
+        lines.append(f"fence: closest approach flown (optimized, telemetry samples; negative: across): {closest}; "
+                     f"breaches counted by the vehicle from {source}, by the ground station from the track")
     lines += list(result.notes)
     lines.append(f"wall time {result.wall_time_s:.2f} s")
     lines.append(f"verdict: {result.verdict(miss_threshold_m, arrival_threshold_s).text}")
     return "\n".join(lines)
+
+
+def _breaches(fence) -> str:
+    """'vehicle N, track M (T s out)': the breaches the vehicle reported ('-': it reported nothing of a fence) and
+    the track's excursions out of the fence."""
+    if fence is None:
+        return "-"
+    vehicle = "-" if fence.vehicle_breaches is None else str(fence.vehicle_breaches)
+    return f"vehicle {vehicle}, track {fence.excursions} ({fence.time_outside_s:.1f} s out)"
 
 
 def _completion(report) -> str:

@@ -1,9 +1,10 @@
 """Did a flight fly its plan? A verdict against thresholds the operator chooses, said in one line.
 
 A flight is **on plan** when it reached the end of its schedule (the last item, every loop pass flown; for a
-mission that never ends, its scheduled first pass) and every checked waypoint visit was within
-``miss_threshold_m`` of its waypoint and ``arrival_threshold_s`` of its planned time. Anything else is said
-plainly: which items missed and by how much, or that the flight did not get to the end.
+mission that never ends, its scheduled first pass), every checked waypoint visit was within
+``miss_threshold_m`` of its waypoint and ``arrival_threshold_s`` of its planned time, and, with a fence, the
+track never left it and the vehicle reported no breach. Anything else is said plainly: a fence breach first,
+then which items missed and by how much, or that the flight did not get to the end.
 """
 from __future__ import annotations
 
@@ -37,6 +38,15 @@ def judge(report: FlightReport, miss_threshold_m: float = DEFAULT_MISS_THRESHOLD
     """The verdict of ``report`` against the thresholds (metres, seconds)."""
     thresholds = f"thresholds {miss_threshold_m:g} m, {arrival_threshold_s:g} s"
     problems, offenders = [], []
+    fence = report.fence
+    if fence is not None and fence.breached:
+        said = [] if not fence.vehicle_breaches else [f"the vehicle reported {fence.vehicle_breaches} breach"
+                                                     f"{'es' if fence.vehicle_breaches > 1 else ''}"]
+        if fence.samples_outside:
+            zone, gap = min(fence.clearances_m, key=lambda c: c[1])
+            said.append(f"the track left it {fence.excursions} time{'s' if fence.excursions > 1 else ''}, "
+                        f"{fence.time_outside_s:.1f} s outside, {-gap:.1f} m across {zone}")
+        problems.append(f"FENCE BREACHED: {'; '.join(said)}")
     for w in report.waypoints:
         late = abs(w.arrival_error_s)
         wrong = []
@@ -60,4 +70,6 @@ def judge(report: FlightReport, miss_threshold_m: float = DEFAULT_MISS_THRESHOLD
     what = "every waypoint" if report.waypoints else "no waypoint to check"
     text = (f"on plan: {what} within {miss_threshold_m:g} m and {arrival_threshold_s:g} s of its schedule"
             if report.waypoints else f"on plan: {what}")
+    if fence is not None:
+        text += f", inside the fence throughout (closest {fence.min_clearance_m:.1f} m)"
     return Verdict(True, True, text, (), miss_threshold_m, arrival_threshold_s)

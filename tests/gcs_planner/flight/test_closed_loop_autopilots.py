@@ -72,6 +72,12 @@ EXCEPTIONS: dict[tuple[str, str], dict[int, tuple[float, float, str]]] = {
         5: (8.0, FLOOR_ARRIVAL_S, PX4_SWITCH)},
     ("mavlink_qgroundcontrol__test_MissionManager_MissionPlanner.waypoints", "px4"): {
         1: (11.0, FLOOR_ARRIVAL_S, "as on ArduPlane, and PX4's early switch"), 5: (9.0, FLOOR_ARRIVAL_S, PX4_SWITCH)},
+    ("fenced_survey.plan", "ardupilot"): {
+        4: (8.0, FLOOR_ARRIVAL_S, "the fence holds each hairpin within 25 m of the line ends: the plan turns at the "
+                                  "lateral limit into the next line's first waypoint and the saturated L1 law lags it"),
+        6: (8.0, FLOOR_ARRIVAL_S, "as item 4")},
+    ("fenced_survey.plan", "px4"): {9: (7.0, FLOOR_ARRIVAL_S, PX4_SWITCH)},
+    ("fenced_circuit.plan", "px4"): {5: (7.0, FLOOR_ARRIVAL_S, PX4_SWITCH)},
 }
 REFUSALS = {
     # (file, autopilot): what the one-line refusal must say

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -236,3 +237,56 @@ def test_a_lost_reached_report_does_not_match_a_later_pass_of_a_loop():
     assert first.flown_arrival_s == pytest.approx(0.25 * lap_s, abs=0.2)
     assert second.visit == 2 and second.miss_m < 0.05
     assert second.flown_arrival_s == pytest.approx(1.25 * lap_s, abs=0.2)
+
+
+# ------------------------------------------------------------------------------------------- fence
+
+
+def _square_zone(east_limit: float):
+    from mavlink_mission.fence import FenceZone
+
+    return FenceZone(1, True, (0, 1, 2, 3), vertices_m=np.array(
+        [(-100.0, -50.0), (east_limit, -50.0), (east_limit, 50.0), (-100.0, 50.0)]))
+
+
+def test_fence_flight_counts_the_track_outside_and_the_vehicle_reports():
+    """The straight track (y = 2 m, east at 30 m/s from t = 5 s, 10 s) against a square ending 150 m east: it leaves
+    at x = 150, 5 s after the launch, and stays out for the remaining ~5 s (about 50 samples at 10 Hz)."""
+    from gcs_planner.flight.metrics import vehicle_breaches
+    from gcs_planner.flight.recording import FenceReport, StatusText
+    from gcs_planner.flight.verdict import judge
+
+    reports = (FenceReport(4.0, False, 3, 0, 1.0), FenceReport(9.0, False, 3, 0, 1.0),
+               FenceReport(11.0, True, 4, 3, 10.1))  # a count of 3 from before this flight
+    log = replace(straight_log(), fence_reports=reports)
+    plan = replace(straight_plan(), fence=(_square_zone(150.0),))
+    fence = flight_metrics(plan, log).fence
+    x = log.position_enu_m[:, 0]
+    after = log.position_time_s >= log.launch_time_s
+    outside = after & (x > 150.0)
+    assert fence.samples_outside == int(np.count_nonzero(outside)) and fence.excursions == 1
+    assert fence.time_outside_s == pytest.approx(0.1 * np.count_nonzero(outside) - 0.1, abs=0.11)
+    ((zone, gap),) = fence.clearances_m
+    assert gap == pytest.approx(150.0 - x[after].max(), abs=1e-9)
+    assert fence.vehicle_breaches == 1 and fence.vehicle_source == "FENCE_STATUS"
+    verdict = judge(flight_metrics(plan, log), 10.0, 10.0)
+    assert not verdict.on_plan and "FENCE BREACHED: the vehicle reported 1 breach; the track left it 1 time" in verdict.text
+    # a vehicle without FENCE_STATUS (PX4): its breach STATUSTEXTs after the launch count, other texts do not
+    texts = (StatusText(2.0, 2, "Geofence violation"), StatusText(11.0, 2, "Geofence violation"),
+             StatusText(12.0, 6, "Mission finished"))
+    assert vehicle_breaches(replace(log, fence_reports=(), status_texts=texts), log.launch_time_s) == (1, "STATUSTEXT")
+    assert vehicle_breaches(replace(log, fence_reports=()), log.launch_time_s) == (None, "")
+
+
+def test_a_flight_inside_the_fence_is_on_plan_and_says_how_close_it_came():
+    from gcs_planner.flight.verdict import judge
+
+    log = straight_log()
+    plan = replace(straight_plan(), fence=(_square_zone(400.0),))
+    report = flight_metrics(plan, log)
+    assert report.fence.samples_outside == 0 and report.fence.excursions == 0 and not report.fence.breached
+    assert report.fence.min_clearance_m == pytest.approx(50.0 - 2.0)  # the north/south sides, 48 m off y = 2
+    assert report.fence.vehicle_breaches is None
+    verdict = judge(report, 10.0, 10.0)
+    assert verdict.on_plan and "inside the fence throughout (closest 48.0 m)" in verdict.text
+    assert flight_metrics(straight_plan(), log).fence is None  # no fence, nothing said of one

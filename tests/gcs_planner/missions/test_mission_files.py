@@ -37,6 +37,8 @@ EXPECTED = {
     "/speed_changes.txt": (CMAC, [16, 178, 16, 16, 178, 16, 178, 16, 16]),
     "/survey_lawnmower.plan": (CMAC, [22, 178, 16, 206] + [16] * 11 + [206, 20]),
     "/takeoff_loiter_land.plan": (CMAC, [22, 16, 16, 16, 18, 16, 16, 16, 21]),
+    "/fenced_survey.plan": (CMAC, [16, 206, 16, 16, 16, 16, 16, 206, 16, 20]),
+    "/fenced_circuit.plan": (CMAC, [16, 16, 16, 16, 16, 20]),
     # the real public files (../shared/missions-real)
     "cmac-foamy-mission-cw.txt": ((-35.363262, 149.165237, 584.039978), [22, 16, 16, 16, 16, 177, 189, 16, 16, 16, 21]),
     "Circuit_ap-circuit.txt": ((-35.363262, 149.165237, 584.090027), [22, 16, 16, 16, 16, 16, 21]),
