@@ -5,7 +5,9 @@ Entity paths (units SI, the map in degrees):
 * ``world``: the local ENU frame (x east, y north, z up, metres; right-handed, z up), origin = home.
   ``world/plan/optimized`` the dense optimized path (one strip per run), ``world/plan/waypoints`` the
   original waypoints (labelled), ``world/plan/timed_items`` the timed mission's items, ``world/plan/as_drawn``
-  the mission as drawn (straight legs). ``world/flight/track/NNNN`` the flown track, ``world/flight/vehicle``
+  the mission as drawn (straight legs), ``world/plan/fence`` the fence's zones (outlines on the ground, labelled
+  with the timed mission's closest approach), ``world/plan/fence_closest`` where that approach is.
+  ``world/flight/track/NNNN`` the flown track, ``world/flight/vehicle``
   the vehicle pose (Transform3D; its static ``body`` arrow and wing box hang under it), ``world/flight/target``
   the current mission item, ``world/flight/passes`` waypoint passes labelled with their miss distance.
 * ``map``: the same on a map (GeoPoints / GeoLineStrings, latitude/longitude degrees WGS-84).
@@ -30,10 +32,13 @@ PLAN_PATH = "world/plan/optimized"
 PLAN_WAYPOINTS = "world/plan/waypoints"
 PLAN_TIMED_ITEMS = "world/plan/timed_items"
 PLAN_AS_DRAWN = "world/plan/as_drawn"
+PLAN_FENCE = "world/plan/fence"
+PLAN_FENCE_CLOSEST = "world/plan/fence_closest"
 MAP_PLAN_PATH = "map/plan/optimized"
 MAP_PLAN_WAYPOINTS = "map/plan/waypoints"
 MAP_PLAN_TIMED_ITEMS = "map/plan/timed_items"
 MAP_PLAN_AS_DRAWN = "map/plan/as_drawn"
+MAP_PLAN_FENCE = "map/plan/fence"
 TRACK = "world/flight/track"
 MAP_TRACK = "map/flight/track"
 VEHICLE = "world/flight/vehicle"
@@ -53,3 +58,5 @@ ITERATION = "iteration"
 # colours (RGB)
 GREEN, RED, ORANGE, GREY = (40, 200, 80), (230, 50, 50), (255, 160, 0), (150, 150, 150)
 BLUE, YELLOW, MAGENTA = (60, 140, 255), (255, 230, 0), (230, 60, 230)
+FENCE_INCLUSION, FENCE_EXCLUSION = BLUE, (200, 30, 30)
+"""Fence outlines: zones to stay inside, zones to stay out of."""

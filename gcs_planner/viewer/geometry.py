@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
@@ -19,6 +19,7 @@ from mavlink_mission.geodesy import EnuOrigin, enu_to_geodetic
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     from gcs_planner.planning import MissionPlan
+    from mavlink_mission.fence import FenceZone
 
 
 def has_display(environ: Mapping[str, str] | None = None, platform: str | None = None) -> bool:
@@ -86,6 +87,60 @@ def growing_strip_indices(first_sample: int, count: int, block: int = TRACK_BLOC
     return out
 
 
+CIRCLE_SEGMENTS = 72
+"""Straight pieces of a fence circle's drawn outline."""
+
+
+def zone_outline(zone: "FenceZone", segments: int = CIRCLE_SEGMENTS) -> np.ndarray:
+    """The closed outline (N+1, 2) of a fence zone, ENU metres: a polygon's vertices then its first again, or a
+    circle as a ``segments``-gon through points of the circle."""
+    if zone.is_circle:
+        angles = np.linspace(0.0, 2.0 * math.pi, segments + 1)
+        return np.column_stack([zone.center_m[0] + zone.radius_m * np.cos(angles),
+                                zone.center_m[1] + zone.radius_m * np.sin(angles)])
+    vertices = np.asarray(zone.vertices_m, dtype=float)
+    return np.vstack([vertices, vertices[:1]])
+
+
+@dataclass(frozen=True)
+class FenceGeometry:
+    """The fence as drawn (ENU metres about the plan's origin, on the ground).
+
+    ``outlines``: one closed (N+1, 3) outline per zone; ``inclusion``: per zone; ``labels``: per zone, its
+    description and the timed mission's closest approach; ``closest_enu`` (Z, 3): where the timed mission comes
+    closest to each zone.
+    """
+
+    outlines: tuple[np.ndarray, ...] = ()
+    inclusion: tuple[bool, ...] = ()
+    labels: tuple[str, ...] = ()
+    closest_enu: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def fence_geometry(plan: "MissionPlan") -> FenceGeometry:
+    """The FenceGeometry of a planned mission (empty without a fence): outlines, and the timed mission's closest
+    approach to each zone, found on its polyline densified to 1 m."""
+    from mavlink_mission.fence import clearance, densify
+
+    zones = plan.route.fence.zones
+    if not zones:
+        return FenceGeometry()
+    samples = np.vstack([densify(path, 1.0) for path in plan.timed.run_paths]) if plan.timed.run_paths else None
+    labels, closest = [], []
+    for zone in zones:
+        if samples is None:
+            labels.append(zone.describe())
+            closest.append((math.nan, math.nan, 0.0))
+            continue
+        gaps = clearance(zone, samples)
+        k = int(np.argmin(gaps))
+        labels.append(f"{zone.describe()}: closest {gaps[k]:.2f} m")
+        closest.append((samples[k, 0], samples[k, 1], 0.0))
+    return FenceGeometry(outlines=tuple(as_enu3(zone_outline(zone)) for zone in zones),
+                         inclusion=tuple(zone.inclusion for zone in zones), labels=tuple(labels),
+                         closest_enu=np.asarray(closest, dtype=float).reshape(-1, 3))
+
+
 @dataclass(frozen=True)
 class PlanGeometry:
     """A plan as plain arrays, ENU metres about ``origin`` (what ``Viewer.log_plan`` draws).
@@ -98,6 +153,7 @@ class PlanGeometry:
         timed_items_enu: (T, 3) the timed mission's positioned items.
         timed_item_seqs: (T,) their seq in the timed mission (items numbered from 0, home excluded).
         as_drawn_enu: (D, 3) the mission as drawn: home, then every positioned navigation item in order.
+        fence: the fence's outlines and the timed mission's closest approach to each zone.
     """
 
     origin: EnuOrigin
@@ -107,6 +163,7 @@ class PlanGeometry:
     timed_items_enu: np.ndarray
     timed_item_seqs: tuple[int, ...]
     as_drawn_enu: np.ndarray
+    fence: FenceGeometry = field(default_factory=FenceGeometry)
 
 
 def item_up_m(z: float, frame: int, origin: EnuOrigin) -> float:
@@ -146,4 +203,5 @@ def plan_geometry(plan: "MissionPlan") -> PlanGeometry:
     return PlanGeometry(
         origin=origin, waypoints_enu=np.asarray(waypoints, dtype=float).reshape(-1, 3), waypoint_labels=tuple(labels),
         paths_enu=tuple(paths), timed_items_enu=np.asarray(timed_pts, dtype=float).reshape(-1, 3),
-        timed_item_seqs=tuple(timed_seqs), as_drawn_enu=np.asarray(drawn, dtype=float).reshape(-1, 3))
+        timed_item_seqs=tuple(timed_seqs), as_drawn_enu=np.asarray(drawn, dtype=float).reshape(-1, 3),
+        fence=fence_geometry(plan))

@@ -37,10 +37,13 @@ from gcs_planner.viewer.entities import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
     EVENTS,
+    FENCE_EXCLUSION,
+    FENCE_INCLUSION,
     ITERATION,
     LATERAL_ACCEL,
     MAP_PASSES,
     MAP_PLAN_AS_DRAWN,
+    MAP_PLAN_FENCE,
     MAP_PLAN_PATH,
     MAP_PLAN_TIMED_ITEMS,
     MAP_PLAN_WAYPOINTS,
@@ -49,6 +52,8 @@ from gcs_planner.viewer.entities import (
     MAP_VEHICLE,
     PASSES,
     PLAN_AS_DRAWN,
+    PLAN_FENCE,
+    PLAN_FENCE_CLOSEST,
     PLAN_PATH,
     PLAN_TIMED_ITEMS,
     PLAN_WAYPOINTS,
@@ -177,8 +182,25 @@ class RerunViewer(Viewer):
         self.log_plan(geometry.origin, geometry.waypoints_enu, [s.states for s in plan.solutions],
                       geometry.timed_items_enu, geometry.as_drawn_enu, labels=geometry.waypoint_labels,
                       timed_item_seqs=geometry.timed_item_seqs, path_up_m=[p[:, 2] for p in geometry.paths_enu])
+        self.log_fence(geometry.origin, geometry.fence)
         for index, solution in enumerate(plan.solutions):
             self.log_solver_history(solution.history, index)
+
+    def log_fence(self, origin, fence) -> None:
+        """The fence (a ``gcs_planner.viewer.geometry.FenceGeometry``), static: outlines in the ENU view and on the
+        map, inclusion zones blue and exclusion zones red, labelled with the timed mission's closest approach,
+        which is marked."""
+        if not fence.outlines:
+            return
+        rr, rec = self._rr, self._rec
+        colours = [FENCE_INCLUSION if inside else FENCE_EXCLUSION for inside in fence.inclusion]
+        line = rr.Radius.ui_points(2.0)
+        rec.log(PLAN_FENCE, rr.LineStrips3D(list(fence.outlines), colors=colours, labels=list(fence.labels),
+                                            radii=line, show_labels=True), static=True)
+        rec.log(PLAN_FENCE_CLOSEST, rr.Points3D(fence.closest_enu, colors=colours, labels=list(fence.labels),
+                                                radii=rr.Radius.ui_points(5.0), show_labels=False), static=True)
+        rec.log(MAP_PLAN_FENCE, rr.GeoLineStrings(lat_lon=[enu_to_lat_lon(o, origin) for o in fence.outlines],
+                                                  colors=colours, radii=line), static=True)
 
     def log_solver_history(self, history, run_index: int = 0) -> None:
         rr = self._rr

@@ -17,6 +17,14 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from gcs_planner.planning import MissionPlan
 
 
+def severity_level(severity: int) -> str:
+    """The rerun TextLog level of a MAV_SEVERITY: EMERGENCY/ALERT/CRITICAL -> CRITICAL, ERROR, WARNING -> WARN,
+    NOTICE/INFO -> INFO, DEBUG."""
+    if severity <= 2:
+        return "CRITICAL"
+    return {3: "ERROR", 4: "WARN", 5: "INFO", 6: "INFO"}.get(severity, "DEBUG")
+
+
 class TelemetryLogger:
     """A pymavlink message hook (``conn.message_hooks.append(hook)``) feeding a viewer one flight sample per
     GLOBAL_POSITION_INT of vehicle ``system_id``/``component_id`` (None: the first vehicle heard).
@@ -29,6 +37,8 @@ class TelemetryLogger:
 
     Cheap per message (a tuple appended): raw values are converted (geodesy, cross-track) a batch at a time by
     the viewer's flusher thread (every ``viewer.flush_interval_s`` of wall time, and at ``viewer.close()``).
+
+    STATUSTEXT (what the vehicle says, a fence breach among it) goes to the event log at its MAV_SEVERITY.
 
     MISSION_ITEM_REACHED marks a pass whose miss distance is the horizontal distance from the vehicle to the
     item's planned position at the report (``item_positions_enu`` (T, 2|3) by seq; reports of unknown seqs are
@@ -72,7 +82,7 @@ class TelemetryLogger:
         if not self.viewer.enabled:
             return
         kind = msg.get_type()
-        if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE", "MISSION_CURRENT", "MISSION_ITEM_REACHED"):
+        if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT"):
             return
         if self.system_id is None:
             if kind != "GLOBAL_POSITION_INT":
@@ -92,6 +102,10 @@ class TelemetryLogger:
             self._roll = float(msg.roll)
         elif kind == "MISSION_CURRENT":
             self._seq = int(msg.seq) - self.seq_offset
+        elif kind == "STATUSTEXT":
+            text = msg.text.decode("ascii", "replace") if isinstance(msg.text, bytes) else str(msg.text)
+            self.viewer.log_event(self._t if math.isfinite(self._t) else 0.0, f"vehicle: {text.rstrip(chr(0))}",
+                                  severity_level(int(msg.severity)))
         elif self.mark_passes:
             self._reached(int(msg.seq) - self.seq_offset)
 

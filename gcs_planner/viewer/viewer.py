@@ -48,7 +48,13 @@ class Viewer:
         """
 
     def log_mission_plan(self, plan: "MissionPlan") -> None:
-        """``log_plan`` and ``log_solver_history`` (one per run) of a ``gcs_planner.planning.MissionPlan``."""
+        """``log_plan``, ``log_fence`` and ``log_solver_history`` (one per run) of a
+        ``gcs_planner.planning.MissionPlan``."""
+
+    def log_fence(self, origin: EnuOrigin, fence: Any) -> None:
+        """The fence, static: ``fence`` a ``gcs_planner.viewer.geometry.FenceGeometry`` (outlines, ENU metres about
+        ``origin``, labelled with the timed mission's closest approach to each zone), in the ENU view and on the
+        map."""
 
     def log_solver_history(self, history: "SolverHistory", run_index: int = 0) -> None:
         """A solve's convergence on the ``iteration`` timeline (one row per iteration) under plots/solver/run_R."""

@@ -14,6 +14,7 @@ import socket
 import subprocess
 import sys
 import time
+import types
 import urllib.request
 from argparse import Namespace
 
@@ -498,3 +499,80 @@ def test_fly_with_a_viewer_records_the_plan_and_every_telemetry_sample_of_the_fl
     blocks = sorted(e for e in rec.entities if e.startswith(f"/{entities.TRACK}/"))
     rows = sum(len(rec.rows(entity, "LineStrips3D:strips", entities.SIM_TIME)[1]) for entity in blocks)
     assert rows == len(result.optimized.log.position_time_s)
+
+
+# ------------------------------------------------------------------ fence
+
+
+def test_zone_outline_of_a_circle_and_a_polygon():
+    from mavlink_mission.fence import FenceZone
+
+    circle = FenceZone(1, False, (0,), center_m=(10.0, -5.0), radius_m=70.0)
+    outline = geometry.zone_outline(circle)
+    assert outline.shape == (geometry.CIRCLE_SEGMENTS + 1, 2) and np.allclose(outline[0], outline[-1])
+    np.testing.assert_allclose(np.hypot(outline[:, 0] - 10.0, outline[:, 1] + 5.0), 70.0)
+    square = FenceZone(2, True, (0, 1, 2, 3), vertices_m=np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float))
+    np.testing.assert_array_equal(geometry.zone_outline(square), [(0, 0), (1, 0), (1, 1), (0, 1), (0, 0)])
+
+
+@pytest.fixture(scope="module")
+def fenced_plan():
+    from gcs_planner.missions import read_mission
+    from gcs_planner.planning import plan_mission
+
+    return plan_mission(read_mission(MISSIONS / "fenced_circuit.plan"))
+
+
+def test_fence_is_drawn_in_the_local_frame_and_on_the_map_with_its_clearance(fenced_plan, tmp_path):
+    from fence_truth import circle_clearances, polygon_clearances
+    from gcs_planner.planning import fence_summary
+
+    path = tmp_path / "fence.rrd"
+    with vw.open_viewer("save", path) as viewer:
+        viewer.log_mission_plan(fenced_plan)
+    recording = Recording(path)
+    zones = fenced_plan.route.fence.zones
+    _, (strips,) = recording.rows("/" + entities.PLAN_FENCE, "LineStrips3D:strips")
+    _, (labels,) = recording.rows("/" + entities.PLAN_FENCE, "LineStrips3D:labels")
+    assert len(strips) == len(zones) == 3
+    np.testing.assert_allclose(np.asarray(strips[0])[:-1, :2], zones[0].vertices_m, atol=1e-3)  # float32
+    summary = fence_summary(fenced_plan)
+    for label, zone, clear in zip(labels, zones, summary.zones):
+        assert label.startswith(zone.describe()) and "closest" in label
+        shown = float(label.rsplit("closest ", 1)[1].split()[0])
+        assert shown == pytest.approx(clear.timed_m, abs=0.6)  # the 1 m-densified polyline against the exact one
+    _, (marks,) = recording.rows("/" + entities.PLAN_FENCE_CLOSEST, "Points3D:positions")
+    circle = zones[2]
+    mark = np.asarray(marks[2])[:2]
+    assert circle_clearances(circle.center_m, circle.radius_m, False, [mark])[0] == pytest.approx(
+        summary.zones[2].timed_m, abs=0.6)
+    _, (geo,) = recording.rows("/" + entities.MAP_PLAN_FENCE, "GeoLineStrings:line_strings")
+    lat_lon = np.asarray(geo[1])
+    e, n, _ = geodetic_to_enu(lat_lon[:, 0], lat_lon[:, 1], fenced_plan.runs[0].origin.alt_m,
+                              fenced_plan.runs[0].origin)
+    assert np.allclose(polygon_clearances(zones[1].vertices_m, False, np.column_stack([e, n])), 0.0, atol=1e-3)
+
+
+def test_the_vehicle_s_statustext_goes_to_the_event_log_at_its_severity():
+    from pymavlink.dialects.v20 import ardupilotmega as m2
+
+    from gcs_planner.viewer.telemetry import TelemetryLogger
+
+    class Events(vw.Viewer):
+        enabled = True
+
+        def __init__(self):
+            self.events = []
+
+        def log_event(self, t_s, text, level="INFO"):
+            self.events.append((t_s, text, level))
+
+    viewer = Events()
+    hook = TelemetryLogger(viewer, CMAC, np.zeros((2, 2)), system_id=1, component_id=1)
+    position = m2.MAVLink_global_position_int_message(12_500, 0, 0, 0, 0, 0, 0, 0, 0)
+    for msg in (position, m2.MAVLink_statustext_message(m2.MAV_SEVERITY_NOTICE, b"Polygon fence breached"),
+                m2.MAVLink_statustext_message(m2.MAV_SEVERITY_CRITICAL, b"Geofence violation")):
+        msg._header = types.SimpleNamespace(srcSystem=1, srcComponent=1)
+        hook(None, msg)
+    assert viewer.events == [(12.5, "vehicle: Polygon fence breached", "INFO"),
+                             (12.5, "vehicle: Geofence violation", "CRITICAL")]
