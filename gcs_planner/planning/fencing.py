@@ -17,6 +17,11 @@ stricter of the two. Refused, with one line naming the item and the zone (Planni
 
 The run's soft terminal target (``runs.EXTENSION_S`` beyond its last waypoint) is brought back toward the
 waypoint until the stretch between them keeps the margin (``fenced_extension``).
+
+What the planner does not shape, the autopilot flies as it always does: a takeoff's climb-out, the straight
+approach to a loiter and its circle, the straight line to a land or RTL position, the jump back of a DO_JUMP.
+Each of those that comes closer to a zone than the margin is said plainly in a note (``unplanned_notes``),
+with how close it comes or how far across it goes: the plan cannot move it; the operator can.
 """
 from __future__ import annotations
 
@@ -27,12 +32,15 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from gcs_planner.planning.errors import PlanningError
-from mavlink_mission.fence import FenceError, FenceZone, clearance, parse_fence, segment_clearance
+from gcs_planner.planning.passages import GoTo, Loiter, Takeoff
+from mavlink_mission.fence import (FenceError, FenceZone, clearance, parse_fence, polyline_clearance,
+                                   segment_clearance)
 from mavlink_mission.geodesy import EnuOrigin
 from solver import CircleZone, PolygonZone
 
 if TYPE_CHECKING:
     from gcs_planner.missions import Mission
+    from gcs_planner.planning.runs import PlannedRun, RoutedItem
 
 START_SLACK_M = 0.05
 """A run start inside the fence but within the margin keeps its clearance less this (m) from that zone."""
@@ -156,3 +164,87 @@ def worst_zone(fence: PlannedFence, points: np.ndarray, margins_m: Sequence[floa
         if short[k] > 0.0 and (worst is None or short[k] > worst[1]):
             worst = (zone, float(short[k]), np.asarray(points[k], dtype=float))
     return worst
+
+
+CIRCLE_POINTS = 180
+"""Points on a loiter circle when it is checked against the fence."""
+
+
+def _circle_points(center: tuple[float, float], radius_m: float) -> np.ndarray:
+    angles = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS + 1)
+    return np.column_stack([center[0] + radius_m * np.cos(angles), center[1] + radius_m * np.sin(angles)])
+
+
+def _nearest_on_circle(point: tuple[float, float], center: tuple[float, float], radius_m: float) -> np.ndarray:
+    offset = np.asarray(point, dtype=float) - np.asarray(center, dtype=float)
+    length = float(np.hypot(*offset))
+    direction = offset / length if length > 0.0 else np.array([1.0, 0.0])
+    return np.asarray(center, dtype=float) + radius_m * direction
+
+
+def _flown_shapes(items: "Sequence[RoutedItem]", runs: "Sequence[PlannedRun]", commands: Sequence[int],
+                  jump_targets: dict[int, int], start_xy: tuple[float, float] | None
+                  ) -> list[tuple[int, str, np.ndarray]]:
+    """(item index, what, polyline (P, 2) m) of every stretch the autopilot flies outside the runs."""
+    from gcs_planner.planning.runs import DO_JUMP
+
+    shapes = []
+    at = start_xy
+    for routed in items:
+        index = routed.index
+        if routed.run is not None:
+            run = runs[routed.run]
+            last = routed.leg == run.num_legs - 1
+            at = tuple(run.problem.target[:2]) if last and run.run_out else routed.position_xy
+            continue
+        if commands[index] == DO_JUMP and at is not None and index in jump_targets:
+            target = items[jump_targets[index]].position_xy
+            if target is not None:
+                shapes.append((index, "the jump back", np.array([at, target], dtype=float)))
+            continue
+        motion, passage = routed.motion, routed.passage
+        if motion is None:
+            continue
+        leave = passage.leave_xy if passage is not None else None
+        if isinstance(motion, Loiter):
+            circle = motion.circle
+            if at is not None:
+                shapes.append((index, "the approach to its circle",
+                               np.array([at, _nearest_on_circle(at, circle.center, circle.radius_m)])))
+            shapes.append((index, f"its {circle.radius_m:g} m circle", _circle_points(circle.center, circle.radius_m)))
+        elif isinstance(motion, Takeoff):
+            if at is not None and leave is not None:
+                shapes.append((index, "its climb-out", np.array([at, leave], dtype=float)))
+        elif isinstance(motion, GoTo) and at is not None:
+            shapes.append((index, "the straight line to it", np.array([at, motion.target_xy], dtype=float)))
+        at = leave if leave is not None else (routed.position_xy if routed.position_xy is not None else at)
+    return shapes
+
+
+def unplanned_notes(fence: PlannedFence, items: "Sequence[RoutedItem]", runs: "Sequence[PlannedRun]",
+                    mission: "Mission", start_xy: tuple[float, float] | None) -> list[str]:
+    """Notes on what the autopilot flies outside the runs (see the module docstring) that comes closer to a zone
+    than the margin, one per item and zone, naming the item as the user's file numbers it."""
+    if not fence:
+        return []
+    from gcs_planner.planning.runs import DO_JUMP
+
+    commands = [item.command for item in mission.items]
+    jumps = {i: int(item.param1) for i, item in enumerate(mission.items)
+             if item.command == DO_JUMP and 0 <= int(item.param1) < len(mission.items)}
+    notes = []
+    worst: dict[tuple[int, int], tuple[float, str]] = {}
+    for index, what, shape in _flown_shapes(items, runs, commands, jumps, start_xy):
+        for zone in fence.zones:
+            gap = polyline_clearance(zone, shape)
+            key = (index, zone.number)
+            if gap < fence.margin_m and (key not in worst or gap < worst[key][0]):
+                worst[key] = (gap, what)
+    for (index, number), (gap, what) in sorted(worst.items()):
+        zone = fence.zones[number - 1]
+        name = mission.items[index].command_name.removeprefix("MAV_CMD_")
+        how = (f"goes {-gap:.1f} m {where(zone)[0]}" if gap < 0.0
+               else f"comes within {gap:.1f} m (margin {fence.margin_m:g} m) of")
+        notes.append(f"item {mission.number(index)} ({name}): {what}, flown by the autopilot, not planned, "
+                     f"{how} {zone.describe()}")
+    return notes

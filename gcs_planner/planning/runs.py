@@ -70,7 +70,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from gcs_planner.missions import Mission, MissionItem
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.fencing import (PlannedFence, check_waypoint, fenced_extension, mission_fence,
-                                          solver_zones, start_margins)
+                                          solver_zones, start_margins, unplanned_notes)
 from gcs_planner.planning.geodesy import geodetic_to_xy, item_xy
 from gcs_planner.planning.options import DEFAULT_SPEED_M_S, PlanningOptions
 from gcs_planner.planning.passages import Circle, GoTo, Loiter, Motion, Passage, Takeoff, fly_passage
@@ -738,6 +738,7 @@ def route_mission(mission: Mission, options: PlanningOptions = PlanningOptions()
             routed[index] = RoutedItem(index=index, navigation=True, position_xy=position, speed_m_s=speeds[index],
                                        motion=motion, passage=passage)
     close_run(True)
+    notes += unplanned_notes(fence, routed, runs, mission, start_xy)
     return MissionRoute(mission=mission, stored=tuple(stored), origin=origin, start_xy=start_xy,
                         start_course_rad=start.course_rad,
                         launch_course_rad=start.course_rad if start.course_rad is not None else cursor.launch_course,

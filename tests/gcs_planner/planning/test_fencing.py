@@ -3,9 +3,10 @@ import math
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as m2
 
 from fence_truth import circle_clearances, polygon_clearances
-from fenced_missions import SQUARE, latlon, circle, fenced, polygon
+from fenced_missions import SQUARE, circle, fenced, latlon, polygon, waypoint
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission, route_mission
 from gcs_planner.planning.fencing import EXTENSION_STEPS, START_SLACK_M
 from gcs_planner.planning.runs import EXTENSION_S
@@ -148,3 +149,26 @@ def test_without_the_fence_these_examples_would_leave_it(name):
     summary = fence_summary(plan_mission(read_mission(MISSIONS / name)))
     assert min(zone.unfenced_m for zone in summary.zones) < -20.0
     assert min(zone.timed_m for zone in summary.zones) > 4.5
+
+
+def test_what_the_autopilot_flies_outside_the_runs_is_noted_when_it_nears_or_crosses_the_fence():
+    from fenced_missions import fenced
+    from gcs_planner.planning.fencing import unplanned_notes
+
+    # waypoints, a loiter whose 60 m circle reaches 10 m past the square's east side, then RTL home across a no-fly
+    # circle sitting between the last waypoint and home
+    loiter = MissionItem(**{**fenced([(550.0, 200.0)], []).items[0].__dict__, "command": m2.MAV_CMD_NAV_LOITER_TURNS,
+                            "param1": 1.0, "param3": 60.0})
+    mission = fenced([(300, 0), (400, 300)], polygon(SQUARE) + circle(150, 200, 30))
+    rtl = MissionItem(seq=0, frame=m2.MAV_FRAME_MISSION, command=m2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    mission.items = [MissionItem(**{**item.__dict__, "seq": i}) for i, item in
+                     enumerate(mission.items + [loiter, waypoint(300.0, 400.0), rtl])]
+    route = route_mission(mission)
+    notes = [n for n in route.notes if "flown by the autopilot" in n]
+    assert any(n.startswith("item 3 (NAV_LOITER_TURNS): its 60 m circle") and "goes 10.0 m outside fence zone 1"
+               in n for n in notes), notes
+    # the RTL line from (300, 400) to home (0, 0) goes through the no-fly circle's centre (150, 200)
+    assert any(n.startswith("item 5 (NAV_RETURN_TO_LAUNCH): the straight line to it") and "inside fence zone 2" in n
+               for n in notes), notes
+    assert not any(n.startswith(("item 1", "item 2", "item 4")) for n in notes)  # the runs keep the fence
+    assert unplanned_notes(route.fence, route.items, route.runs, mission, route.start_xy) == notes
