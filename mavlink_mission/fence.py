@@ -281,11 +281,22 @@ def segment_clearance(zone: FenceZone, a, b) -> float:
 
 
 def polyline_clearance(zone: FenceZone, polyline) -> float:
-    """The smallest ``segment_clearance`` (m) of the polyline (P, 2) from ``zone``; a single point's own."""
+    """The smallest ``segment_clearance`` (m) of the polyline (P, 2) from ``zone``; a single point's own.
+
+    Segments are taken by their lower bound (the smaller end clearance less half their length: clearance is
+    1-Lipschitz) and the search stops at the first bound above the smallest clearance found."""
     p = _as_points(polyline)
+    ends = clearance(zone, p)
     if len(p) == 1:
-        return float(clearance(zone, p)[0])
-    return min(segment_clearance(zone, p[i], p[i + 1]) for i in range(len(p) - 1))
+        return float(ends[0])
+    lengths = np.hypot(*np.diff(p, axis=0).T)
+    bounds = np.minimum(ends[:-1], ends[1:]) - 0.5 * lengths
+    best = math.inf
+    for i in np.argsort(bounds, kind="stable"):
+        if bounds[i] >= best:
+            break
+        best = min(best, segment_clearance(zone, p[i], p[i + 1]))
+    return best
 
 
 def breached(zones: Sequence[FenceZone], points, inclusion_union: bool = False) -> np.ndarray:

@@ -36,7 +36,7 @@ from gcs_planner.flight.recording import FlightLog, record_flight
 from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
 from gcs_planner.missions import Mission, MissionItem, read_fence, read_mission
-from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
+from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission, with_unfenced
 from gcs_planner.planning.runs import origin_of
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
@@ -388,8 +388,9 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     warm_up()
     say("planning")
     t0 = time.perf_counter()
-    plan = plan_mission(mission, options, start=start or VehicleStart())
+    plan = plan_mission(mission, options, start=start or VehicleStart(), unfenced=False)
     solve_time = time.perf_counter() - t0
+    plan = with_unfenced(plan)  # the price of the fence, not part of the planning time
     if not plan.runs:
         raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
     if embedded:

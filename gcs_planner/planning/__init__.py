@@ -6,11 +6,11 @@
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.plan import (FenceSummary, LegSummary, MissionPlan, ZoneClearance, fence_summary,
-                                      leg_summaries, plan_mission, solve_run)
+                                      leg_summaries, plan_mission, solve_run, with_unfenced)
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, RoutedItem, VehicleStart, route_mission
 from gcs_planner.planning.timed_mission import ScheduleRow, TimedMission, build_timed_mission, write_timed_mission
 
 __all__ = ["FenceSummary", "LegSummary", "MissionPlan", "MissionRoute", "PlannedRun", "PlanningError",
            "PlanningOptions", "RoutedItem", "ScheduleRow", "TimedMission", "VehicleStart", "ZoneClearance",
            "build_timed_mission", "fence_summary", "leg_summaries", "plan_mission", "route_mission", "solve_run",
-           "write_timed_mission"]
+           "with_unfenced", "write_timed_mission"]

@@ -146,16 +146,20 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
     for index, run in enumerate(route.runs):
         per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
         solutions.append(solve_run(run, per_iteration, mission, route.fence))
-    free: tuple[Solution | None, ...] = ()
-    if unfenced and route.fence:
-        free = tuple(_unfenced_solution(run) for run in route.runs)
-    return MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions), unfenced=free)
+    plan = MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
+    return with_unfenced(plan) if unfenced else plan
 
 
-def _unfenced_solution(run: PlannedRun) -> Solution | None:
-    """``run`` solved without its fence zones; None if that does not converge."""
-    solution = solver.solve(replace(run.problem, zones=()), method="cpddp")
-    return solution if solution.converged else None
+def with_unfenced(plan: MissionPlan) -> MissionPlan:
+    """``plan`` with ``unfenced`` filled in: each run solved again without its fence zones (None where that does
+    not converge); ``plan`` itself without a fence."""
+    if not plan.route.fence:
+        return plan
+    free = []
+    for run in plan.runs:
+        solution = solver.solve(replace(run.problem, zones=()), method="cpddp")
+        free.append(solution if solution.converged else None)
+    return replace(plan, unfenced=tuple(free))
 
 
 def _to_last_waypoint(run: PlannedRun, solution: Solution) -> tuple[float, float, np.ndarray]:

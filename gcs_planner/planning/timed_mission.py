@@ -167,6 +167,7 @@ def keep_fence(dense: np.ndarray, kept: np.ndarray, fence: PlannedFence, margins
     if not fence:
         return kept
     gaps = np.vstack([clearance(zone, dense) for zone in fence.zones])  # (Z, M)
+    steps = np.hypot(*np.diff(dense, axis=0).T)
     keep = np.zeros(len(dense), dtype=bool)
     keep[kept] = True
     stack = list(zip(kept[:-1], kept[1:]))
@@ -174,10 +175,16 @@ def keep_fence(dense: np.ndarray, kept: np.ndarray, fence: PlannedFence, margins
         lo, hi = stack.pop()
         if hi - lo < 2:
             continue
-        needed = np.minimum(np.asarray(margins_m, dtype=float), gaps[:, lo:hi + 1].min(axis=1)) - FENCE_SLACK_M
-        if all(segment_clearance(zone, dense[lo], dense[hi]) >= need for zone, need in zip(fence.zones, needed)):
+        deviation = point_segment_distances(dense[lo + 1:hi], dense[lo], dense[hi])
+        nearest = gaps[:, lo:hi + 1].min(axis=1)
+        needed = np.minimum(np.asarray(margins_m, dtype=float), nearest) - FENCE_SLACK_M
+        # every point of the chord is within the largest deviation of the dense path's steps, and every point of
+        # a step within half its length of a node: clearance is 1-Lipschitz, so this bounds the chord's
+        bound = nearest - float(deviation.max()) - 0.5 * float(steps[lo:hi].max())
+        if all(low >= need or segment_clearance(zone, dense[lo], dense[hi]) >= need
+               for zone, need, low in zip(fence.zones, needed, bound)):
             continue
-        mid = lo + 1 + int(np.argmax(point_segment_distances(dense[lo + 1:hi], dense[lo], dense[hi])))
+        mid = lo + 1 + int(np.argmax(deviation))
         keep[mid] = True
         stack += [(lo, mid), (mid, hi)]
     return np.flatnonzero(keep)
