@@ -5,6 +5,7 @@
 - :mod:`mavlink_mission.frames`: MAV_FRAME families and what their altitude is measured from;
 - :mod:`mavlink_mission.geodesy`: WGS-84 <-> local ENU about an origin, compass headings <-> course angles;
 - :mod:`mavlink_mission.wind`: a steady wind in MAVLink's convention and in ENU;
+- :mod:`mavlink_mission.fence`: fence items (mission_type FENCE) as zones, and their plane geometry;
 - :mod:`mavlink_mission.connection`: a MAVLink 2 connection with a codec of its own;
 - :mod:`mavlink_mission.signing`: MAVLink 2 signing keys.
 """
