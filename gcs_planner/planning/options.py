@@ -31,6 +31,8 @@ DEFAULT_TOLERANCE_M = 2.0
 """Default largest distance (m) of the dense optimized path from the timed mission's polyline."""
 MIN_TOLERANCE_M = 0.05
 """Smallest decimation tolerance accepted (m)."""
+DEFAULT_FENCE_MARGIN_M = 5.0
+"""Default clearance (m) the plan keeps from every fence zone's boundary (``gcs_planner.planning.fencing``)."""
 DEFAULT_AUTOPILOT = "ardupilot"
 """The firmware a timed mission is made for when neither the caller nor the mission file says."""
 _AUTOPILOT_OF_FIRMWARE_TYPE = {3: "ardupilot", 12: "px4"}
@@ -59,6 +61,7 @@ class PlanningOptions:
         wind_m_s: the steady wind the plan is made for, (east, north) m/s, the direction the air moves
             toward: the solver flies the turns in the air and times the legs over the ground, and the schedule
             is in ground time. (0, 0): still air.
+        fence_margin_m: clearance kept from every zone of the mission's fence (m; ``planning.fencing``).
     """
 
     tolerance_m: float = DEFAULT_TOLERANCE_M
@@ -76,6 +79,7 @@ class PlanningOptions:
     def wind_speed_m_s(self) -> float:
         """The planning wind's speed (m/s)."""
         return math.hypot(float(self.wind_m_s[0]), float(self.wind_m_s[1]))
+    fence_margin_m: float = DEFAULT_FENCE_MARGIN_M
 
     @property
     def autopilot_model(self) -> Autopilot:
@@ -109,6 +113,8 @@ class PlanningOptions:
             raise PlanningError(f"wind must be (east, north) in m/s, got {self.wind_m_s!r}")
         if self.autopilot is not None and self.autopilot not in AUTOPILOT_NAMES:
             raise PlanningError(f"unknown autopilot {self.autopilot!r}; choose one of {', '.join(AUTOPILOT_NAMES)}")
+        if not (math.isfinite(self.fence_margin_m) and self.fence_margin_m >= 0.0):
+            raise PlanningError(f"fence margin must be non-negative, got {self.fence_margin_m!r} m")
         if not (math.isfinite(self.tolerance_m) and self.tolerance_m >= MIN_TOLERANCE_M):
             raise PlanningError(f"decimation tolerance must be at least {MIN_TOLERANCE_M} m, got "
                                 f"{self.tolerance_m!r} m")
