@@ -51,6 +51,9 @@ Vec2 = tuple[float, float]
 NAV_WAYPOINTS = frozenset({mavlink2.MAV_CMD_NAV_WAYPOINT, mavlink2.MAV_CMD_NAV_SPLINE_WAYPOINT})
 LOITERS = frozenset({mavlink2.MAV_CMD_NAV_LOITER_UNLIM, mavlink2.MAV_CMD_NAV_LOITER_TURNS,
                      mavlink2.MAV_CMD_NAV_LOITER_TIME, mavlink2.MAV_CMD_NAV_LOITER_TO_ALT})
+TIME_EPSILON_S = 1e-6
+"""Durations compared with a stated time (LOITER_TIME) are within this of it: simulated times are step counts
+times ``dt``, and the same number of steps from two launch instants can differ in the last bit."""
 
 
 @dataclass(frozen=True)
@@ -458,7 +461,8 @@ class MissionFollower:
             if cmd == mavlink2.MAV_CMD_NAV_LOITER_TURNS:
                 lo.goal_met = lo.angle >= max(item.param1, 0.0) * 2.0 * math.pi
             elif cmd == mavlink2.MAV_CMD_NAV_LOITER_TIME:
-                lo.goal_met = state.time - lo.since >= max(item.param1, 0.0)
+                # within TIME_EPSILON_S: the elapsed time of the same steps must not depend on when the flight began
+                lo.goal_met = state.time - lo.since >= max(item.param1, 0.0) - TIME_EPSILON_S
             else:  # LOITER_TO_ALT: ArduPlane verify_loiter_to_alt (5 m), PX4 NAV_FW_ALT_RAD (10 m)
                 lo.goal_met = abs(state.z - lo.altitude) <= self.autopilot.loiter_altitude_tolerance_m
         if lo.goal_met and (not self.autopilot.loiter_exit_on_heading(item) or self._heading_lined_up(pos, vel)):

@@ -18,9 +18,21 @@ MAV_CMD_DO_SET_MODE to AUTO) with a mission; it then leaves the tube at home at 
 ``launch_heading`` (rad, CCW from east) and altitude ``launch_altitude`` (m above home), and flies the
 mission. The simulated clock advances in steps of ``dt``; with ``speedup`` N it is paced to N x wall time,
 with ``speedup`` 0 or inf it runs as fast as it can. Telemetry rates are in simulated time (a 10 Hz stream
-at 100x speedup is 1000 messages per wall second), mission-protocol timeouts in wall time. Gusts are drawn
-from a generator seeded with ``seed``, so a run is repeatable for the same commands at the same simulated
-times.
+at 100x speedup is 1000 messages per wall second), mission-protocol timeouts in wall time.
+
+A flight is repeatable: gusts are drawn from a generator seeded with ``seed``, only while flying, and every
+telemetry stream restarts at the launch (a sample of each at the launch instant, then at its interval), so
+the flight and what telemetry shows of it, in simulated seconds since the launch, are the same whenever the
+ground station's commands happened to arrive in the tube (which depends on the wall clock).
+
+``consumer_lead_s`` paces the vehicle by its ground station instead of (or on top of) the wall clock, with the
+MAVLink timesync protocol: the vehicle sends TIMESYNC requests stamped with its simulated time, a ground
+station answers each (tc1 = its clock, ts1 echoed) when it reads it, and the vehicle never runs more than
+``consumer_lead_s`` simulated seconds past the last stamp echoed. What it has sent but the ground station has
+not read is then at most that much telemetry (about 26 messages a simulated second), so a ground station that
+falls behind (a loaded CPU, a vehicle at full speed) slows the vehicle down instead of losing telemetry in a
+full socket buffer. The start counts as an echo; after ``consumer_timeout_s`` of wall time without one (a peer
+that does not answer, or is gone) the vehicle runs free until the next.
 
 ``flown_track`` is the vehicle's own record, for tests; a ground station measures from telemetry.
 """
@@ -63,6 +75,13 @@ _DEFAULT_INTERVALS = {
     mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
 }
+_TIMESYNC = mavlink2.MAVLINK_MSG_ID_TIMESYNC
+TIMESYNC_REQUESTS_PER_LEAD = 4
+"""With consumer pacing, TIMESYNC requests are sent this many times per ``consumer_lead_s`` (simulated)."""
+TIMESYNC_RETRY_S = 0.05
+"""A vehicle held by its ground station repeats its TIMESYNC request this often (wall s): a request sent before
+the ground station was known (an ``udpin:`` endpoint learns its peer from the first message) or lost is
+answered all the same."""
 _ON_REQUEST = frozenset(_DEFAULT_INTERVALS) | {mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 # the commands that ask for one message, from before MAV_CMD_REQUEST_MESSAGE, and the message each asks for. Both
 # firmwares still answer them: MAV_CMD_GET_HOME_POSITION (which MAVProxy's wp module sends every 2 s until it has
@@ -83,6 +102,9 @@ class VehicleConfig:
     ``autopilot``: the firmware personality (``mavlink_mission.autopilots``: ArduPlane by default, or PX4): how
     items are stored, numbered, read back and flown, the HEARTBEAT and the custom modes.
     ``mission_capacity``: items the flight plan holds (None: the personality's default).
+    ``consumer_lead_s``: at most this many simulated seconds ahead of the last TIMESYNC stamp a ground station
+    echoed (None: paced by the wall clock alone); ``consumer_timeout_s``: wall seconds without an echo after
+    which the vehicle runs free again.
     """
 
     home: EnuOrigin
@@ -99,6 +121,8 @@ class VehicleConfig:
     launch_heading: float = 0.0
     launch_altitude: float = 0.0
     mission_capacity: int | None = None
+    consumer_lead_s: float | None = None
+    consumer_timeout_s: float = 5.0
     mission_timeout_s: float = 1.5
     mission_retries: int = 5
     max_messages_per_poll: int = 200
@@ -161,7 +185,12 @@ class SimulatedVehicle:
         self._seen_revision = self.server.revision
         self._seen_current_revision = self.server.current_revision
         self._intervals = dict(_DEFAULT_INTERVALS)
+        if config.consumer_lead_s is not None:
+            self._intervals[_TIMESYNC] = max(config.consumer_lead_s / TIMESYNC_REQUESTS_PER_LEAD, config.dt)
         self._next_due = {msg_id: 0.0 for msg_id in self._intervals}
+        self._consumer_time_s = 0.0  # the latest TIMESYNC stamp echoed (simulated s); boot counts as one
+        self._consumer_wall_s = time.monotonic()  # when it was echoed (monotonic s)
+        self._timesync_retry_wall_s = 0.0  # when a held vehicle last repeated its request (monotonic s)
         self._track: collections.deque[TrackPoint] = collections.deque(maxlen=config.track_limit)
         self._reached: list[int] = []
         self._links: list[_Link] = []
@@ -289,6 +318,7 @@ class SimulatedVehicle:
         fast = cfg.speedup <= 0 or math.isinf(cfg.speedup)
         wall0 = time.monotonic()
         sim0 = self._sim_time
+        self._consumer_time_s, self._consumer_wall_s = max(self._consumer_time_s, sim0), wall0
         while not self._stop.is_set():
             now = time.monotonic()
             if duration is not None and now - wall0 >= duration:
@@ -303,13 +333,45 @@ class SimulatedVehicle:
             else:
                 due = int((now - wall0) * cfg.speedup / cfg.dt) - int(round((self._sim_time - sim0) / cfg.dt))
                 steps = max(0, min(due, 500))
-            for _ in range(steps):
+            allowed = self._steps_the_consumer_allows(now)
+            held = allowed is not None and allowed < steps
+            for _ in range(steps if allowed is None else min(steps, allowed)):
                 self._step()
-            if fast:
+            if held:
+                self._repeat_timesync(now)
+                time.sleep(0.0005)  # the ground station is behind: let it read
+            elif fast:
                 time.sleep(0)
             else:
                 next_wall = wall0 + (self._sim_time - sim0 + cfg.dt) / cfg.speedup
                 time.sleep(min(max(next_wall - time.monotonic(), 0.0), 0.005))
+
+    def _steps_the_consumer_allows(self, now: float) -> int | None:
+        """Steps the ground station's last TIMESYNC echo allows from here (``consumer_lead_s``; the start of the
+        loop counts as an echo of the time then), None: no limit (no pacing, or no echo for ``consumer_timeout_s``
+        of wall time)."""
+        cfg = self.config
+        if cfg.consumer_lead_s is None or now - self._consumer_wall_s > cfg.consumer_timeout_s:
+            return None
+        return max(0, int((self._consumer_time_s + cfg.consumer_lead_s - self._sim_time) / cfg.dt + 1e-9))
+
+    def _repeat_timesync(self, now: float) -> None:
+        """Held by the ground station: repeat the TIMESYNC request (our time now) every TIMESYNC_RETRY_S."""
+        if now - self._timesync_retry_wall_s >= TIMESYNC_RETRY_S:
+            self._timesync_retry_wall_s = now
+            with self._lock:
+                self._send_all(mavlink2.MAVLink_timesync_message(0, _sim_ns(self._sim_time)))
+
+    def _timesync(self, msg, peer: Peer) -> list[Outgoing]:
+        """TIMESYNC: answer a request (tc1 == 0) with our simulated time, as ArduPilot and PX4 answer; take a
+        reply to ours (tc1 != 0, ts1 our stamp) as what the ground station has read so far."""
+        if msg.tc1 == 0:
+            return [Outgoing(peer, mavlink2.MAVLink_timesync_message(_sim_ns(self._sim_time), msg.ts1))]
+        stamp = msg.ts1 * 1e-9
+        if self.config.consumer_lead_s is not None and stamp <= self._sim_time + 1e-9:
+            self._consumer_time_s = max(stamp, self._consumer_time_s)
+            self._consumer_wall_s = time.monotonic()
+        return []
 
     # ------------------------------------------------------------------------------------------ simulation
     def _step(self) -> None:
@@ -391,6 +453,10 @@ class SimulatedVehicle:
         self._follower = self._new_follower(self.server.items())
         self._seen_revision = self.server.revision
         self._follower.start(self._state, self.server.current_seq)
+        # every stream restarts now, with a sample at the launch instant: what telemetry shows of the flight, in
+        # simulated seconds since the launch, does not depend on when in the tube the start command came
+        self._next_due = {msg_id: self._sim_time for msg_id in self._intervals}
+        self._emit_streams()
 
     def _set_mode(self, mode: FlightMode) -> None:
         previous = self._mode
@@ -461,6 +527,8 @@ class SimulatedVehicle:
             return telemetry.home_position(cfg.home, self._sim_time)
         if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return telemetry.autopilot_version(self._uid())
+        if msg_id == _TIMESYNC:
+            return mavlink2.MAVLink_timesync_message(0, _sim_ns(self._sim_time))
         return None
 
     def _emit_streams(self) -> None:
@@ -534,6 +602,8 @@ class SimulatedVehicle:
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if msg.target_system in (0, self.config.system_id) and msg.target_component in (0, self.config.component_id):
                 outs = self._command(msg, peer)
+        elif kind == "TIMESYNC":
+            outs = self._timesync(msg, peer)
         self._send_outgoing(outs)
         return outs
 
@@ -572,8 +642,12 @@ class SimulatedVehicle:
             if 0 < first < len(items):
                 self.server.set_current(first)
                 self._seen_current_revision = self.server.current_revision
+            running = self._flying and self._mode == FlightMode.AUTO and not self._follower.complete
             self._mode = FlightMode.AUTO
-            if self._flying:
+            # a mission already running in AUTO goes on as it is (ArduPilot's AP_Mission::resume() returns at once
+            # when running): restarting its guidance would make the flight depend on how long after the switch to
+            # AUTO, in the tube, the start command came
+            if self._flying and not (running and first == 0):
                 self._follower.start(self._state, self.server.current_seq)
             self._maybe_launch()
             return R.MAV_RESULT_ACCEPTED
@@ -612,6 +686,11 @@ class SimulatedVehicle:
             self._next_due[msg_id] = self._sim_time
             return R.MAV_RESULT_ACCEPTED
         return R.MAV_RESULT_UNSUPPORTED
+
+
+def _sim_ns(sim_time_s: float) -> int:
+    """Simulated seconds as TIMESYNC's nanoseconds (never 0: a 0 tc1 would read as a request)."""
+    return max(int(round(sim_time_s * 1e9)), 1)
 
 
 def _with_time(state: FlightState, t: float) -> FlightState:

@@ -71,6 +71,8 @@ class FlightLog:
         end_reason: why recording stopped, in words.
         wall_time_s: wall-clock duration of the recording.
         messages: number of messages recorded.
+        lost_messages: messages lost on the link while recording (gaps in the MAVLink sequence numbers): 0 on a
+            link that delivered everything, so a measurement from a log with losses can be told apart.
     """
 
     origin: EnuOrigin
@@ -88,6 +90,7 @@ class FlightLog:
     end_reason: str
     wall_time_s: float
     messages: int
+    lost_messages: int = 0
 
     @property
     def last_time_s(self) -> float:
@@ -121,11 +124,11 @@ class _Recorder:
         if kind == "GLOBAL_POSITION_INT":
             t = msg.time_boot_ms * 1e-3
             self.vehicle_time_s = t
-            self.geo.append((t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, msg.vy * 1e-2, msg.vx * 1e-2))
+            _add_sample(self.geo, (t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, msg.vy * 1e-2, msg.vx * 1e-2))
         elif kind == "ATTITUDE":
             t = msg.time_boot_ms * 1e-3
             self.vehicle_time_s = t
-            self.attitude.append((t, float(msg.roll)))
+            _add_sample(self.attitude, (t, float(msg.roll)))
         elif kind == "VFR_HUD":
             self.airspeed.append((self.vehicle_time_s, float(msg.airspeed)))
         elif kind == "MISSION_ITEM_REACHED":
@@ -142,7 +145,7 @@ class _Recorder:
     def launched(self) -> bool:
         return any(math.hypot(row[4], row[5]) > MOVING_SPEED_M_S for row in self.geo[-3:])
 
-    def log(self, complete: bool, end_reason: str, wall_time_s: float) -> FlightLog:
+    def log(self, complete: bool, end_reason: str, wall_time_s: float, lost_messages: int = 0) -> FlightLog:
         geo = np.asarray(self.geo, dtype=float).reshape(-1, 6)
         origin = self.origin
         if origin is None:
@@ -157,7 +160,17 @@ class _Recorder:
             airspeed_time_s=hud[:, 0].copy(), airspeed_m_s=hud[:, 1].copy(), reached=tuple(self.reached),
             current=tuple(self.current), launch_time_s=launch_time(geo[:, 0], enu[:, :2], geo[:, 4:6]),
             complete=complete, end_reason=end_reason, wall_time_s=wall_time_s, messages=self.messages,
+            lost_messages=lost_messages,
         )
+
+
+def _add_sample(samples: list, row: tuple) -> None:
+    """Append ``row`` (time first) to ``samples``; a row stamped with the same time as the last one replaces it
+    (the state changed within that millisecond: a launch's first sample after the tube's last)."""
+    if samples and samples[-1][0] == row[0]:
+        samples[-1] = row
+    else:
+        samples.append(row)
 
 
 def launch_time(times_s: np.ndarray, positions_m: np.ndarray, velocities_m_s: np.ndarray) -> float:
@@ -208,6 +221,7 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
     rec = _Recorder(info.system_id, info.component_id, 1 if info.home_at_seq0 else 0, origin)
     started = time.monotonic()
     deadline = started + timeout_s
+    lost_before = getattr(conn, "mav_loss", 0)
     conn.message_hooks.append(rec)
     try:
         _pump(conn, rec, until=lambda: bool(rec.geo), deadline=min(deadline, started + 5.0))
@@ -237,7 +251,7 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
             _pump(conn, rec, until=lambda: rec.vehicle_time_s >= end_vehicle_time, deadline=deadline)
         if progress:
             progress(reason)
-        return rec.log(complete, reason, time.monotonic() - started)
+        return rec.log(complete, reason, time.monotonic() - started, getattr(conn, "mav_loss", 0) - lost_before)
     finally:
         conn.message_hooks.remove(rec)
 

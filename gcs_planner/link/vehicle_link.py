@@ -2,7 +2,8 @@
 
 ``connect(url)`` waits for a vehicle's HEARTBEAT and returns a :class:`VehicleLink` that uploads, downloads,
 clears and verifies missions (https://mavlink.io/en/services/mission.html), sets the current item, arms,
-switches to the autopilot's mission mode and starts the mission.
+switches to the autopilot's mission mode and starts the mission. The connection answers the vehicle's TIMESYNC
+requests whenever it reads (``gcs_planner.link.timesync``).
 
 Timeouts and retries follow QGroundControl's PlanManager: 1.5 s for an acknowledgement (MISSION_REQUEST*,
 MISSION_COUNT, MISSION_ACK, COMMAND_ACK), 0.25 s for a requested item during a download, 5 retries, then the
@@ -37,6 +38,7 @@ from gcs_planner.link.errors import (
     NoHeartbeat,
     VerificationFailed,
 )
+from gcs_planner.link.timesync import answer_timesync
 from gcs_planner.link.verification import (
     FIELD_RULES,
     ItemDifference,
@@ -691,6 +693,7 @@ def connect(url: str, *, source_system: int = 255, source_component: int = mavli
     try:
         if signing_key is not None:
             conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=lambda _mav, _msg_id: True)
+        answer_timesync(conn)
         heartbeat = _wait_vehicle_heartbeat(conn, source_system, time.monotonic() + timeout_s, target_system)
         if heartbeat is None:
             raise NoHeartbeat(url, timeout_s)

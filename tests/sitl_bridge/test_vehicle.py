@@ -243,3 +243,111 @@ def test_rtl_and_loiter_modes():
     assert math.hypot(v.state.x, v.state.y) < 80.0
     assert v.command(m2.MAV_CMD_DO_SET_MODE, [float(m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), 12.0, 0.0, 0]) == 0
     assert v.mode == Mode.LOITER
+
+
+# ------------------------------------------------------------------------------------------- repeatability
+
+
+def _drain(conn, into: list) -> None:
+    while (msg := conn.recv_msg()) is not None:
+        into.append(msg)
+
+
+def _flown_stream(gcs, port, *, tube_s, start_after_s, seed=5):
+    """Fly a square synchronously (no thread): ``tube_s`` simulated seconds in the tube, then armed and AUTO (which
+    launches), MISSION_START ``start_after_s`` later. Returns what the ground station received from the launch on,
+    as (ms since the launch, type, fields) with the launch = the first GLOBAL_POSITION_INT moving."""
+    vehicle = SimulatedVehicle(VehicleConfig(home=HOME, endpoints=(f"udpout:127.0.0.1:{port}",), seed=seed,
+                                             flight=FlightParams(wind_east=4.0, wind_north=-2.0, gust_sigma=1.5)))
+    vehicle.open()
+    received: list = []
+    try:
+        peer = Peer(255, 190, 0)
+        items = mission_items(SQUARE)
+        vehicle.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
+        for item in items:
+            vehicle.handle_message(item, peer)
+        vehicle.run_for(tube_s)
+        _drain(gcs, [])
+        assert vehicle.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0]) == 0
+        assert vehicle.command(m2.MAV_CMD_DO_SET_MODE, [float(m2.MAV_MODE_FLAG_AUTO_ENABLED), 0, 0, 0]) == 0
+        assert vehicle.flying
+        vehicle.run_for(start_after_s)
+        assert vehicle.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0]) == 0
+        for _ in range(60):  # one simulated second at a time, read in between: no socket buffer fills
+            vehicle.run_for(1.0)
+            _drain(gcs, received)
+    finally:
+        vehicle.close()
+    launch = next(m.time_boot_ms for m in received if m.get_type() == "GLOBAL_POSITION_INT" and (m.vx or m.vy))
+    stream, last_ms = [], None
+    for msg in received:
+        kind = msg.get_type()
+        if kind in ("GLOBAL_POSITION_INT", "ATTITUDE"):
+            last_ms = msg.time_boot_ms
+        if last_ms is None or not launch <= last_ms < launch + 50_000:  # 50 s of flight: the square and more
+            continue
+        if kind == "GLOBAL_POSITION_INT":
+            stream.append((msg.time_boot_ms - launch, kind, msg.lat, msg.lon, msg.vx, msg.vy))
+        elif kind == "ATTITUDE":
+            stream.append((msg.time_boot_ms - launch, kind, msg.roll))
+        elif kind == "MISSION_ITEM_REACHED":
+            stream.append((last_ms - launch, kind, msg.seq))
+    return stream
+
+
+def test_a_seeded_flight_shows_the_same_telemetry_whenever_it_was_started(gcs_udp):
+    """Wind, gusts and a fixed seed: launched after 3.36 s or 5 s in the tube, started at once or 0.46 s after the
+    switch to AUTO, the ground station sees the same messages at the same times after the launch, to the bit.
+    (Streams restart at the launch; a MISSION_START while the mission runs does not restart its guidance.)"""
+    port, gcs = gcs_udp
+    first = _flown_stream(gcs, port, tube_s=3.36, start_after_s=0.0)
+    second = _flown_stream(gcs, port, tube_s=5.0, start_after_s=0.46)
+    other_seed = _flown_stream(gcs, port, tube_s=5.0, start_after_s=0.0, seed=6)
+    reached = [row[2] for row in first if row[1] == "MISSION_ITEM_REACHED"]
+    assert reached == [1, 2, 3]
+    assert [row[0] for row in first if row[1] == "GLOBAL_POSITION_INT"][:3] == [0, 100, 200]
+    assert first == second
+    assert first != other_seed  # the gusts are the seed's
+
+
+def _tube_telemetry_losses(*, lead_s, read_for_s=1.5, per_message_s=0.002):
+    """Messages lost by a slow ground station (``per_message_s`` a message, a small socket buffer, TIMESYNC
+    answered) reading a vehicle at full speed paced with ``lead_s`` (None: unpaced); and how far it got."""
+    import socket as sockets
+
+    port = free_port()
+    gcs = open_link(f"udpin:127.0.0.1:{port}", 255, 190, None)
+    try:
+        gcs.port.setsockopt(sockets.SOL_SOCKET, sockets.SO_RCVBUF, 32768)
+        with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", speedup=0.0, consumer_lead_s=lead_s)) as vehicle:
+            deadline = time.monotonic() + read_for_s
+            while time.monotonic() < deadline:
+                msg = gcs.recv_match(blocking=True, timeout=0.05)
+                if msg is not None and msg.get_type() == "TIMESYNC" and msg.tc1 == 0:
+                    gcs.mav.timesync_send(1, msg.ts1)
+                time.sleep(per_message_s)
+            sim_time = vehicle.sim_time
+        return gcs.mav_loss, sim_time
+    finally:
+        gcs.close()
+
+
+def test_a_vehicle_paced_by_timesync_never_outruns_a_slow_ground_station():
+    """At full speed a ground station reading 500 messages a second through a 32 KiB socket buffer loses most of
+    the telemetry; paced to 1 s ahead of the last TIMESYNC echo the vehicle slows to the reader's pace and loses
+    nothing (and still flies tens of simulated seconds)."""
+    lost_unpaced, _ = _tube_telemetry_losses(lead_s=None)
+    lost_paced, sim_paced = _tube_telemetry_losses(lead_s=1.0)
+    assert lost_unpaced > 100
+    assert lost_paced == 0
+    assert sim_paced > 10.0  # 1.5 s of reading at ~26 messages a simulated second
+
+
+def test_timesync_requests_are_answered_with_the_simulated_time(gcs_udp):
+    port, gcs = gcs_udp
+    with SimulatedVehicle(config(f"udpout:127.0.0.1:{port}", speedup=10.0)):
+        assert recv(gcs, ["HEARTBEAT"]) is not None
+        gcs.mav.timesync_send(0, 123456789)
+        reply = recv(gcs, ["TIMESYNC"], condition=lambda m: m.ts1 == 123456789)
+    assert reply is not None and reply.tc1 > 0

@@ -236,3 +236,23 @@ def test_a_lost_reached_report_does_not_match_a_later_pass_of_a_loop():
     assert first.flown_arrival_s == pytest.approx(0.25 * lap_s, abs=0.2)
     assert second.visit == 2 and second.miss_m < 0.05
     assert second.flown_arrival_s == pytest.approx(1.25 * lap_s, abs=0.2)
+
+
+def test_a_position_sample_stamped_as_the_last_one_replaces_it():
+    """The vehicle's launch sample can share its millisecond with the tube's last: the later state is kept, so the
+    track has strictly increasing times (and the launch is that sample's time)."""
+    from types import SimpleNamespace
+
+    from gcs_planner.flight.recording import _Recorder
+
+    def gpi(ms, vx):
+        return SimpleNamespace(get_type=lambda: "GLOBAL_POSITION_INT", get_srcSystem=lambda: 1,
+                               get_srcComponent=lambda: 1, time_boot_ms=ms, lat=0, lon=0, alt=0, vx=vx, vy=0)
+
+    rec = _Recorder(1, 1, 0, EnuOrigin(0.0, 0.0, 0.0))
+    for ms, vx in ((900, 0), (1000, 0), (1000, 3000), (1100, 3000)):
+        rec(None, gpi(ms, vx))
+    log = rec.log(True, "mission complete", 0.1, lost_messages=2)
+    assert log.position_time_s.tolist() == [0.9, 1.0, 1.1]
+    assert log.ground_velocity_m_s[:, 1].tolist() == [0.0, 30.0, 30.0]
+    assert log.launch_time_s == 1.0 and log.lost_messages == 2
