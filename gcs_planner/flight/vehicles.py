@@ -2,8 +2,11 @@
 
 ``EmbeddedVehicle`` is started fresh for every flight at the mission's home, of the autopilot personality the
 plan is for, on a loopback port the system picks (so no two vehicles ever race for a port); ``speedup``,
-``wind`` and ``seed`` are its simulation's. ``ConnectedVehicle`` is whatever answers at ``url``: its own wind,
-its own clock, its own position (the flight is planned from its live state).
+``wind``, gusts and ``seed`` are its simulation's. It is paced by the ground station too (``PACING_LEAD_S``):
+at any speedup, 0 (as fast as it can) included, it never runs further ahead of what the ground station has
+read than a socket buffer holds, so no telemetry is lost to a busy CPU and a seeded flight measures the same
+at every speedup. ``ConnectedVehicle`` is whatever answers at ``url``: its own wind, its own clock, its own
+position (the flight is planned from its live state).
 """
 from __future__ import annotations
 
@@ -14,6 +17,13 @@ from dataclasses import dataclass
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
 
+PACING_LEAD_S = 1.0
+"""The embedded vehicle runs at most this many simulated seconds ahead of the last TIMESYNC stamp the ground
+station echoed (``sitl_bridge.vehicle.VehicleConfig.consumer_lead_s``): about 26 telemetry messages, far less
+than a default loopback socket buffer holds (about 200 datagrams)."""
+DEFAULT_GUST_TAU_S = 5.0
+"""Correlation time (s) of the embedded vehicle's gusts (first-order Gauss-Markov, ``sitl_bridge.flight_model``)."""
+
 
 @dataclass(frozen=True)
 class EmbeddedVehicle:
@@ -21,6 +31,9 @@ class EmbeddedVehicle:
 
     ``launch_heading_rad`` (CCW from east): the course it leaves the launch tube on; None: the course the plan
     assumes (toward the first waypoint, as ``gcs-planner plan`` plans it). ``signing_key``: MAVLink 2 signing.
+    ``speedup``: simulated seconds per wall second; 0 is as fast as it can (paced only by the ground station).
+    ``gust_rms_m_s``: RMS (m/s) of each horizontal gust component, east and north, added to the steady
+    ``wind``: a first-order Gauss-Markov process of correlation time ``gust_tau_s`` (s), drawn from ``seed``.
     """
 
     speedup: float = 100.0
@@ -29,9 +42,19 @@ class EmbeddedVehicle:
     launch_heading_rad: float | None = None
     signing_key: bytes | None = None
     connect_timeout_s: float = 10.0
+    gust_rms_m_s: float = 0.0
+    gust_tau_s: float = DEFAULT_GUST_TAU_S
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gust_rms_m_s) and self.gust_rms_m_s >= 0.0):
+            raise ValueError(f"gust RMS must be a non-negative number of m/s, got {self.gust_rms_m_s!r}")
+        if not (math.isfinite(self.gust_tau_s) and self.gust_tau_s > 0.0):
+            raise ValueError(f"gust correlation time must be a positive number of seconds, got {self.gust_tau_s!r}")
 
     def describe(self) -> str:
-        return f"embedded simulated vehicle, speedup {self.speedup:g}x, {self.wind.describe()}, seed {self.seed}"
+        speed = "as fast as it can" if not self.speedup or not math.isfinite(self.speedup) else f"{self.speedup:g}x"
+        gusts = f", gusts {self.gust_rms_m_s:g} m/s RMS" if self.gust_rms_m_s > 0 else ""
+        return f"embedded simulated vehicle, speedup {speed}, {self.wind.describe()}{gusts}, seed {self.seed}"
 
     def open(self, stack: ExitStack, home: EnuOrigin, autopilot: str, launch_heading_rad: float):
         """Start a vehicle at ``home`` (closed by ``stack``) and return a connected VehicleLink to it."""
@@ -43,8 +66,10 @@ class EmbeddedVehicle:
         east, north = self.wind.east_north_m_s
         config = VehicleConfig(
             home=home, endpoints=("udpin:127.0.0.1:0",), speedup=self.speedup, seed=self.seed,
-            flight=FlightParams(wind_east=east, wind_north=north), launch_heading=launch_heading_rad,
-            signing_key=self.signing_key, autopilot=autopilot_named(autopilot),
+            flight=FlightParams(wind_east=east, wind_north=north, gust_sigma=self.gust_rms_m_s,
+                                gust_tau=self.gust_tau_s),
+            launch_heading=launch_heading_rad, signing_key=self.signing_key, autopilot=autopilot_named(autopilot),
+            consumer_lead_s=PACING_LEAD_S,
         )
         vehicle = stack.enter_context(SimulatedVehicle(config))
         return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",

@@ -245,3 +245,28 @@ def test_fly_a_vehicle_that_is_already_running():
     assert result.optimized.report.mission_complete and result.as_drawn.report.mission_complete
     assert max(w.miss_m for w in result.optimized.report.waypoints) <= 3.0
     assert any("re-uploading" in note for note in result.notes)
+
+
+def test_a_seeded_flight_in_wind_and_gusts_measures_the_same_at_full_speed_as_at_25x():
+    """The embedded vehicle at full speed (no wall-clock pacing, paced only by the ground station's TIMESYNC
+    echoes) and at 25x, same seed, wind and gusts: no telemetry lost, and the same report to rounding (the
+    launch falls at another simulated time, so times since the launch differ in the last bits)."""
+    from gcs_planner.flight import EmbeddedVehicle, fly_plan, plan_flight
+
+    def fly(speedup):
+        vehicle = EmbeddedVehicle(speedup=speedup, wind=Wind(7.0, 200.0), gust_rms_m_s=1.5, seed=11)
+        result = fly_plan(plan_flight(SCENARIO2, PlanningOptions(), vehicle))
+        return result.optimized
+
+    fast, paced = fly(0.0), fly(25.0)
+    assert fast.log.lost_messages == 0 and paced.log.lost_messages == 0
+    assert fast.report.mission_complete and paced.report.mission_complete
+    for a, b in zip(fast.report.waypoints, paced.report.waypoints, strict=True):
+        assert a.miss_m == pytest.approx(b.miss_m, rel=1e-9, abs=1e-9)
+        assert a.arrival_error_s == pytest.approx(b.arrival_error_s, rel=1e-9, abs=1e-9)
+    for name in ("cross_track_rms_m", "cross_track_max_m", "flown_total_time_s", "flown_energy"):
+        assert getattr(fast.report, name) == pytest.approx(getattr(paced.report, name), rel=1e-9), name
+    # the gusts are in the flight: another seed flies differently
+    other = fly_plan(plan_flight(SCENARIO2, PlanningOptions(),
+                                 EmbeddedVehicle(speedup=0.0, wind=Wind(7.0, 200.0), gust_rms_m_s=1.5, seed=12)))
+    assert other.optimized.report.cross_track_rms_m != pytest.approx(fast.report.cross_track_rms_m, rel=1e-6)
