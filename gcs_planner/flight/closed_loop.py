@@ -320,11 +320,11 @@ def _check_wind(wind: Wind, plan) -> None:
                           "the vehicle flies: it cannot hold its track upwind; nothing was flown")
 
 
-def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOptions(),
+def plan_flight(mission_path: str | Path | Mission, options: PlanningOptions = PlanningOptions(),
                 vehicle: Vehicle = EmbeddedVehicle(), *, start: VehicleStart | None = None,
                 compare_as_drawn: bool = False, progress: Progress | None = None) -> FlightPlan:
-    """Read and plan ``mission_path`` for a flight on ``vehicle`` (the first half of ``fly_mission``); nothing
-    is sent yet.
+    """Read and plan ``mission_path`` (a file, or a Mission already read) for a flight on ``vehicle`` (the first
+    half of ``fly_mission``); nothing is sent yet.
 
     The embedded vehicle launches at home on the course the plan assumes (its ``launch_heading_rad`` if given,
     else toward the first waypoint: the plan ``gcs-planner plan`` makes); a mission without home launches it at
@@ -334,7 +334,8 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     from solver import warm_up
 
     say = progress or (lambda _msg: None)
-    mission = read_mission(mission_path)
+    mission = mission_path if isinstance(mission_path, Mission) else read_mission(mission_path)
+    source = (mission.source or "<mission>") if isinstance(mission_path, Mission) else str(mission_path)
     embedded = isinstance(vehicle, EmbeddedVehicle)
     home = _home_of(mission) if embedded else None
     notes: tuple[str, ...] = ()
@@ -352,7 +353,7 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     plan = plan_mission(mission, options, start=start or VehicleStart())
     solve_time = time.perf_counter() - t0
     if not plan.runs:
-        raise PlanningError(f"{Path(mission_path).name}: no NAV_WAYPOINT to optimize")
+        raise PlanningError(f"{Path(source).name}: no NAV_WAYPOINT to optimize")
     if embedded:
         _check_wind(vehicle.wind, plan)
     launch = plan.route.launch_course_rad if plan.route.launch_course_rad is not None else 0.0
@@ -365,7 +366,7 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
         anticipation_radius_m=max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0,
         launch_heading_rad=launch if embedded else None,
     )
-    return FlightPlan(mission_path=str(mission_path), plan=plan, summary=summary, home=home or plan.runs[0].origin,
+    return FlightPlan(mission_path=source, plan=plan, summary=summary, home=home or plan.runs[0].origin,
                       optimized=optimized, as_drawn=as_drawn_plan(plan) if compare_as_drawn else None,
                       vehicle=vehicle.describe(), notes=notes + plan.timed.notes, setup=vehicle,
                       launch_heading_rad=launch)
