@@ -1,4 +1,6 @@
-"""Flying a plan: one closed loop (plan, upload, fly, record, measure), the flight recording and its metrics.
+"""Flying a plan: one closed loop (plan, upload, fly, record, measure), the flight recording and its metrics;
+campaigns of many seeded closed loops on Dask (``campaign``, ``campaign_engine``, ``campaign_summary``,
+``campaign_outputs``).
 
     result = fly_mission("missions/paper_scenario2.plan", PlanningOptions(), speedup=50)
     print(format_report(result))
@@ -23,6 +25,9 @@ _LAZY = {
     **{name: "gcs_planner.flight.recording" for name in ("FlightLog", "record_flight")},
     **{name: "gcs_planner.flight.report" for name in ("format_flight_header", "format_report")},
     **{name: "gcs_planner.flight.verdict" for name in ("Verdict", "judge")},
+    **{name: "gcs_planner.flight.campaign" for name in ("Campaign", "CampaignError", "CampaignRun", "MissionText",
+                                                         "RunResult", "fly_run")},
+    **{name: "gcs_planner.flight.campaign_engine" for name in ("Engine", "run_campaign")},
 }
 
 __all__ = sorted(_LAZY)
