@@ -5,6 +5,9 @@
                                          [--clear] [--signing-key-file PATH] [--timeout S] [planning options]
     gcs-planner fly MISSION [--connect URL] [--speedup N] [--wind SPEED,FROM_DEG] [--report PATH]
                             [--compare-as-drawn] [--signing-key-file PATH] [planning options]
+    gcs-planner campaign MISSION --runs N [--wind-max M_S] [--gust-rms M_S] [--seed S]
+                                 [--workers K | --scheduler ADDRESS] [--out DIR] [--compare-as-drawn]
+                                 [planning options]
     gcs-planner view RUN.rrd
 
 Planning options (``--tolerance``, ``--speed``, ``--time-weight``, ``--climb-rate``, ``--airspeed-range``) become
@@ -14,7 +17,8 @@ commands that use them (they are large imports).
 
 Errors: every user's mistake and every vehicle's refusal is a ``gcs_planner.errors.WayfinderError``, printed as
 one line on stderr; anything else is a bug and keeps its traceback. Exit codes: 0 success, 1 a user's or
-vehicle's error, 2 bad command line, 3 a flight that did not complete in time, 130 interrupted.
+vehicle's error, 2 bad command line, 3 a flight (for ``campaign``: any run) that did not complete, 4 a flight off
+plan, 130 interrupted.
 """
 from __future__ import annotations
 
@@ -141,6 +145,19 @@ def parse_airspeed_range(text: str) -> tuple[float, float]:
     return low, high
 
 
+def _count(what: str, minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer of at least ``minimum``, else one line naming ``what``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{what} must be at least {minimum}, got {value}")
+        return value
+    return parse
+
+
 def _positive(kind: type, what: str, *, allow_zero: bool = False) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
@@ -262,6 +279,47 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"seconds to wait for the vehicle (default {DEFAULT_TIMEOUT_S:g})")
     _signing_option(fly)
     _planning_options(fly)
+
+    campaign = sub.add_parser(
+        "campaign", help="fly a mission many times in seeded winds and gusts (Monte Carlo, on Dask)",
+        description="Fly MISSION --runs times, each run a whole closed loop (plan, upload, verify, fly, measure) on "
+                    "a simulated vehicle of its own, in a steady wind drawn uniform in [0, --wind-max] m/s from a "
+                    "uniform direction plus gusts; run i's draws depend on (--seed, i) only. The planner is told "
+                    "still air. Runs run on Dask: a LocalCluster of --workers processes, or the cluster at "
+                    "--scheduler. Prints percentiles of miss, arrival error and cross-track; --out DIR also gets "
+                    "runs.csv, summary.json and summary.png. --rerun records the worst run, flown again.")
+    campaign.add_argument("mission", metavar="MISSION", help="mission file")
+    campaign.add_argument("--runs", type=_count("--runs", 1), required=True, metavar="N", help="how many runs")
+    campaign.add_argument("--wind-max", type=_positive(float, "--wind-max", allow_zero=True), default=0.0,
+                          metavar="M_S", help="steady winds are drawn uniform in [0, M_S] m/s (default 0)")
+    campaign.add_argument("--gust-rms", type=_positive(float, "--gust-rms", allow_zero=True), default=0.0,
+                          metavar="M_S", help="RMS of each horizontal gust component, m/s (default 0: no gusts)")
+    campaign.add_argument("--seed", type=_count("--seed", 0), default=0, metavar="S",
+                          help="campaign seed: run i's draws depend on (S, i) only (default 0)")
+    engine = campaign.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=_count("--workers", 1), default=None, metavar="K",
+                        help="worker processes of the local Dask cluster (default: the machine's cores)")
+    engine.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="run on the Dask cluster whose scheduler is at ADDRESS (tcp://HOST:8786), started with "
+                             "dask scheduler and dask worker")
+    campaign.add_argument("--speedup", type=_positive(float, "--speedup", allow_zero=True), default=0.0,
+                          metavar="N", help="the simulated vehicles' speedup (default 0: as fast as each ground "
+                                            "station reads)")
+    campaign.add_argument("--miss-threshold", type=_positive(float, "--miss-threshold"),
+                          default=DEFAULT_MISS_THRESHOLD_M, metavar="M",
+                          help=f"a run missing a waypoint by more than this is beyond (default "
+                               f"{DEFAULT_MISS_THRESHOLD_M:g} m)")
+    campaign.add_argument("--arrival-threshold", type=_positive(float, "--arrival-threshold"),
+                          default=DEFAULT_ARRIVAL_THRESHOLD_S, metavar="S",
+                          help=f"a run reaching a waypoint more than this off its schedule is beyond (default "
+                               f"{DEFAULT_ARRIVAL_THRESHOLD_S:g} s)")
+    campaign.add_argument("--out", metavar="DIR", default=None,
+                          help="write runs.csv, summary.json and summary.png here (made if missing)")
+    campaign.add_argument("--compare-as-drawn", action="store_true",
+                          help="fly every run's draws with the mission as drawn too, side by side in the summary")
+    campaign.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
+                          help=f"seconds to wait for the --scheduler to answer (default {DEFAULT_TIMEOUT_S:g})")
+    _planning_options(campaign)
 
     view = sub.add_parser("view", help="open a saved rerun recording", description="Open RUN.rrd in rerun.")
     view.add_argument("recording", metavar="RUN.rrd", help="a recording saved with --rerun save PATH")
@@ -632,6 +690,91 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return EXIT_OK if verdict.on_plan else EXIT_OFF_PLAN
 
 
+def _writable_folder(path: str, what: str) -> None:
+    """CliError unless ``path`` is a directory that can be written, or can be made: checked before any work."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise CliError(f"{what} {path}: not a directory")
+    existing = next((p for p in (folder, *folder.parents) if p.exists()), Path("."))
+    if not os.access(existing, os.W_OK):
+        raise CliError(f"{what} {path}: not writable")
+
+
+def _campaign_bar(err: TextIO, total: int):
+    """A tqdm bar of runs done (failures in its postfix, ETA) on ``err``, hidden when it is not a terminal."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="campaign", unit="run", file=err, disable=None, leave=False)
+    failed = 0
+
+    def on_result(result, done: int, _total: int) -> None:
+        nonlocal failed
+        failed += not result.optimized.completed or (result.as_drawn is not None and not result.as_drawn.completed)
+        bar.update(1)
+        bar.set_postfix(failed=failed, refresh=False)
+
+    return bar, on_result
+
+
+def cmd_campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``campaign``: plan once here (every mistake is found before a cluster starts), fly the runs on Dask, print
+    the percentile table, write the files, record the worst run if asked. Exit 0 when every run completed, 3
+    otherwise."""
+    from dataclasses import replace
+
+    if args.out is not None:
+        _writable_folder(args.out, "--out")
+    from gcs_planner.flight import EmbeddedVehicle, FlightError, plan_flight
+    from gcs_planner.flight.campaign import Campaign, FlightOutcome, MissionText, fly_spec
+    from gcs_planner.flight.campaign_engine import Engine, run_campaign
+    from gcs_planner.flight.campaign_outputs import PlanOutline, write_outputs
+    from gcs_planner.flight.campaign_summary import format_summary, summarize
+
+    launch = None if args.launch_heading is None else float(heading_deg_to_psi(args.launch_heading))
+    campaign = Campaign(mission=MissionText.read(args.mission), options=planning_options(args), runs=args.runs,
+                        seed=args.seed, wind_max_m_s=args.wind_max, gust_rms_m_s=args.gust_rms,
+                        compare_as_drawn=args.compare_as_drawn, speedup=args.speedup, launch_heading_rad=launch)
+    engine = Engine(workers=args.workers, scheduler=args.scheduler, connect_timeout_s=args.timeout)
+    mission = campaign.mission.parse()
+    _require_something_to_fly(mission)
+    _warm_up(err)
+    strongest = EmbeddedVehicle(wind=Wind(args.wind_max, 0.0), launch_heading_rad=launch)
+    try:
+        flight = plan_flight(mission, campaign.options, strongest, compare_as_drawn=args.compare_as_drawn)
+    except FlightError as exc:
+        raise CliError(f"--wind-max {args.wind_max:g}: {exc}") from None
+    where = f"the Dask cluster at {args.scheduler}" if args.scheduler else \
+        f"a local Dask cluster of {engine.local_workers} worker process{'es' if engine.local_workers > 1 else ''}"
+    print(f"campaign: {campaign.runs} runs of {campaign.mission.name} (planned {flight.summary.planned_time_s:.1f} s, "
+          f"{flight.summary.timed_items} timed items) on {where}", file=out, flush=True)
+    bar, on_result = _campaign_bar(err, campaign.runs)
+    try:
+        run = run_campaign(campaign.specs(), engine, on_result=on_result)
+    finally:
+        bar.close()
+    thresholds = (args.miss_threshold, args.arrival_threshold)
+    summary = summarize(campaign, run, *thresholds)
+    print(format_summary(summary), file=out)
+    if args.out is not None:
+        written = write_outputs(args.out, summary, run.results, PlanOutline.of(flight))
+        print(f"wrote {', '.join(str(p) for p in written)}", file=out)
+    if args.rerun.enabled and summary.worst_run is not None:
+        from gcs_planner.viewer import finish, open_viewer_for
+
+        worst = campaign.spec(summary.worst_run)
+        viewer = open_viewer_for(args.rerun)
+        try:
+            again = FlightOutcome.of(fly_spec(replace(worst, compare_as_drawn=False), viewer=viewer).optimized)
+        finally:
+            finish(viewer, out=out)
+        same = again.same_measures(run.results[summary.worst_run].optimized)
+        print(f"worst run {summary.worst_run} flown again for the recording: "
+              f"{'the same measures as its row' if same else 'its measures differ from its row (see runs.csv)'}",
+              file=out)
+    every = all(r.optimized.completed and (r.as_drawn is None or r.as_drawn.completed) for r in run.results)
+    return EXIT_OK if every else EXIT_INCOMPLETE
+
+
 def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``view``: ``gcs_planner.viewer.run_view(args)``."""
     if not Path(args.recording).is_file():
@@ -639,7 +782,8 @@ def cmd_view(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return int(importlib.import_module("gcs_planner.viewer").run_view(args))
 
 
-COMMANDS = {"plan": cmd_plan, "upload-optimized-mission": cmd_upload, "fly": cmd_fly, "view": cmd_view}
+COMMANDS = {"plan": cmd_plan, "upload-optimized-mission": cmd_upload, "fly": cmd_fly, "campaign": cmd_campaign,
+            "view": cmd_view}
 
 
 def _one_line(exc: BaseException) -> str:

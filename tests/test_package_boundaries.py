@@ -12,7 +12,9 @@ CASES = [
     ("mavlink_mission", ["solver", "rerun", "gcs_planner", "sitl_bridge", "numba"]),
     # the CLI starts without the solver's numba, the viewer's rerun or the simulated vehicle: they load when a
     # command needs them
-    ("gcs_planner.cli", ["numba", "rerun", "sitl_bridge", "casadi"]),
+    ("gcs_planner.cli", ["numba", "rerun", "sitl_bridge", "casadi", "distributed", "matplotlib"]),
+    # a campaign's runs, summary and files know nothing of Dask: only the engine does
+    ("gcs_planner.flight.campaign_outputs", ["distributed", "matplotlib", "numba", "sitl_bridge"]),
     ("gcs_planner.planning", ["numba", "rerun", "sitl_bridge"]),
     ("gcs_planner.link", ["solver", "rerun", "sitl_bridge", "numba"]),
 ]

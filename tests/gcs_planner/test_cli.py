@@ -2,8 +2,10 @@
 import argparse
 import csv
 import io
+import json
 import math
 import re
+import socket
 import sys
 import types
 from dataclasses import replace
@@ -425,3 +427,61 @@ def test_clear_is_explicit_and_read_back(circuit, vehicle):
     assert code == 0, err
     assert "cleared the mission" in stdout and "0 items" in stdout
     assert _vehicle_items(url) == []
+
+
+# ------------------------------------------------------------------------------------------- campaign
+
+SCENARIO2 = MISSIONS / "paper_scenario2.plan"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--runs", "0"], "--runs must be at least 1, got 0"),
+    (["--runs", "many"], "--runs must be an integer"),
+    ([], "the following arguments are required: --runs"),
+    (["--runs", "4", "--workers", "0"], "--workers must be at least 1"),
+    (["--runs", "4", "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "not allowed with argument"),
+    (["--runs", "4", "--wind-max", "-3"], "--wind-max must be non-negative"),
+    (["--runs", "4", "--gust-rms", "nan"], "--gust-rms must be non-negative"),
+    (["--runs", "4", "--seed", "-1"], "--seed must be at least 0"),
+])
+def test_campaign_bad_command_lines_exit_2_in_one_line(argv, message, capsys):
+    assert main(["campaign", str(SCENARIO2), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+
+
+def test_campaign_requests_that_cannot_be_flown_are_one_line_errors(tmp_path):
+    code, _, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--wind-max", "40"])
+    assert_one_line_error(code, err, "--wind-max 40", "cannot hold its track upwind")
+    a_file = tmp_path / "runs"
+    a_file.write_text("")
+    code, _, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--out", str(a_file)])
+    assert_one_line_error(code, err, f"--out {a_file}: not a directory")
+    code, _, err = run_cli(["campaign", str(tmp_path / "missing.plan"), "--runs", "4"])
+    assert_one_line_error(code, err, "missing.plan")
+    address = f"tcp://127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    code, _, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--scheduler", address, "--timeout", "1"])
+    assert_one_line_error(code, err, f"--scheduler {address}: cannot reach the Dask scheduler")
+
+
+def test_campaign_command_line_end_to_end(tmp_path):
+    """4 runs on a local cluster of 2 workers: the table on stdout, the files in --out, and the worst run flown
+    again into a rerun recording with the same measures as its row."""
+    out = tmp_path / "campaign"
+    worst = tmp_path / "worst.rrd"
+    code, stdout, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--workers", "2", "--wind-max", "8",
+                                 "--gust-rms", "1", "--seed", "5", "--out", str(out), "--rerun", "save", str(worst)])
+    assert code == 0, err
+    assert "4 runs of paper_scenario2.plan" in stdout and "a local Dask cluster of 2 worker processes" in stdout
+    assert re.search(r"max miss m\s+\|(\s+\d+\.\d\d){4}", stdout), stdout
+    assert "4 of 4 complete" in stdout and "runs/min per core" in stdout
+    with open(out / "runs.csv", newline="", encoding="utf-8") as f:
+        table = list(csv.DictReader(f))
+    assert [row["run"] for row in table] == ["0", "1", "2", "3"] and {row["completed"] for row in table} == {"true"}
+    assert all(0.0 <= float(row["wind_speed_m_s"]) <= 8.0 for row in table)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 4 and summary["optimized"]["completed"] == 4
+    assert set(summary["optimized"]["miss_m"]) == {"p50", "p90", "p99", "max", "count"}
+    assert (out / "summary.png").stat().st_size > 20_000
+    assert worst.stat().st_size > 0
+    assert f"worst run {summary['worst_run']} flown again for the recording: the same measures as its row" in stdout
