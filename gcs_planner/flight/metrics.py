@@ -194,12 +194,65 @@ def closest_approach(track_m: np.ndarray, times_s: np.ndarray, point_m: np.ndarr
     return float(dist[i]), t, i
 
 
+BRUTE_FORCE_SEGMENTS = 64
+"""Up to this many segments every point is measured against every segment; above, against its nearest ones."""
+NEAREST_SEGMENTS = 8
+"""How many segments (nearest by midpoint) a point is measured against before the bound is checked."""
+
+
 def distances_to_polyline(points_m: np.ndarray, polyline_m: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Distance (m) of each of ``points_m`` (N, 2) to the polyline ``polyline_m`` (M, 2); shape (N,)."""
+    """Distance (m) of each of ``points_m`` (N, 2) to the polyline ``polyline_m`` (M, 2); shape (N,). Exact.
+
+    A long polyline (a dense planned path) is cut where needed so that no segment is longer than its median one
+    (the same line, more vertices) and searched through a k-d tree of its segments' midpoints: each point is
+    measured against its NEAREST_SEGMENTS nearest segments, which is exact wherever the farthest of those midpoints
+    is, less the longest half-segment, no nearer than the best distance found (no other segment can be nearer);
+    the points where that does not hold are measured against every segment.
+    """
     points_m = np.asarray(points_m, dtype=float).reshape(-1, 2)
     polyline_m = np.asarray(polyline_m, dtype=float).reshape(-1, 2)
     if len(polyline_m) == 1:
         return np.hypot(*(points_m - polyline_m[0]).T)
+    segments = len(polyline_m) - 1
+    if segments <= BRUTE_FORCE_SEGMENTS or len(points_m) == 0:
+        return _distances_to_every_segment(points_m, polyline_m, chunk)
+    from scipy.spatial import cKDTree
+
+    polyline_m = _cut_to_median_segments(polyline_m)
+    a, ab = polyline_m[:-1], np.diff(polyline_m, axis=0)
+    half = 0.5 * float(np.max(np.hypot(ab[:, 0], ab[:, 1])))
+    mid_distance, nearest = cKDTree(a + 0.5 * ab).query(points_m, k=NEAREST_SEGMENTS)
+    sa, sab = a[nearest], ab[nearest]  # (N, k, 2)
+    length2 = np.maximum(np.einsum("nkj,nkj->nk", sab, sab), 1e-12)
+    u = np.clip(np.einsum("nkj,nkj->nk", points_m[:, None, :] - sa, sab) / length2, 0.0, 1.0)
+    d = points_m[:, None, :] - (sa + u[..., None] * sab)
+    best = np.sqrt(np.min(np.einsum("nkj,nkj->nk", d, d), axis=1))
+    unsure = mid_distance[:, -1] - half < best
+    if np.any(unsure):
+        best[unsure] = _distances_to_every_segment(points_m[unsure], polyline_m, chunk)
+    return best
+
+
+def _cut_to_median_segments(polyline_m: np.ndarray, most: int = 4) -> np.ndarray:
+    """The same polyline with its segments longer than the median one cut into equal pieces no longer than it
+    (at most ``most`` times as many vertices in all: beyond, the longest pieces stay longer)."""
+    lengths = np.hypot(*np.diff(polyline_m, axis=0).T)
+    median = float(np.median(lengths))
+    if median <= 0.0:
+        return polyline_m
+    pieces = np.maximum(np.ceil(lengths / median).astype(int), 1)
+    if pieces.sum() > most * len(lengths):
+        pieces = np.maximum(np.ceil(pieces * (most * len(lengths) / pieces.sum())).astype(int), 1)
+    if np.all(pieces == 1):
+        return polyline_m
+    fractions = [np.arange(n) / n for n in pieces]
+    starts, steps = polyline_m[:-1], np.diff(polyline_m, axis=0)
+    cut = np.vstack([start + f[:, None] * step for start, step, f in zip(starts, steps, fractions)])
+    return np.vstack([cut, polyline_m[-1:]])
+
+
+def _distances_to_every_segment(points_m: np.ndarray, polyline_m: np.ndarray, chunk: int) -> np.ndarray:
+    """``distances_to_polyline`` by brute force: every point against every segment, ``chunk`` points at a time."""
     a, ab = polyline_m[:-1], np.diff(polyline_m, axis=0)
     length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
     out = np.empty(len(points_m))

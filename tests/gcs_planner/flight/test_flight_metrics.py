@@ -75,6 +75,24 @@ def test_distances_to_polyline():
                                [2.0, 3.0, 5.0, math.hypot(10.0, 10.0)])
 
 
+@pytest.mark.parametrize("seed, lengths", [(0, [3.0]), (1, [3.0] * 30 + [40.0]), (2, [3.0, 3.0, 3.0, 150.0]),
+                                           (3, [0.0, 3.0, 4.5])])
+def test_distances_to_a_long_polyline_are_those_to_every_segment(seed, lengths):
+    """The k-d tree search gives the brute force's distances: dense wandering paths, some with long straight
+    segments or repeated vertices, and points on them, near them, far from them and beyond their ends."""
+    from gcs_planner.flight.metrics import _distances_to_every_segment
+
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(0.0, 0.15, 1500))
+    steps = np.column_stack([np.cos(heading), np.sin(heading)]) * rng.choice(lengths, 1500)[:, None]
+    path = np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+    near = path[rng.integers(0, len(path), 2000)] + rng.normal(0.0, 8.0, (2000, 2))
+    far = rng.uniform(path.min(axis=0) - 500.0, path.max(axis=0) + 500.0, (500, 2))
+    points = np.vstack([near, far, path[:3], path[-3:]])
+    np.testing.assert_allclose(distances_to_polyline(points, path), _distances_to_every_segment(points, path, 512),
+                               rtol=0, atol=1e-9)
+
+
 def test_launch_time_is_moved_back_to_the_last_stationary_sample():
     log = straight_log()
     assert log.launch_time_s == pytest.approx(5.0, abs=1e-9)
