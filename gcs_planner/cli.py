@@ -3,8 +3,8 @@
     gcs-planner plan MISSION -o OUT [planning options]
     gcs-planner upload-optimized-mission [MISSION] --connect URL [--from-vehicle] [--save-timed OUT] [--dry-run]
                                          [--clear] [--signing-key-file PATH] [--timeout S] [planning options]
-    gcs-planner fly MISSION [--connect URL] [--speedup N] [--wind SPEED,FROM_DEG] [--report PATH]
-                            [--compare-as-drawn] [--signing-key-file PATH] [planning options]
+    gcs-planner fly MISSION [--connect URL] [--speedup N] [--wind SPEED,FROM_DEG] [--gust-rms M_S] [--seed S]
+                            [--report PATH] [--compare-as-drawn] [--signing-key-file PATH] [planning options]
     gcs-planner campaign MISSION --runs N [--wind-max M_S] [--gust-rms M_S] [--seed S]
                                  [--workers K | --scheduler ADDRESS] [--out DIR] [--compare-as-drawn]
                                  [planning options]
@@ -265,6 +265,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="embedded vehicle: run N times faster than real time (default 1)")
     fly.add_argument("--wind", type=parse_wind, default=None, metavar="SPEED,FROM_DEG",
                      help="embedded vehicle: steady wind, m/s and the compass direction it blows from")
+    fly.add_argument("--gust-rms", type=_positive(float, "--gust-rms", allow_zero=True), default=None, metavar="M_S",
+                     help="embedded vehicle: RMS of each horizontal gust component, m/s (default 0: no gusts)")
+    fly.add_argument("--seed", type=_count("--seed", 0), default=None, metavar="S",
+                     help="embedded vehicle: the seed of its gusts (default 0); with a row of a campaign's runs.csv "
+                          "(its seed, wind and gusts) it flies that run again, at any --speedup")
     fly.add_argument("--miss-threshold", type=_positive(float, "--miss-threshold"), default=DEFAULT_MISS_THRESHOLD_M,
                      metavar="M", help="the verdict: a waypoint farther than this from the flown track is off plan "
                                        f"(default {DEFAULT_MISS_THRESHOLD_M:g} m)")
@@ -633,7 +638,8 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.report:
         _writable(args.report, "--report")
     if args.connect is not None:
-        given = [name for name, value in (("--wind", args.wind), ("--speedup", args.speedup)) if value is not None]
+        given = [name for name, value in (("--wind", args.wind), ("--speedup", args.speedup),
+                                          ("--gust-rms", args.gust_rms), ("--seed", args.seed)) if value is not None]
         if given:
             raise CliError(f"{' and '.join(given)} apply to the embedded simulated vehicle only; the vehicle at "
                            f"{args.connect} flies in its own wind and time")
@@ -665,7 +671,8 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     if args.connect is None:
         vehicle = EmbeddedVehicle(speedup=args.speedup or 1.0, wind=args.wind or CALM, launch_heading_rad=launch,
-                                  signing_key=key, connect_timeout_s=args.timeout)
+                                  signing_key=key, connect_timeout_s=args.timeout, seed=args.seed or 0,
+                                  gust_rms_m_s=args.gust_rms or 0.0)
         result = plan_and_fly(vehicle)
     else:
         from gcs_planner.link import connect

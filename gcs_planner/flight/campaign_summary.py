@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from gcs_planner.flight.campaign import Campaign, CampaignRun, FlightOutcome, RunResult
+from gcs_planner.flight.metrics import json_clean
 
 PERCENTILES = (50, 90, 99)
 MOST_COMMON_FAILURES = 5
@@ -145,7 +146,7 @@ class CampaignSummary:
 
     def to_dict(self) -> dict:
         """JSON-ready (NaN as null)."""
-        return _json_clean(asdict(self))
+        return json_clean(asdict(self))
 
 
 def summarize(campaign: Campaign, run: CampaignRun, miss_threshold_m: float, arrival_threshold_s: float
@@ -173,16 +174,6 @@ def summarize(campaign: Campaign, run: CampaignRun, miss_threshold_m: float, arr
 def _planning_wind_words(campaign: Campaign) -> str:
     wind = campaign.planning_wind
     return "still air" if wind.speed_m_s == 0.0 else wind.describe()
-
-
-def _json_clean(value):
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json_clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_clean(v) for v in value]
-    return value
 
 
 # ------------------------------------------------------------------------------------------- the table

@@ -151,18 +151,19 @@ class FlightReport:
             row["arrival_error_s"] = wp.arrival_error_s
         data["max_miss_m"] = self.max_miss_m
         data["max_arrival_error_s"] = self.max_arrival_error_s
-        return _json_clean(data)
+        return json_clean(data)
 
 
-def _json_clean(value):
+def json_clean(value):
+    """``value`` (dicts, lists, tuples, floats, numpy scalars) ready for JSON: NaN and infinities become None."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _json_clean(v) for k, v in value.items()}
+        return {k: json_clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_json_clean(v) for v in value]
+        return [json_clean(v) for v in value]
     if isinstance(value, np.generic):
-        return _json_clean(value.item())
+        return json_clean(value.item())
     return value
 
 

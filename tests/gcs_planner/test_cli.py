@@ -485,3 +485,14 @@ def test_campaign_command_line_end_to_end(tmp_path):
     assert (out / "summary.png").stat().st_size > 20_000
     assert worst.stat().st_size > 0
     assert f"worst run {summary['worst_run']} flown again for the recording: the same measures as its row" in stdout
+    # a row is enough to fly its run again with fly, at another speedup
+    row = table[2]
+    report = tmp_path / "again.json"
+    code, _, err = run_cli(["fly", str(SCENARIO2), "--speedup", "40", "--wind",
+                            f"{row['wind_speed_m_s']},{row['wind_from_deg']}", "--gust-rms", row["gust_rms_m_s"],
+                            "--seed", row["seed"], "--report", str(report)])
+    assert code in (0, 4), err
+    again = json.loads(report.read_text())["optimized"]
+    assert f"{again['max_miss_m']:.4f}" == row["max_miss_m"]
+    assert f"{again['max_arrival_error_s']:.4f}" == row["max_arrival_error_s"]
+    assert f"{again['cross_track_rms_m']:.4f}" == row["xtrack_rms_m"]
