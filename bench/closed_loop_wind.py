@@ -32,7 +32,7 @@ SPEEDUP = 200.0
 
 def flight(mission: Path, wind: Wind, planned_for: Wind, seed: int = 0, gusts: float = 0.0):
     """The optimized flight's report: ``mission`` planned for ``planned_for``, flown in ``wind`` (+ gusts)."""
-    vehicle = EmbeddedVehicle(speedup=SPEEDUP, wind=wind, seed=seed, gust_sigma_m_s=gusts)
+    vehicle = EmbeddedVehicle(speedup=SPEEDUP, wind=wind, seed=seed, gust_rms_m_s=gusts)
     plan = plan_flight(mission, PlanningOptions(wind_m_s=planned_for.east_north_m_s), vehicle)
     return fly_plan(plan).optimized.report
 

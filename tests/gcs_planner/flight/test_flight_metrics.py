@@ -96,6 +96,24 @@ def test_distances_to_polyline_through_the_k_d_tree_are_the_brute_force_ones(mon
         np.testing.assert_allclose(distances_to_polyline(points, line), brute, atol=1e-9)
 
 
+@pytest.mark.parametrize("seed, lengths", [(0, [3.0]), (1, [3.0] * 30 + [40.0]), (2, [3.0, 3.0, 3.0, 150.0]),
+                                           (3, [0.0, 3.0, 4.5])])
+def test_distances_to_a_long_polyline_are_those_to_every_segment(seed, lengths):
+    """The k-d tree search gives the brute force's distances: dense wandering paths, some with long straight
+    segments or repeated vertices, and points on them, near them, far from them and beyond their ends."""
+    from gcs_planner.flight.metrics import _all_pairs
+
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(0.0, 0.15, 1500))
+    steps = np.column_stack([np.cos(heading), np.sin(heading)]) * rng.choice(lengths, 1500)[:, None]
+    path = np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+    near = path[rng.integers(0, len(path), 2000)] + rng.normal(0.0, 8.0, (2000, 2))
+    far = rng.uniform(path.min(axis=0) - 500.0, path.max(axis=0) + 500.0, (500, 2))
+    points = np.vstack([near, far, path[:3], path[-3:]])
+    np.testing.assert_allclose(distances_to_polyline(points, path), _all_pairs(points, path[:-1], path[1:]),
+                               rtol=0, atol=1e-9)
+
+
 def test_launch_time_is_moved_back_to_the_last_stationary_sample():
     log = straight_log()
     assert log.launch_time_s == pytest.approx(5.0, abs=1e-9)
@@ -310,3 +328,21 @@ def test_a_flight_inside_the_fence_is_on_plan_and_says_how_close_it_came():
     verdict = judge(report, 10.0, 10.0)
     assert verdict.on_plan and "inside the fence throughout (closest 48.0 m)" in verdict.text
     assert flight_metrics(straight_plan(), log).fence is None  # no fence, nothing said of one
+def test_a_position_sample_stamped_as_the_last_one_replaces_it():
+    """The vehicle's launch sample can share its millisecond with the tube's last: the later state is kept, so the
+    track has strictly increasing times (and the launch is that sample's time)."""
+    from types import SimpleNamespace
+
+    from gcs_planner.flight.recording import _Recorder
+
+    def gpi(ms, vx):
+        return SimpleNamespace(get_type=lambda: "GLOBAL_POSITION_INT", get_srcSystem=lambda: 1,
+                               get_srcComponent=lambda: 1, time_boot_ms=ms, lat=0, lon=0, alt=0, vx=vx, vy=0)
+
+    rec = _Recorder(1, 1, 0, EnuOrigin(0.0, 0.0, 0.0))
+    for ms, vx in ((900, 0), (1000, 0), (1000, 3000), (1100, 3000)):
+        rec(None, gpi(ms, vx))
+    log = rec.log(True, "mission complete", 0.1, lost_messages=2)
+    assert log.position_time_s.tolist() == [0.9, 1.0, 1.1]
+    assert log.ground_velocity_m_s[:, 1].tolist() == [0.0, 30.0, 30.0]
+    assert log.launch_time_s == 1.0 and log.lost_messages == 2
