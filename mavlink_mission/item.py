@@ -20,6 +20,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_mission.frames import GLOBAL_FRAMES, MISSION_FRAME
 
+GLOBAL_FRAME = mavlink2.MAV_FRAME_GLOBAL
+
 MAV_CMD = mavlink2.enums["MAV_CMD"]
 MAV_FRAME = mavlink2.enums["MAV_FRAME"]
 MAV_MISSION_TYPE = mavlink2.enums["MAV_MISSION_TYPE"]
@@ -188,30 +190,86 @@ class MissionItem:
             raise ValueError(f"item {self.seq} is in {self.frame_name}, not a global frame")
 
 
-def validate_item(item: MissionItem) -> None:
-    """Check every field of ``item`` against MAVLink; raise InvalidItemError naming the first bad field."""
+@dataclass(frozen=True)
+class ItemProblem:
+    """Why an item cannot be stored: the field, the MAV_MISSION_RESULT a vehicle answers, and the reason."""
+
+    field: str
+    result: int
+    reason: str
+
+
+_PARAM_RESULTS = (mavlink2.MAV_MISSION_INVALID_PARAM1, mavlink2.MAV_MISSION_INVALID_PARAM2,
+                  mavlink2.MAV_MISSION_INVALID_PARAM3, mavlink2.MAV_MISSION_INVALID_PARAM4)
+
+
+def position_problem(item: MissionItem, *, location: bool | None = None,
+                     altitude_required: bool = True) -> ItemProblem | None:
+    """The first bad position field of ``item``, None if none: a latitude outside [-90, 90] deg
+    (MAV_MISSION_INVALID_PARAM5_X), a longitude outside [-180, 180] deg (INVALID_PARAM6_Y), an altitude that is
+    not a number (INVALID_PARAM7), as AP_Mission's ``mavlink_int_to_mission_cmd`` refuses them for a location
+    (``check_lat``, ``check_lng``, the altitude's conversion).
+
+    ``location``: x/y/z are a location (an autopilot that knows which of its commands keep one says so); by
+    default the latitude and longitude of every item in a global frame are checked, and the altitude of a
+    navigation command (id up to MAV_CMD_NAV_LAST) there. ``altitude_required`` False lets a NaN altitude
+    through (a home position whose altitude is unknown: a vehicle replaces it with its own).
+    """
+    if location is None:
+        if item.frame not in GLOBAL_FRAMES:
+            return None
+        altitude_required = altitude_required and item.command <= mavlink2.MAV_CMD_NAV_LAST
+    elif not location:
+        return None
+    if abs(item.x) > 90 * 10**7:
+        return ItemProblem("x", mavlink2.MAV_MISSION_INVALID_PARAM5_X,
+                           f"latitude {format_position(item.x, GLOBAL_FRAME)} is outside [-90, 90] degrees")
+    if abs(item.y) > 180 * 10**7:
+        return ItemProblem("y", mavlink2.MAV_MISSION_INVALID_PARAM6_Y,
+                           f"longitude {format_position(item.y, GLOBAL_FRAME)} is outside [-180, 180] degrees")
+    if altitude_required and math.isnan(item.z):
+        return ItemProblem("z", mavlink2.MAV_MISSION_INVALID_PARAM7, f"altitude {item.z!r} is not a number")
+    return None
+
+
+def item_problem(item: MissionItem, *, altitude_required: bool = True) -> ItemProblem | None:
+    """The first field of ``item`` that no vehicle stores, None if none: the one table of item validity that the
+    ground station's files and uploader and the simulated vehicle's receipt all check.
+
+    In order: seq (uint16), current/autocontinue (0 or 1), mission_type (a defined plan), params 1-4 (not
+    infinite: NaN is MAVLink's "unset"; AP_Mission's ``sanity_check_params`` runs before the command), command
+    and frame (defined by the MAVLink dialect), x/y (int32), then ``position_problem``.
+    """
     if not 0 <= item.seq <= UINT16_MAX:
-        raise InvalidItemError("seq", f"{item.seq} is outside 0..{UINT16_MAX}")
-    if not is_known_frame(item.frame):
-        raise InvalidItemError("frame", f"unknown MAV_FRAME {item.frame}")
-    if not is_known_command(item.command):
-        raise InvalidItemError("command", f"unknown MAV_CMD {item.command}")
+        return ItemProblem("seq", mavlink2.MAV_MISSION_INVALID_SEQUENCE, f"{item.seq} is outside 0..{UINT16_MAX}")
     for name in ("current", "autocontinue"):
         if getattr(item, name) not in (0, 1):
-            raise InvalidItemError(name, f"{getattr(item, name)} is not 0 or 1")
+            return ItemProblem(name, mavlink2.MAV_MISSION_ERROR, f"{getattr(item, name)} is not 0 or 1")
     if _enum_name(MAV_MISSION_TYPE, item.mission_type) is None or item.mission_type == mavlink2.MAV_MISSION_TYPE_ALL:
-        raise InvalidItemError("mission_type", f"unknown MAV_MISSION_TYPE {item.mission_type}")
-    for name in ("param1", "param2", "param3", "param4", "z"):
+        return ItemProblem("mission_type", mavlink2.MAV_MISSION_INVALID,
+                           f"unknown MAV_MISSION_TYPE {item.mission_type}")
+    for k, name in enumerate(("param1", "param2", "param3", "param4")):
         if math.isinf(getattr(item, name)):
-            raise InvalidItemError(name, f"{getattr(item, name)} is not finite")
-    for name in ("x", "y"):
+            return ItemProblem(name, _PARAM_RESULTS[k], f"{getattr(item, name)} is not finite")
+    if not is_known_command(item.command):
+        return ItemProblem("command", mavlink2.MAV_MISSION_UNSUPPORTED, f"unknown MAV_CMD {item.command}")
+    if not is_known_frame(item.frame):
+        return ItemProblem("frame", mavlink2.MAV_MISSION_UNSUPPORTED_FRAME, f"unknown MAV_FRAME {item.frame}")
+    if math.isinf(item.z):
+        return ItemProblem("z", mavlink2.MAV_MISSION_INVALID_PARAM7, f"{item.z} is not finite")
+    for name, result in (("x", mavlink2.MAV_MISSION_INVALID_PARAM5_X), ("y", mavlink2.MAV_MISSION_INVALID_PARAM6_Y)):
         if not INT32_MIN <= getattr(item, name) <= INT32_MAX:
-            raise InvalidItemError(name, f"{getattr(item, name)} does not fit int32")
-    if item.is_global:
-        if abs(item.x) > 90 * 10**7:
-            raise InvalidItemError("x", f"latitude {format_position(item.x, item.frame)} is outside [-90, 90] degrees")
-        if abs(item.y) > 180 * 10**7:
-            raise InvalidItemError("y", f"longitude {format_position(item.y, item.frame)} is outside [-180, 180] degrees")
+            return ItemProblem(name, result, f"{getattr(item, name)} does not fit int32")
+    return position_problem(item, altitude_required=altitude_required)
+
+
+def validate_item(item: MissionItem, *, altitude_required: bool = True) -> None:
+    """Check every field of ``item`` against :func:`item_problem`; raise InvalidItemError naming the first bad field.
+
+    ``altitude_required`` False: a home position, whose altitude may be unknown (NaN)."""
+    problem = item_problem(item, altitude_required=altitude_required)
+    if problem is not None:
+        raise InvalidItemError(problem.field, problem.reason)
 
 
 def jump_target(item: MissionItem) -> int:

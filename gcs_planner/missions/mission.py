@@ -83,7 +83,7 @@ class Mission:
                     raise InvalidItemError("param1", f"items[{index}]: DO_JUMP target {target} beyond the last item")
         if self.home is not None:
             try:
-                validate_item(self.home)
+                validate_item(self.home, altitude_required=False)
             except InvalidItemError as exc:
                 raise InvalidItemError(exc.field, f"home: {exc.reason}") from None
             if self.home.seq != 0 or self.home.mission_type != mavlink2.MAV_MISSION_TYPE_MISSION:

@@ -175,9 +175,9 @@ def _position(value: Any, frame: int, where: _Where, field: str) -> int:
         raise where.error(str(exc), field=field) from None
 
 
-def _checked(item: MissionItem, where: _Where) -> MissionItem:
+def _checked(item: MissionItem, where: _Where, *, home: bool = False) -> MissionItem:
     try:
-        validate_item(item)
+        validate_item(item, altitude_required=not home)
     except InvalidItemError as exc:
         raise where.error(exc.reason, field=exc.field) from None
     return item
@@ -304,7 +304,7 @@ def _parse_home(value: Any, where: _Where) -> MissionItem:
         y=_position(value[1], frame, home_where, "[1]"),
         z=_number_or_nan(value[2], home_where, "[2]"),
     )
-    return _checked(home, home_where)
+    return _checked(home, home_where, home=True)
 
 
 def _fence_item(command: int, lat: Any, lon: Any, param1: float, z: float, where: _Where, frame: int) -> MissionItem:

@@ -96,7 +96,7 @@ def _parse_row(tokens: list[str], name: str, line_no: int) -> MissionItem:
             raise MissionFileError(name, str(exc), line=line_no, field=column) from None
     item = MissionItem(**values)  # type: ignore[arg-type]
     try:
-        validate_item(item)
+        validate_item(item, altitude_required=not _is_home_row(item))  # a home's altitude may be unknown
     except InvalidItemError as exc:
         raise MissionFileError(name, exc.reason, line=line_no, field=exc.field) from None
     return item
