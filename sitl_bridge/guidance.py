@@ -232,7 +232,9 @@ class MissionFollower:
 
     ``current`` is the index of the item being flown; ``complete`` once the mission has ended; ``landed``
     after a NAV_LAND touchdown (the vehicle then stops). ``airspeed`` is the commanded airspeed (m/s).
-    ``first_item`` 1 skips ArduPilot's home row at seq 0.
+    ``first_item`` 1 skips ArduPilot's home row at seq 0. ``verify`` False: the navigation item being flown
+    never completes (ArduPlane after its mission was truncated to nothing in flight, see
+    ``mavlink_mission.autopilots.ardupilot``): the vehicle goes on flying it.
     """
 
     items: tuple[MissionItem, ...]
@@ -246,6 +248,7 @@ class MissionFollower:
     airspeed: float = 30.0
     min_groundspeed: float = 0.0
     first_item: int = 0
+    verify: bool = True
     _prev: Vec2 | None = None
     _loiter: _Loiter | None = None
     _altitude: float | None = None
@@ -390,7 +393,7 @@ class MissionFollower:
         altitude response keeps the full climb rate up to the altitude."""
         alt = target[2] if target is not None else item_altitude_enu(item, self.home)
         self._altitude = alt
-        if state.z >= alt - 0.01:
+        if self.verify and state.z >= alt - 0.01:
             self._prev = pos  # the next leg starts where the climb-out ended
             self._advance(self.current)
             return None
@@ -410,7 +413,7 @@ class MissionFollower:
             aim = (b[0] + pass_by * u[0], b[1] + pass_by * u[1])
         accept = self.autopilot.waypoint_acceptance_m(item, self._turn_deg(b), l1_distance(max(_norm(vel), 0.1),
                                                                                             self.params))
-        if leg_complete(pos, self._prev, aim, accept):
+        if self.verify and leg_complete(pos, self._prev, aim, accept):
             self._prev = b
             self._advance(self.current)
             return None
@@ -451,7 +454,8 @@ class MissionFollower:
                 lo.goal_met = state.time - lo.since >= max(item.param1, 0.0)
             else:  # LOITER_TO_ALT: ArduPlane verify_loiter_to_alt (5 m), PX4 NAV_FW_ALT_RAD (10 m)
                 lo.goal_met = abs(state.z - lo.altitude) <= self.autopilot.loiter_altitude_tolerance_m
-        if lo.goal_met and (not self.autopilot.loiter_exit_on_heading(item) or self._heading_lined_up(pos, vel)):
+        if self.verify and lo.goal_met and (not self.autopilot.loiter_exit_on_heading(item)
+                                            or self._heading_lined_up(pos, vel)):
             self._prev = pos  # the next leg starts from the circle, where the vehicle leaves it
             self._advance(self.current)
             return None

@@ -22,13 +22,17 @@ at 100x speedup is 1000 messages per wall second), mission-protocol timeouts in 
 from a generator seeded with ``seed``, so a run is repeatable for the same commands at the same simulated
 times.
 
-``flown_track`` is the vehicle's own record, for tests; a ground station measures from telemetry.
+``flown_track`` is the vehicle's own record, for tests (``track_limit`` steps, none by default); a ground station
+measures from telemetry. Nothing the vehicle receives and nothing it flies stops it: every message and every
+simulation step is guarded, and an error is reported by STATUSTEXT. Below home altitude (the ground, taken as
+flat at home's height) the vehicle reports the impact and disarms.
 """
 from __future__ import annotations
 
 import collections
 import logging
 import math
+import select
 import threading
 import time
 from dataclasses import dataclass, field, replace
@@ -40,7 +44,7 @@ from mavlink_mission.autopilots import ARDUPLANE, Autopilot, FlightMode
 from mavlink_mission.connection import local_port, open_connection
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.item import MissionItem
-from mavlink_mission.signing import require_signing
+from mavlink_mission.signing import ReplayGuard, require_signing
 from sitl_bridge import telemetry
 from sitl_bridge.flight_model import FlightCommand, FlightParams, FlightState, step
 from sitl_bridge.guidance import CurrentChanged, GuidanceParams, ItemReached, MissionComplete, MissionFollower
@@ -75,6 +79,10 @@ class VehicleConfig:
     ``autopilot``: the firmware personality (``mavlink_mission.autopilots``: ArduPlane by default, or PX4): how
     items are stored, numbered, read back and flown, the HEARTBEAT and the custom modes.
     ``mission_capacity``: items the flight plan holds (None: the personality's default).
+    ``mission_rerequest_s``/``mission_upload_timeout_s``: the mission protocol's re-request and cancel times
+    (s; None: the personality's, as its firmware has them).
+    ``track_limit``: most steps ``flown_track`` keeps (the newest; 0: none). The track is for tests: a vehicle
+    flying for hours keeps none by default, so its memory stays flat.
     """
 
     home: EnuOrigin
@@ -91,10 +99,10 @@ class VehicleConfig:
     launch_heading: float = 0.0
     launch_altitude: float = 0.0
     mission_capacity: int | None = None
-    mission_timeout_s: float = 1.5
-    mission_retries: int = 5
+    mission_rerequest_s: float | None = None
+    mission_upload_timeout_s: float | None = None
     max_messages_per_poll: int = 200
-    track_limit: int = 2_000_000
+    track_limit: int = 0
 
 
 @dataclass(frozen=True)
@@ -120,15 +128,17 @@ class _Link:
     conn: object
 
 
-def open_link(url: str, system_id: int, component_id: int, signing_key: bytes | None):
+def open_link(url: str, system_id: int, component_id: int, signing_key: bytes | None,
+              replay_guard: ReplayGuard | None = None):
     """A pymavlink connection for ``url`` speaking MAVLink 2 as (system_id, component_id), signed if a key is given.
 
     The connection gets its own MAVLink 2 codec (``mavlink_mission.connection``), whatever dialect pymavlink
-    was globally set to.
+    was globally set to. With a key, only frames signed with it and not replayed (``replay_guard``, one table
+    the vehicle shares between its endpoints) are accepted.
     """
     conn = open_connection(url, system_id=system_id, component_id=component_id)
     if signing_key is not None:
-        require_signing(conn, signing_key)
+        require_signing(conn, signing_key, replay_guard)
     return conn
 
 
@@ -139,8 +149,9 @@ class SimulatedVehicle:
         self.config = config
         capacity = config.mission_capacity if config.mission_capacity is not None else config.autopilot.mission_capacity
         self.server = MissionServer(autopilot=config.autopilot, home_row=self._home_row,
-                                    capacity=capacity, timeout_s=config.mission_timeout_s,
-                                    max_retries=config.mission_retries, system_id=config.system_id,
+                                    mission_running=self._mission_running, capacity=capacity,
+                                    rerequest_s=config.mission_rerequest_s,
+                                    upload_timeout_s=config.mission_upload_timeout_s, system_id=config.system_id,
                                     component_id=config.component_id)
         self._rng = np.random.default_rng(config.seed)
         self._state = FlightState(psi=config.launch_heading, airspeed=config.flight.cruise_airspeed)
@@ -162,6 +173,10 @@ class SimulatedVehicle:
         self._lock = threading.RLock()
         self.bad_frames = 0
         self.errors = 0
+        self.crashed = False
+        self.replay_guard: ReplayGuard | None = None
+        self._last_error_report = -math.inf
+        self._steps_started = 0
 
     # ------------------------------------------------------------------------------------------ accessors
     @property
@@ -202,7 +217,7 @@ class SimulatedVehicle:
 
     @property
     def flown_track(self) -> list[TrackPoint]:
-        """Every simulated step flown so far (for tests; ground stations record telemetry instead)."""
+        """The newest ``config.track_limit`` simulated steps flown (for tests; ground stations record telemetry)."""
         with self._lock:
             return list(self._track)
 
@@ -220,8 +235,11 @@ class SimulatedVehicle:
         """Open every endpoint (done by start(); for a synchronous ``run_for`` loop call it yourself)."""
         if self._links:
             return
+        if self.config.signing_key is not None:
+            self.replay_guard = ReplayGuard()  # started now: nothing signed before this start is accepted
         for i, url in enumerate(self.config.endpoints):
-            conn = open_link(url, self.config.system_id, self.config.component_id, self.config.signing_key)
+            conn = open_link(url, self.config.system_id, self.config.component_id, self.config.signing_key,
+                             self.replay_guard)
             self._links.append(_Link(i, url, conn))
         self._send_all(telemetry.autopilot_version(self._uid()))
 
@@ -273,10 +291,15 @@ class SimulatedVehicle:
         for k in range(n):
             if poll_network and k % 10 == 0:
                 self._poll_links()
-            self._step()
+            self._guarded_step()
 
     def _run(self, duration: float | None = None) -> None:
-        """The paced loop: poll endpoints, run the steps that are due, sleep a little."""
+        """The paced loop: poll endpoints, run the steps that are due, then wait for the next step or a datagram.
+
+        The simulated clock is paced by the wall clock alone (steps of ``dt``, ``speedup`` times real time), never
+        by the traffic: a message is handled as soon as it arrives (``select`` on the endpoints' sockets wakes the
+        loop), between two steps, and the steps go on at the same pace however much arrives.
+        """
         cfg = self.config
         fast = cfg.speedup <= 0 or math.isinf(cfg.speedup)
         wall0 = time.monotonic()
@@ -296,32 +319,89 @@ class SimulatedVehicle:
                 due = int((now - wall0) * cfg.speedup / cfg.dt) - int(round((self._sim_time - sim0) / cfg.dt))
                 steps = max(0, min(due, 500))
             for _ in range(steps):
-                self._step()
+                self._guarded_step()
             if fast:
-                time.sleep(0)
+                self._wait_for_traffic(0.0)
             else:
                 next_wall = wall0 + (self._sim_time - sim0 + cfg.dt) / cfg.speedup
-                time.sleep(min(max(next_wall - time.monotonic(), 0.0), 0.005))
+                self._wait_for_traffic(min(max(next_wall - time.monotonic(), 0.0), 0.05))
+
+    def _wait_for_traffic(self, timeout_s: float) -> None:
+        """Sleep up to ``timeout_s`` (s), waking as soon as an endpoint has something to read."""
+        sockets = [link.conn.port for link in self._links if hasattr(getattr(link.conn, "port", None), "fileno")]
+        if not sockets:
+            time.sleep(timeout_s)
+            return
+        try:
+            select.select(sockets, [], [], timeout_s)
+        except (OSError, ValueError):  # a socket closed under us: the next poll reports it
+            time.sleep(min(timeout_s, 0.005))
 
     # ------------------------------------------------------------------------------------------ simulation
+    def _guarded_step(self) -> None:
+        """``_step``, surviving any error in it: the error is counted, logged and reported (STATUSTEXT, at most
+        once a second of wall time); a vehicle whose guidance failed loiters where it is; the clock goes on."""
+        try:
+            self._step()
+        except Exception as exc:  # noqa: BLE001 - no item, command or state may stop the vehicle
+            self.errors += 1
+            log.exception("sitl-bridge: error in a simulation step")
+            with self._lock:
+                if self._steps == self._steps_started:  # the step failed before the clock moved
+                    self._steps += 1
+                    self._state = _with_time(self._state, self._sim_time)
+                if self._flying and self._mode != FlightMode.LOITER:
+                    try:
+                        self._set_mode(FlightMode.LOITER)
+                    except Exception:  # noqa: BLE001
+                        log.exception("sitl-bridge: cannot switch to LOITER")
+            now = time.monotonic()
+            if now - self._last_error_report >= 1.0:
+                self._last_error_report = now
+                self.status_text(mavlink2.MAV_SEVERITY_ERROR,
+                                 f"step error: {type(exc).__name__}: {exc}; loitering")
+
     def _step(self) -> None:
         """One simulated step: guidance, flight model, events, telemetry."""
         cfg = self.config
         with self._lock:
+            self._steps_started = self._steps
             self._sync_server()
             if self._flying:
                 command, events = self._guide()
                 noise = tuple(self._rng.standard_normal(2)) if cfg.flight.gust_sigma > 0 else (0.0, 0.0)
                 self._state = step(self._state, command, cfg.dt, cfg.flight, noise)
-                self._track.append(TrackPoint(self._sim_time + cfg.dt, self._state.x, self._state.y,
-                                              self._state.z, self._state.psi, self._state.airspeed,
-                                              self._state.lateral_accel))
+                if cfg.track_limit > 0:
+                    self._track.append(TrackPoint(self._sim_time + cfg.dt, self._state.x, self._state.y,
+                                                  self._state.z, self._state.psi, self._state.airspeed,
+                                                  self._state.lateral_accel))
                 self._handle_events(events)
-                if self._follower.landed and self._mode == FlightMode.AUTO:
+                if self._state.z < 0.0:
+                    self._impact()
+                elif self._follower.landed and self._mode == FlightMode.AUTO:
                     self._touchdown()
             self._steps += 1
             self._state = _with_time(self._state, self._sim_time)
             self._emit_streams()
+
+    def _impact(self) -> None:
+        """Below home altitude (the ground everywhere: terrain is flat at home's height): the vehicle has hit the
+        ground. It reports the impact (STATUSTEXT, MAV_SEVERITY_CRITICAL), stops where it is and disarms."""
+        s = self._state
+        lat, lon, _ = self.config.home.point_to_geodetic(s.x, s.y, 0.0)
+        self.crashed = True
+        self.status_text(mavlink2.MAV_SEVERITY_CRITICAL,
+                         f"Impact: crashed into the ground at {lat:.6f},{lon:.6f} ({s.airspeed:.0f} m/s)")
+        self._touchdown()
+        self._state = replace(self._state, z=0.0)
+
+    def _mission_running(self) -> bool:
+        """The stored mission is being flown: airborne in AUTO and not complete (AP_Mission's MISSION_RUNNING)."""
+        return self._flying and self._mode == FlightMode.AUTO and not self._follower.complete
+
+    def status_text(self, severity: int, text: str) -> None:
+        """Send STATUSTEXT ``text`` (MAV_SEVERITY ``severity``; cut to the 50 characters the message holds)."""
+        self._send_all(mavlink2.MAVLink_statustext_message(severity, text.encode("utf-8", "replace")[:50]))
 
     def _guide(self) -> tuple[FlightCommand, list]:
         if self._mode == FlightMode.AUTO:
@@ -362,9 +442,12 @@ class SimulatedVehicle:
         if srv.revision != self._seen_revision:
             self._seen_revision = srv.revision
             self._seen_current_revision = srv.current_revision
-            self._follower = self._new_follower(srv.items())
-            if self._flying and self._mode == FlightMode.AUTO and srv.items():
-                self._follower.start(self._state, srv.current_seq)
+            if not srv.items() and self.config.autopilot.empty_upload_keeps_flying and self._mission_running():
+                self._follower.verify = False  # ArduPlane: truncated to nothing, the loaded nav command flies on
+            else:
+                self._follower = self._new_follower(srv.items())
+                if self._flying and self._mode == FlightMode.AUTO and srv.items():
+                    self._follower.start(self._state, srv.current_seq)
             self._send_all(self._mission_current())
         if srv.current_revision != self._seen_current_revision:
             self._seen_current_revision = srv.current_revision
@@ -511,7 +594,8 @@ class SimulatedVehicle:
             return  # our own echo
         try:
             with self._lock:
-                self.handle_message(msg, Peer(msg.get_srcSystem(), msg.get_srcComponent(), link_index))
+                self.handle_message(msg, Peer(msg.get_srcSystem(), msg.get_srcComponent(), link_index,
+                                              getattr(msg, "link_source", None)))
         except Exception:  # noqa: BLE001 - a malformed message must not stop the vehicle
             self.errors += 1
             log.exception("sitl-bridge: error handling %s", kind)

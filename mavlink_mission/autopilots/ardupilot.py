@@ -42,6 +42,21 @@ Flying (fixed wing):
 - MISSION_CURRENT.total does not count home; MISSION_ITEM_REACHED names navigation items only.
 - Capacity: ``num_commands_max`` = the mission storage area / 15 bytes a command; 724 on a 16 KiB-storage board
   (the Pixhawk/Cube class; ArduPilot's wiki: "up to 724 waypoints"), which is the default here.
+
+The mission protocol (``libraries/GCS_MAVLink/MissionItemProtocol.cpp``/``.h``, ArduPilot/ardupilot at 018d33dc;
+``MissionItemProtocol_Waypoints.cpp`` at 08b63b03; ``AP_Mission::clear``/``truncate``):
+
+- ``update()``: the pending item is requested again once ``wp_recv_timeout_ms = 1000 + stream slowdown`` passed
+  since the last request; ``upload_timeout_ms = 8000`` without a received item cancels the upload
+  (MAV_MISSION_OPERATION_CANCELLED);
+- ``handle_mission_count`` while ``receiving`` from other sysid/compid: MAV_MISSION_DENIED (the upload goes on);
+- ``handle_mission_clear_all``: ``success = !receiving && clear_all_items()``, MAV_MISSION_ERROR otherwise, and
+  ``AP_Mission::clear`` returns false while the mission is running ("do not allow clearing the mission while it
+  is running"): a flown mission is not erased by MISSION_CLEAR_ALL;
+- a MISSION_COUNT of 0 is accepted at any time: ``truncate(packet)`` (``AP_Mission::truncate``, no check of
+  the mission state) then ``transfer_is_complete``. ``AP_Mission::update`` then returns at once
+  (``_cmd_total == 0``), so the nav command being flown stays loaded and is never verified: the plane goes
+  on flying it.
 """
 from __future__ import annotations
 
@@ -63,7 +78,7 @@ from mavlink_mission.autopilots.model import (
     zeroed,
 )
 from mavlink_mission.frames import AMSL_FRAMES, RELATIVE_ALT_FRAMES, TERRAIN_FRAMES
-from mavlink_mission.item import MissionItem
+from mavlink_mission.item import MissionItem, position_problem
 
 WP_RADIUS_M = 90.0
 """ArduPlane's WP_RADIUS default (m)."""
@@ -325,11 +340,10 @@ def _check_params(item: MissionItem) -> None:
 def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
     """(x, y, z, frame) as ``mavlink_int_to_mission_cmd`` keeps a location and ``mission_cmd_to_mavlink_int``
     returns it; ItemRefused for what it refuses."""
-    if abs(item.x) > 90 * 10**7:
-        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM5_X, f"latitude {item.x / 1e7:g} is outside [-90, 90] deg")
-    if abs(item.y) > 180 * 10**7:
-        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {item.y / 1e7:g} is outside [-180, 180] deg")
-    if math.isnan(item.z) or abs(f32(item.z)) >= LOCATION_ALT_MAX_M:
+    problem = position_problem(item, location=True)  # the shared table: latitude, longitude, NaN altitude
+    if problem is not None:
+        raise ItemRefused(problem.result, problem.reason)
+    if abs(f32(item.z)) >= LOCATION_ALT_MAX_M:
         raise ItemRefused(R.MAV_MISSION_INVALID_PARAM7, f"altitude {item.z!r} m is not one ArduPilot stores")
     if item.frame in AMSL_FRAMES or item.frame == R.MAV_FRAME_MISSION:
         frame = R.MAV_FRAME_GLOBAL
@@ -380,6 +394,12 @@ class ArduPlane(Autopilot):
     mission_current_counts_home = False
     sends_wind = True
     wp_radius_m = WP_RADIUS_M
+    mission_rerequest_s = 1.0
+    mission_upload_timeout_s = 8.0
+    busy_result = R.MAV_MISSION_DENIED
+    clear_during_upload_result = R.MAV_MISSION_ERROR
+    clear_while_running = False
+    empty_upload_keeps_flying = True
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:

@@ -107,6 +107,16 @@ class Autopilot:
         uses_item_acceptance: a NAV_WAYPOINT's param2 sets where the vehicle takes it as reached (ArduPlane;
             PX4's fixed wing ignores it).
         loiter_altitude_tolerance_m: a LOITER_TO_ALT's altitude counts as reached this close (m).
+        mission_rerequest_s: during an upload, the vehicle requests the pending item again after this long
+            without it (s).
+        mission_upload_timeout_s: an upload that brings no new item for this long is cancelled
+            (MAV_MISSION_OPERATION_CANCELLED, s).
+        busy_result: the MAV_MISSION_RESULT a second uploader (other system/component ids) gets while an upload
+            runs.
+        clear_during_upload_result: the answer to MISSION_CLEAR_ALL while an upload runs (None: no answer).
+        clear_while_running: MISSION_CLEAR_ALL erases a mission that is being flown (else MAV_MISSION_ERROR).
+        empty_upload_keeps_flying: after an upload of 0 items during a flown mission the vehicle goes on flying
+            the item it was flying, which never completes (else the mission ends: the vehicle loiters).
     """
 
     name: str = ""
@@ -122,6 +132,12 @@ class Autopilot:
     sends_wind: bool = False
     uses_item_acceptance: bool = False
     loiter_altitude_tolerance_m: float = 5.0
+    mission_rerequest_s: float = 1.0
+    mission_upload_timeout_s: float = 8.0
+    busy_result: int = R.MAV_MISSION_DENIED
+    clear_during_upload_result: int | None = R.MAV_MISSION_ERROR
+    clear_while_running: bool = False
+    empty_upload_keeps_flying: bool = False
 
     # ------------------------------------------------------------------ storage
     def store(self, item: MissionItem, count: int) -> MissionItem:

@@ -22,6 +22,21 @@ the L1 distance) or once past it; the item's own acceptance radius is ignored (`
 uses it for rotary wings only). Loiters fly their radius, NAV_LOITER_RAD when 0. NAV_TAKEOFF climbs toward
 the item's position. DO_CHANGE_SPEED sets the airspeed (type 0) or ground speed (type 1) target. MISSION_CURRENT
 counts every item. Capacity: the dataman's mission area (DM_KEY_WAYPOINTS_OFFBOARD, 2000 items by default).
+
+The mission protocol (``mavlink_mission.cpp`` at 002f10c5, ``mavlink_mission.h``):
+
+- ``send()``: in GETLIST the pending item is requested again after ``MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT``
+  (250 ms) since the last message sent; ``MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT`` (5 s) without a received
+  message ends the transfer ("Operation timeout");
+- ``handle_mission_count`` in GETLIST from another partner: MAV_MISSION_ERROR ("Request from another partner
+  while receiveing. Ignore"), the upload goes on; from the partner with nothing received yet: the request is
+  sent again ("looks like our MISSION_REQUEST was lost");
+- ``handle_mission_item_both``: an item for another seq is ignored; after the transfer, a repeat of the last
+  item is acknowledged ACCEPTED again;
+- ``handle_mission_clear_all`` while idle clears whatever is flown (``update_active_mission(..., 0, 0, 0)``);
+  while busy it is ignored ("IGN CLEAR CMD: Busy"); a MISSION_COUNT of 0 clears the same way. With an empty
+  mission a flying vehicle loiters (PX4 user guide, ``flight_modes/mission.md``: "If no mission is stored, or
+  if PX4 has finished executing all mission commands ... If flying the vehicle will loiter").
 """
 from __future__ import annotations
 
@@ -114,6 +129,12 @@ class Px4FixedWing(Autopilot):
     takeoff_uses_position = True
     mission_current_counts_home = False
     sends_wind = False
+    mission_rerequest_s = 0.25
+    mission_upload_timeout_s = 5.0
+    busy_result = R.MAV_MISSION_ERROR
+    clear_during_upload_result = None
+    clear_while_running = True
+    empty_upload_keeps_flying = False
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:
@@ -162,7 +183,8 @@ class Px4FixedWing(Autopilot):
         return False
 
     def speed_request(self, stored: MissionItem) -> SpeedRequest | None:
-        if stored.command != R.MAV_CMD_DO_CHANGE_SPEED or not math.isfinite(stored.param2):
+        if stored.command != R.MAV_CMD_DO_CHANGE_SPEED or not (math.isfinite(stored.param1)
+                                                              and math.isfinite(stored.param2)):  # NaN: no case
             return None
         if stored.param2 == -2.0:
             return SpeedRequest(to_default=True)

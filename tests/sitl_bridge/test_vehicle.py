@@ -18,6 +18,7 @@ SQUARE = [(400.0, 0.0), (400.0, 400.0), (0.0, 400.0)]
 
 def config(*endpoints, **kw):
     kw.setdefault("speedup", 50.0)
+    kw.setdefault("track_limit", 100_000)
     return VehicleConfig(home=HOME, endpoints=tuple(endpoints), **kw)
 
 
@@ -171,7 +172,7 @@ def test_garbage_mavlink1_and_floods_do_not_stop_it(gcs_udp):
 
 def test_synchronous_use_is_deterministic_for_a_seed():
     def run(seed):
-        v = SimulatedVehicle(VehicleConfig(home=HOME, seed=seed,
+        v = SimulatedVehicle(VehicleConfig(home=HOME, seed=seed, track_limit=10_000,
                                            flight=FlightParams(wind_east=3.0, gust_sigma=1.5)))
         peer = Peer(255, 190, 0)
         items = mission_items(SQUARE[:2])  # home row + 2 waypoints
