@@ -13,4 +13,9 @@ from __future__ import annotations
 
 
 class WayfinderError(Exception):
-    """Base of every error the ground station reports to its user (one line, no traceback)."""
+    """Base of every error the ground station reports to its user (one line, no traceback).
+
+    ``exit_code``: what ``gcs-planner`` exits with (1 unless the error says more, see
+    ``gcs_planner.link.errors.VehicleHolds``)."""
+
+    exit_code: int = 1

@@ -12,6 +12,8 @@ from gcs_planner.link.errors import (
     MissionProtocolError,
     MissionRejected,
     NoHeartbeat,
+    UploadDeadline,
+    VehicleHolds,
     VerificationFailed,
 )
 from gcs_planner.link.vehicle_link import (
@@ -30,11 +32,12 @@ from gcs_planner.link.vehicle_link import (
     from_wire_items,
     mission_result_name,
     to_wire_items,
+    vehicle_holds,
 )
 from gcs_planner.link.verification import FIELD_RULES
 
 __all__ = ["FIELD_RULES", "ACK_TIMEOUT_S", "CommandRejected", "ConnectionFailed", "DownloadedMission", "ITEM_TIMEOUT_S",
            "InvalidMissionInput", "ItemDifference", "LinkError", "LinkTimeout", "MAX_RETRIES", "MissionProtocolError",
-           "MissionRejected", "NoHeartbeat", "UploadReport", "VehicleInfo", "VehicleLink", "VerificationFailed",
+           "MissionRejected", "NoHeartbeat", "UploadDeadline", "UploadReport", "VehicleHolds", "VehicleInfo", "VehicleLink", "VerificationFailed",
            "VerifiedUpload", "auto_mode_params", "connect", "first_difference", "from_wire_items",
-           "mission_result_name", "to_wire_items"]
+           "mission_result_name", "to_wire_items", "vehicle_holds"]

@@ -5,11 +5,51 @@ base class, so a caller can catch everything the link raises with one ``except``
 """
 from __future__ import annotations
 
+import enum
+
 from gcs_planner.errors import WayfinderError
 
 
+class VehicleHolds(enum.Enum):
+    """What the vehicle holds after an upload failed once its MISSION_COUNT was sent, as a read-back found it.
+
+    ``value`` is the sentence the error ends with; ``exit_code`` what ``gcs-planner`` exits with (documented in
+    the README: 4 previous, 5 new but unverified, 6 neither, 7 unknown).
+    """
+
+    PREVIOUS = "vehicle still holds its previous mission"
+    NEW_UNVERIFIED = "vehicle holds the NEW mission, but it could not be verified"
+    NEITHER = "the vehicle now holds a mission that is neither: another ground station may be uploading"
+    UNKNOWN = "unknown: link lost"
+
+    @property
+    def exit_code(self) -> int:
+        return _EXIT_CODES[self]
+
+
+_EXIT_CODES = {VehicleHolds.PREVIOUS: 4, VehicleHolds.NEW_UNVERIFIED: 5, VehicleHolds.NEITHER: 6,
+               VehicleHolds.UNKNOWN: 7}
+
+
 class LinkError(WayfinderError):
-    """Base class of every error raised by :mod:`gcs_planner.link`."""
+    """Base class of every error raised by :mod:`gcs_planner.link`.
+
+    ``holds``: for a failure after MISSION_COUNT, what the vehicle was then found to hold (None before: nothing
+    was sent); it is appended to the message and sets the exit code.
+    """
+
+    holds: VehicleHolds | None = None
+
+    def noted(self, text: str) -> "LinkError":
+        """This error with ``text`` appended to its message."""
+        self.args = (f"{self.args[0] if self.args else type(self).__name__}; {text}",)
+        return self
+
+    def found(self, holds: VehicleHolds) -> "LinkError":
+        """This error, with what the vehicle holds appended to its message and setting the exit code."""
+        self.holds = holds
+        self.exit_code = holds.exit_code
+        return self.noted(holds.value)
 
 
 class ConnectionFailed(LinkError):
@@ -96,6 +136,16 @@ class VerificationFailed(LinkError):
         self.sent = sent
         self.received = received
         super().__init__(f"read-back verification failed: {detail}")
+
+
+class UploadDeadline(LinkError):
+    """The whole upload (reading the old mission, sending, verifying) did not finish within its deadline."""
+
+    def __init__(self, operation: str, done: int, total: int) -> None:
+        self.operation = operation
+        self.done = done
+        self.total = total
+        super().__init__(f"{operation} stopped at the upload's deadline ({done} of {total} items done)")
 
 
 class InvalidMissionInput(LinkError):

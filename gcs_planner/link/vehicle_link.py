@@ -4,12 +4,17 @@
 clears and verifies missions (https://mavlink.io/en/services/mission.html), sets the current item, arms,
 switches to the autopilot's mission mode and starts the mission.
 
-Timeouts and retries follow QGroundControl's PlanManager: 1.5 s for an acknowledgement (MISSION_REQUEST*,
-MISSION_COUNT, MISSION_ACK, COMMAND_ACK), 0.25 s for a requested item during a download, 5 retries, then the
-operation fails with a :class:`~gcs_planner.link.errors.LinkError`. During an upload the vehicle owns the
-re-requests; when it goes quiet the ground station resends MISSION_COUNT (nothing requested yet) or the last
-item it sent (which makes a vehicle that lost our item or its final MISSION_ACK answer again). Every loop is
-bounded by a deadline and a message budget, so no call waits for ever.
+Timeouts and retries follow QGroundControl's PlanManager (``src/MissionManager/PlanManager.h``:
+``_ackTimeoutMilliseconds`` 1500, ``_retryTimeoutMilliseconds`` 250, ``_maxRetryCount`` 5): 1.5 s for an
+acknowledgement (MISSION_COUNT, MISSION_REQUEST_LIST, MISSION_CLEAR_ALL, COMMAND_ACK), sent 1 + 5 times; 0.25 s
+before a requested item is asked for again. Where QGroundControl gives up on the first silence, this link asks
+again every 0.25 s until the vehicle has been silent for six acknowledgement timeouts (9 s): during an upload
+it resends the last item (the vehicle answers with its pending request), during a download it requests the
+item again. Each side answers a duplicate once: a request for an older item than the newest one, or for the
+item answered less than ``DUPLICATE_HOLDOFF_S`` ago, is ignored, so duplicated datagrams cannot make traffic
+grow. Every loop is bounded by a deadline and a message budget, so no call waits for ever; ``upload_and_verify``
+has an overall deadline too, and after any failure once its MISSION_COUNT is sent it reads the vehicle's
+mission back and says what the vehicle holds (``gcs_planner.link.errors.VehicleHolds``).
 
 ArduPilot keeps the home position at seq 0 of the flight plan. For a vehicle whose heartbeat says
 MAV_AUTOPILOT_ARDUPILOTMEGA the uploader puts a home item (the mission's home, or a zero placeholder the
@@ -18,6 +23,7 @@ downloader strips seq 0 and shifts back. Callers always see items numbered 0..N-
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -29,10 +35,13 @@ from gcs_planner.link.errors import (
     CommandRejected,
     ConnectionFailed,
     InvalidMissionInput,
+    LinkError,
     LinkTimeout,
     MissionProtocolError,
     MissionRejected,
     NoHeartbeat,
+    UploadDeadline,
+    VehicleHolds,
     VerificationFailed,
 )
 from gcs_planner.link.verification import (
@@ -44,11 +53,14 @@ from gcs_planner.link.verification import (
 )
 from mavlink_mission.autopilots import Autopilot, FlightMode, ItemRefused, autopilot_of_heartbeat
 from mavlink_mission.connection import open_connection
-from mavlink_mission.item import MissionItem, item_from_message, item_to_message, renumbered
+from mavlink_mission.item import MissionItem, item_from_message, item_problem, item_to_message, renumbered
+from mavlink_mission.signing import ReplayGuard, require_signing
 
 __all__ = [
     "FIELD_RULES",
     "ACK_TIMEOUT_S",
+    "VehicleHolds",
+    "vehicle_holds",
     "ITEM_TIMEOUT_S",
     "MAX_RETRIES",
     "DownloadedMission",
@@ -72,10 +84,17 @@ ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
 """QGroundControl's retry count (PlanManager::_maxRetryCount): the message is sent at most 1 + 5 times."""
 HEARTBEAT_PERIOD_S = 1.0
+DUPLICATE_HOLDOFF_S = 0.1
+"""A request for the item answered less than this long ago (s) is the network's duplicate: not answered again."""
+READBACK_ATTEMPTS = 3
+"""A read-back that times out (or finds the vehicle busy) is tried this many times before it is a failure."""
+UPLOAD_DEADLINE_BASE_S = 60.0
+"""The whole upload's default deadline: this (s) ..."""
+UPLOAD_DEADLINE_PER_ITEM_S = 1.0
+"""... and this (s) for each item: three transfers of an item take about 0.04 s over a 57600-baud radio, about
+1 s with 30 % of the datagrams lost each way (ArduPlane asks again for a lost item after 1 s)."""
 
 _MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
-_INTEGER_FIELD_RANGES = (("frame", 0, 255), ("command", 0, 65535), ("current", 0, 255), ("autocontinue", 0, 255),
-                         ("x", -2**31, 2**31 - 1), ("y", -2**31, 2**31 - 1))
 _COPTER_TYPES = frozenset({
     mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_TYPE_OCTOROTOR,
     mavlink.MAV_TYPE_TRICOPTER, mavlink.MAV_TYPE_HELICOPTER, mavlink.MAV_TYPE_COAXIAL,
@@ -136,6 +155,7 @@ class UploadReport:
     invalid_sequence_acks: int
     count_sends: int
     item_resends: int
+    ignored_requests: int = 0
 
 
 @dataclass(frozen=True)
@@ -151,11 +171,13 @@ class DownloadedMission:
 
 @dataclass(frozen=True)
 class VerifiedUpload:
-    """An upload whose read-back matched item by item: the only kind of upload reported as a success."""
+    """An upload whose read-back matched item by item: the only kind of upload reported as a success.
+    ``previous``: what the vehicle held before."""
 
     upload: UploadReport
     downloaded: DownloadedMission
     duration_s: float
+    previous: DownloadedMission | None = None
 
 
 @dataclass
@@ -166,10 +188,37 @@ class _UploadStats:
     invalid_sequence_acks: int = 0
     count_sends: int = 0
     item_resends: int = 0
+    ignored_requests: int = 0
+    accepted: bool = False
     requested: set[int] = field(default_factory=set)
 
 
 # --------------------------------------------------------------------------------------------- pure helpers
+
+
+def _earlier(a: float, b: float | None) -> float:
+    """The earlier of two ``time.monotonic()`` instants, ``b`` None meaning never."""
+    return a if b is None else min(a, b)
+
+
+def vehicle_holds(expected: Sequence[MissionItem], previous: Sequence[MissionItem],
+                  held: Sequence[MissionItem] | None, accepted: bool, *,
+                  centimetre_altitude: bool = False) -> VehicleHolds:
+    """What a vehicle holds after a failed upload: ``expected`` what it should hold after the upload (as its
+    autopilot stores it), ``previous`` what it held before (read back), ``held`` what it holds now (read back;
+    None if that could not be read), ``accepted`` whether it acknowledged the upload with MISSION_ACK ACCEPTED.
+
+    The new mission if the read-back matches ``expected`` (or cannot be read after the vehicle accepted it:
+    unverified); the previous one if it matches ``previous``; neither if it matches neither; unknown if it could
+    not be read and the vehicle never said it accepted.
+    """
+    if held is None:
+        return VehicleHolds.NEW_UNVERIFIED if accepted else VehicleHolds.UNKNOWN
+    if first_difference(expected, held, centimetre_altitude=centimetre_altitude) is None:
+        return VehicleHolds.NEW_UNVERIFIED
+    if first_difference(previous, held) is None:
+        return VehicleHolds.PREVIOUS
+    return VehicleHolds.NEITHER
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -204,10 +253,9 @@ def to_wire_items(items: Sequence[MissionItem], *, mission_type: int = 0, home_a
         if item.mission_type != mission_type:
             raise InvalidMissionInput(
                 f"mission item {index} has mission_type {item.mission_type}, uploading mission_type {mission_type}")
-        for name, low, high in _INTEGER_FIELD_RANGES:
-            value = getattr(item, name)
-            if not low <= value <= high:
-                raise InvalidMissionInput(f"mission item {index} field {name} = {value} does not fit MISSION_ITEM_INT")
+        problem = item_problem(item)  # the one table the files and the vehicle check too
+        if problem is not None:
+            raise InvalidMissionInput(f"mission item {index} field {problem.field}: {problem.reason}; nothing was sent")
     if not (home_at_seq0 and mission_type == _MISSION_TYPE_MISSION):
         return list(items)
     head = replace(home if home is not None else _placeholder_home(mission_type), seq=0, mission_type=mission_type)
@@ -261,6 +309,7 @@ class VehicleLink:
         self.max_retries = max_retries
         self._next_heartbeat = 0.0
         self._status_text: str | None = None
+        self._upload_stats = _UploadStats()
 
     # ----------------------------------------------------------------- plumbing
 
@@ -336,59 +385,92 @@ class VehicleLink:
 
     def upload_mission(self, items: Sequence[MissionItem], *, mission_type: int = 0,
                        progress: Callable[[int, int], None] | None = None,
-                       home: MissionItem | None = None) -> UploadReport:
+                       home: MissionItem | None = None, deadline: float | None = None) -> UploadReport:
         """Upload ``items`` (numbered 0..N-1) and return once the vehicle sent MISSION_ACK ACCEPTED.
 
         On ArduPilot (flight plans) ``home`` (default: a zero placeholder) is sent as seq 0 first.
         ``progress(sent, total)`` is called each time the vehicle requests an item it had not requested
         before. An empty ``items`` is refused (InvalidMissionInput) before anything is sent: a count of 0
-        erases the vehicle's mission, which only :meth:`clear_mission` may do.
-        Raises MissionRejected, MissionProtocolError, LinkTimeout or InvalidMissionInput.
+        erases the vehicle's mission, which only :meth:`clear_mission` may do. ``deadline``: a
+        ``time.monotonic()`` instant at which the upload gives up (UploadDeadline).
+        Raises MissionRejected, MissionProtocolError, LinkTimeout, UploadDeadline or InvalidMissionInput.
         """
         if not items:
             raise InvalidMissionInput("refusing to upload an empty mission: the vehicle would lose the one it "
                                       "holds; erase it explicitly with clear_mission()")
         wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0, home=home)
         started = time.monotonic()
+        self._upload_stats = stats = _UploadStats()
         try:
-            stats = self._run_upload(wire, mission_type, progress)
-        except LinkTimeout:
+            self._run_upload(wire, mission_type, progress, stats, deadline)
+        except (LinkTimeout, UploadDeadline):
             self._send_mission_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)  # let it go idle
             raise
+        return self._upload_report(items, wire, mission_type, started, stats)
+
+    @staticmethod
+    def _upload_report(items, wire, mission_type: int, started: float, stats: _UploadStats) -> UploadReport:
         return UploadReport(
             items=len(items), sent_count=len(wire), mission_type=mission_type,
             home_inserted=len(wire) != len(items), duration_s=time.monotonic() - started,
             requests=stats.requests, rerequests=stats.rerequests, legacy_requests=stats.legacy_requests,
             invalid_sequence_acks=stats.invalid_sequence_acks, count_sends=stats.count_sends,
-            item_resends=stats.item_resends)
+            item_resends=stats.item_resends, ignored_requests=stats.ignored_requests)
+
+    def _quiet_limit_s(self) -> float:
+        """How long (s) an operation waits in all for a vehicle that answers nothing: QGroundControl's
+        acknowledgement timeout once for each of its 1 + ``max_retries`` attempts (9 s by default)."""
+        return self.ack_timeout_s * (self.max_retries + 1)
 
     def _run_upload(self, wire: list[MissionItem], mission_type: int,
-                    progress: Callable[[int, int], None] | None) -> _UploadStats:
-        """The upload state machine: MISSION_COUNT, answer requests, wait for the final MISSION_ACK."""
+                    progress: Callable[[int, int], None] | None, stats: _UploadStats,
+                    deadline: float | None) -> None:
+        """The upload state machine: MISSION_COUNT, answer requests, wait for the final MISSION_ACK.
+
+        MISSION_COUNT is sent again after each ``ack_timeout_s`` without an answer, 1 + ``max_retries`` times in
+        all (QGroundControl's ``_writeMissionCount`` retries). Once items are requested, a vehicle that goes
+        quiet for ``item_timeout_s`` gets the last item again (QGroundControl's retry timeout; QGroundControl
+        itself fails the upload after 1.5 s without a request), until it has been quiet for ``_quiet_limit_s``.
+        Requests are answered once: a request for an item older than the newest one requested is stale, and one
+        for the item we answered less than ``DUPLICATE_HOLDOFF_S`` ago a duplicate of the network; both are
+        ignored, so duplicated datagrams cannot make traffic grow. A request for an item beyond the next one
+        (we never sent the one before it) is not our transfer: MissionProtocolError.
+        """
         count = len(wire)
         operation = f"{_mission_type_label(mission_type)} upload"
-        stats = _UploadStats()
         self._status_text = None
         self._conn.mav.mission_count_send(self.info.system_id, self.info.component_id, count, mission_type)
         stats.count_sends = 1
-        attempts, last_sent = 1, None
-        deadline = time.monotonic() + self.ack_timeout_s
+        last_sent: int | None = None
+        answered_at = -math.inf
+        newest = -1
+        now = time.monotonic()
+        quiet_since = now
+        wait_until = now + self.ack_timeout_s
         budget = self._message_budget(count)
         while True:
-            msg = self._next(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), deadline)
+            if deadline is not None and time.monotonic() >= deadline:
+                raise UploadDeadline(operation, len(stats.requested), count)
+            limit = wait_until if deadline is None else min(wait_until, deadline)
+            msg = self._next(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), limit)
             if msg is None:
-                if attempts > self.max_retries:
-                    waiting_for = "MISSION_REQUEST" if last_sent is None else "MISSION_REQUEST or MISSION_ACK"
-                    raise LinkTimeout(operation, waiting_for, attempts, self.ack_timeout_s)
-                attempts += 1
+                now = time.monotonic()
+                if now < wait_until:
+                    continue  # the overall deadline: checked at the top
                 if last_sent is None:
+                    if stats.count_sends > self.max_retries:
+                        raise LinkTimeout(operation, "MISSION_REQUEST", stats.count_sends, self.ack_timeout_s)
                     self._conn.mav.mission_count_send(self.info.system_id, self.info.component_id, count,
                                                       mission_type)
                     stats.count_sends += 1
-                else:
-                    self._send_item(wire[last_sent])
-                    stats.item_resends += 1
-                deadline = time.monotonic() + self.ack_timeout_s
+                    wait_until = now + self.ack_timeout_s
+                    continue
+                if now - quiet_since >= self._quiet_limit_s():
+                    raise LinkTimeout(operation, "MISSION_REQUEST or MISSION_ACK", stats.item_resends + 1,
+                                      self.item_timeout_s)
+                self._send_item(wire[last_sent])
+                stats.item_resends += 1
+                wait_until = now + self.item_timeout_s
                 continue
             budget -= 1
             if budget < 0:
@@ -398,30 +480,37 @@ class VehicleLink:
                 continue
             if msg.get_type() == "MISSION_ACK":
                 if self._upload_ack_finishes(msg, stats, count, operation, last_sent):
-                    return stats
+                    return
                 continue
             seq = msg.seq
-            if seq >= count:
+            now = time.monotonic()
+            if seq >= count or seq > newest + 1:
                 self._send_mission_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)
-                raise MissionProtocolError(
-                    f"{operation} failed: vehicle requested item {seq} of a {count}-item mission")
+                what = f"item {seq} of a {count}-item mission" if seq >= count else \
+                    f"item {seq} before item {newest + 1}: not our transfer, another ground station may be uploading"
+                raise MissionProtocolError(f"{operation} failed: vehicle requested {what}")
             stats.requests += 1
             stats.legacy_requests += msg.get_type() == "MISSION_REQUEST"
+            if seq < newest or (seq == last_sent and now - answered_at < DUPLICATE_HOLDOFF_S):
+                stats.ignored_requests += 1
+                continue  # stale, or the network's duplicate of a request we answered
             if seq in stats.requested:
                 stats.rerequests += 1
             else:
                 stats.requested.add(seq)
                 if progress is not None:
                     progress(len(stats.requested), count)
+            newest = max(newest, seq)
             self._send_item(wire[seq])
-            attempts, last_sent = 1, seq
-            deadline = time.monotonic() + self.ack_timeout_s
+            last_sent, answered_at, quiet_since = seq, now, now
+            wait_until = now + self.item_timeout_s
 
     def _upload_ack_finishes(self, msg: Any, stats: _UploadStats, count: int, operation: str,
                              last_sent: int | None) -> bool:
         """True when this MISSION_ACK completes the upload; raises when it reports a failure; False to go on."""
         if msg.type == mavlink.MAV_MISSION_ACCEPTED:
             if len(stats.requested) == count:
+                stats.accepted = True
                 return True
             if not stats.requested:
                 return False  # a stale ACCEPTED from an earlier transfer; our MISSION_COUNT is still pending
@@ -435,23 +524,29 @@ class VehicleLink:
 
     # ----------------------------------------------------------------- download
 
-    def download(self, mission_type: int = 0, *,
-                 progress: Callable[[int, int], None] | None = None) -> DownloadedMission:
-        """Read the vehicle's mission of ``mission_type``: MISSION_REQUEST_LIST, COUNT, REQUEST_INT each, ACK."""
+    def download(self, mission_type: int = 0, *, progress: Callable[[int, int], None] | None = None,
+                 deadline: float | None = None) -> DownloadedMission:
+        """Read the vehicle's mission of ``mission_type``: MISSION_REQUEST_LIST, COUNT, REQUEST_INT each, ACK.
+
+        MISSION_REQUEST_LIST is sent again after each ``ack_timeout_s``, 1 + ``max_retries`` times in all; each
+        item is requested again every ``item_timeout_s`` (QGroundControl's timeouts) until it has gone
+        unanswered for ``_quiet_limit_s`` (9 s by default): a link that is slow, lossy or flooded is waited
+        for, not given up on after 1.5 s. ``deadline``: a ``time.monotonic()`` instant at which it gives up.
+        """
         started = time.monotonic()
         operation = f"{_mission_type_label(mission_type)} download"
         self._status_text = None
-        count = self._request_count(mission_type, operation)
+        count = self._request_count(mission_type, operation, deadline)
         wire: list[MissionItem] = []
         retries = 0
         try:
             for seq in range(count):
-                item, used = self._request_item(seq, mission_type, operation)
+                item, used = self._request_item(seq, mission_type, operation, deadline, count)
                 wire.append(item)
                 retries += used
                 if progress is not None:
                     progress(seq + 1, count)
-        except LinkTimeout:
+        except (LinkTimeout, UploadDeadline):
             self._send_mission_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)  # let it go idle
             raise
         self._send_mission_ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
@@ -463,25 +558,29 @@ class VehicleLink:
         """The vehicle's mission items, numbered 0..N-1 (ArduPilot's home row stripped)."""
         return self.download(mission_type).items
 
-    def _request_count(self, mission_type: int, operation: str) -> int:
+    def _request_count(self, mission_type: int, operation: str, deadline: float | None = None) -> int:
         for _ in range(self.max_retries + 1):
             self._conn.mav.mission_request_list_send(self.info.system_id, self.info.component_id, mission_type)
-            deadline = time.monotonic() + self.ack_timeout_s
-            while (msg := self._next(("MISSION_COUNT", "MISSION_ACK"), deadline)) is not None:
+            until = time.monotonic() + self.ack_timeout_s
+            while (msg := self._next(("MISSION_COUNT", "MISSION_ACK"), _earlier(until, deadline))) is not None:
                 if getattr(msg, "mission_type", 0) != mission_type:
                     continue
                 if msg.get_type() == "MISSION_COUNT":
                     return msg.count
                 if msg.type != mavlink.MAV_MISSION_ACCEPTED:
                     raise self._rejected(msg, operation, None)
+            self._check_deadline(deadline, operation, 0, 0)
         raise LinkTimeout(operation, "MISSION_COUNT", self.max_retries + 1, self.ack_timeout_s)
 
-    def _request_item(self, seq: int, mission_type: int, operation: str) -> tuple[MissionItem, int]:
+    def _request_item(self, seq: int, mission_type: int, operation: str, deadline: float | None = None,
+                      count: int = 0) -> tuple[MissionItem, int]:
         """Item ``seq`` and how many retries it took."""
-        for attempt in range(self.max_retries + 1):
+        give_up = time.monotonic() + self._quiet_limit_s()
+        attempt = 0
+        while True:
             self._conn.mav.mission_request_int_send(self.info.system_id, self.info.component_id, seq, mission_type)
-            deadline = time.monotonic() + self.item_timeout_s
-            while (msg := self._next(("MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"), deadline)) is not None:
+            until = _earlier(time.monotonic() + self.item_timeout_s, deadline)
+            while (msg := self._next(("MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"), until)) is not None:
                 if getattr(msg, "mission_type", 0) != mission_type:
                     continue
                 if msg.get_type() == "MISSION_ACK":
@@ -490,30 +589,106 @@ class VehicleLink:
                     raise self._rejected(msg, operation, seq)
                 if msg.seq == seq:
                     return item_from_message(msg), attempt
-        raise LinkTimeout(f"{operation} of item {seq}", "MISSION_ITEM_INT", self.max_retries + 1,
-                          self.item_timeout_s)
+            self._check_deadline(deadline, f"{operation} of item {seq}", seq, count)
+            attempt += 1
+            if time.monotonic() >= give_up:
+                raise LinkTimeout(f"{operation} of item {seq}", "MISSION_ITEM_INT", attempt, self.item_timeout_s)
+
+    def _check_deadline(self, deadline: float | None, operation: str, done: int, total: int) -> None:
+        if deadline is not None and time.monotonic() >= deadline:
+            raise UploadDeadline(operation, done, total)
 
     # ----------------------------------------------------------------- verify, clear, current
 
+    def upload_deadline_s(self, count: int) -> float:
+        """The default deadline (s) of a whole ``upload_and_verify`` of ``count`` items: UPLOAD_DEADLINE_BASE_S and
+        UPLOAD_DEADLINE_PER_ITEM_S for each item (three transfers: the old mission read, the upload, the read-back)."""
+        return UPLOAD_DEADLINE_BASE_S + UPLOAD_DEADLINE_PER_ITEM_S * count
+
     def upload_and_verify(self, items: Sequence[MissionItem], *, mission_type: int = 0,
                           progress: Callable[[int, int], None] | None = None,
-                          home: MissionItem | None = None) -> VerifiedUpload:
-        """Upload, read back, compare item by item with what the autopilot should hold (``expected``); raise
-        VerificationFailed at the first difference (``gcs_planner.link.verification.FIELD_RULES``).
+                          home: MissionItem | None = None, deadline_s: float | None = None,
+                          stage: Callable[[str], None] | None = None) -> VerifiedUpload:
+        """Upload, read back, compare item by item with what the autopilot should hold (``expected``).
 
-        Before anything is sent, every item is checked against the autopilot's storage: one it would refuse
-        is InvalidMissionInput naming the item and the MAV_MISSION_RESULT, and the vehicle keeps its mission.
+        1. Before anything is sent, every item is checked against the autopilot's storage: one it would refuse
+           is InvalidMissionInput naming the item and the MAV_MISSION_RESULT, and the vehicle keeps its mission.
+        2. The vehicle's mission is read (what it holds before: the only way to tell it afterwards).
+        3. Upload, then read back (a read-back that merely timed out is tried again, ``READBACK_ATTEMPTS`` times).
+        4. On any failure from here on, the vehicle's mission is read again and the error says what it holds
+           (``LinkError.holds``: its previous mission, the new one unverified, neither, or unknown): a failure
+           is never reported as if nothing had happened. A read-back equal to what was sent is a success, however
+           the upload went (its final MISSION_ACK lost, say).
+
+        ``deadline_s``: the whole operation's deadline (default ``upload_deadline_s``), after which it stops with
+        UploadDeadline. ``progress(done, total)`` counts items of each transfer, ``stage(text)`` names each one.
+        Raises VerificationFailed at the first field that differs (``gcs_planner.link.verification.FIELD_RULES``).
         """
         started = time.monotonic()
+        deadline = started + (deadline_s if deadline_s is not None else self.upload_deadline_s(len(items)))
+        say = stage or (lambda _text: None)
         expected = self.expected_readback(items, mission_type=mission_type, home=home)
-        report = self.upload_mission(items, mission_type=mission_type, progress=progress, home=home)
-        downloaded = self.download(mission_type)
-        difference = first_difference(expected, downloaded.items,
-                                      centimetre_altitude=centimetre_altitudes(self.info.model))
+        cm = centimetre_altitudes(self.info.model)
+        say("reading the vehicle's mission")
+        try:
+            previous = self.download(mission_type, progress=progress, deadline=deadline)
+        except LinkError as failure:
+            raise failure.noted("nothing was sent: the vehicle keeps its mission") from None
+        say("uploading")
+        report = None
+        try:
+            report = self.upload_mission(items, mission_type=mission_type, progress=progress, home=home,
+                                         deadline=deadline)
+            say("verifying")
+            downloaded = self._read_back(mission_type, progress, deadline)
+        except LinkError as failure:
+            say("checking what the vehicle holds")
+            check_until = max(deadline, time.monotonic()) + self._quiet_limit_s() \
+                + UPLOAD_DEADLINE_PER_ITEM_S * len(expected) / 3  # one more transfer, even past the deadline
+            held = self._read_back(mission_type, None, check_until, quiet=True)
+            accepted = report is not None or self._upload_stats.accepted
+            holds = vehicle_holds(expected, previous.items, None if held is None else held.items, accepted,
+                                  centimetre_altitude=cm)
+            if holds is not VehicleHolds.NEW_UNVERIFIED or held is None:
+                raise failure.found(holds) from None
+            downloaded = held  # the read-back matches what was sent: the upload did what it had to
+            if report is None:
+                wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0,
+                                     home=home)
+                report = self._upload_report(items, wire, mission_type, started, self._upload_stats)
+        difference = first_difference(expected, downloaded.items, centimetre_altitude=cm)
         if difference is not None:
-            raise VerificationFailed(difference.describe(), seq=difference.seq, field=difference.field,
-                                     sent=difference.expected, received=difference.received)
-        return VerifiedUpload(upload=report, downloaded=downloaded, duration_s=time.monotonic() - started)
+            failure = VerificationFailed(difference.describe(), seq=difference.seq, field=difference.field,
+                                         sent=difference.expected, received=difference.received)
+            raise failure.found(vehicle_holds(expected, previous.items, downloaded.items, True,
+                                              centimetre_altitude=cm))
+        return VerifiedUpload(upload=report, downloaded=downloaded, duration_s=time.monotonic() - started,
+                              previous=previous)
+
+    def _read_back(self, mission_type: int, progress, deadline: float, *, quiet: bool = False
+                   ) -> DownloadedMission | None:
+        """The vehicle's mission, tried up to READBACK_ATTEMPTS times while the read merely times out or the vehicle
+        is busy (another upload running: DENIED, ERROR); ``quiet``: None instead of the last error."""
+        error: LinkError | None = None
+        for _ in range(READBACK_ATTEMPTS):
+            try:
+                return self.download(mission_type, progress=progress, deadline=deadline)
+            except UploadDeadline as exc:
+                error = exc
+                break
+            except (LinkTimeout, MissionRejected) as exc:
+                error = exc
+                if isinstance(exc, MissionRejected):
+                    self._pause(min(self.ack_timeout_s, max(deadline - time.monotonic(), 0.0)))
+        if quiet:
+            return None
+        raise error
+
+    def _pause(self, seconds: float) -> None:
+        """Wait ``seconds`` (s), keeping the heartbeat going and the messages read."""
+        until = time.monotonic() + seconds
+        while self._next((), until) is not None:
+            pass
 
     def expected_readback(self, items: Sequence[MissionItem], *, mission_type: int = 0,
                           home: MissionItem | None = None) -> list[MissionItem]:
@@ -675,8 +850,8 @@ def connect(url: str, *, source_system: int = 255, source_component: int = mavli
     except ImportError as error:  # a serial device without pyserial installed
         raise ConnectionFailed(url, RuntimeError(f"serial links need the pyserial package ({error})")) from error
     try:
-        if signing_key is not None:
-            conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=lambda _mav, _msg_id: True)
+        if signing_key is not None:  # replies need not be signed, but a bad signature or a replay is refused
+            require_signing(conn, signing_key, ReplayGuard(), accept_unsigned=True)
         heartbeat = _wait_vehicle_heartbeat(conn, source_system, time.monotonic() + timeout_s, target_system)
         if heartbeat is None:
             raise NoHeartbeat(url, timeout_s)
