@@ -14,7 +14,10 @@ commands that use them (they are large imports).
 
 Errors: every user's mistake and every vehicle's refusal is a ``gcs_planner.errors.WayfinderError``, printed as
 one line on stderr; anything else is a bug and keeps its traceback. Exit codes: 0 success, 1 a user's or
-vehicle's error, 2 bad command line, 3 a flight that did not complete in time, 130 interrupted.
+vehicle's error (nothing was changed on the vehicle), 2 bad command line, 3 a flight that did not complete in
+time, 4-7 an upload that failed after its MISSION_COUNT, by what the vehicle was then found to hold (4 its
+previous mission, 5 the new one but unverified, 6 neither, 7 unknown: link lost;
+``gcs_planner.link.errors.VehicleHolds``), 8 a flight that ended in a crash, 130 interrupted.
 """
 from __future__ import annotations
 
@@ -51,6 +54,7 @@ EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
 EXIT_INCOMPLETE = 3
+EXIT_CRASHED = 8
 EXIT_INTERRUPTED = 130
 
 
@@ -217,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     upload.add_argument("--timeout", type=_positive(float, "--timeout"), default=DEFAULT_TIMEOUT_S, metavar="S",
                         help=f"seconds to wait for the vehicle's heartbeat and position (default "
                              f"{DEFAULT_TIMEOUT_S:g})")
+    upload.add_argument("--upload-timeout", type=_positive(float, "--upload-timeout"), default=None, metavar="S",
+                        help="deadline of the whole upload: reading the vehicle's mission, sending, verifying "
+                             "(default 60 s + 1 s an item)")
     _signing_option(upload)
     _planning_options(upload)
 
@@ -414,7 +421,12 @@ def _upload_progress(err: TextIO):
         bar.n = sent
         bar.refresh()
 
-    return bar, progress
+    def stage(text: str) -> None:
+        bar.set_description_str(text)
+        bar.n = 0
+        bar.refresh()
+
+    return bar, progress, stage
 
 
 def _require_something_to_fly(mission: Mission) -> None:
@@ -509,9 +521,10 @@ def _finish_upload(plan, args: argparse.Namespace, out: TextIO, viewer, *, link,
     if args.dry_run:
         print(f"dry run: {len(items)} items planned, nothing uploaded", file=out)
         return EXIT_OK
-    bar, progress = _upload_progress(err)
+    bar, progress, stage = _upload_progress(err)
     try:
-        verified = link.upload_and_verify(items, progress=progress, home=plan.timed.mission.home)
+        verified = link.upload_and_verify(items, progress=progress, stage=stage, home=plan.timed.mission.home,
+                                          deadline_s=args.upload_timeout)
     finally:
         bar.close()
     print(f"uploaded {verified.upload.items} items ({verified.upload.sent_count} on the wire) and verified them by "
@@ -550,6 +563,8 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         except OSError as exc:
             raise CliError(f"cannot write report {args.report}: {exc.strerror or exc}") from None
         print(f"report written to {args.report}", file=out)
+    if result.crashed:
+        return EXIT_CRASHED
     return EXIT_OK if result.complete else EXIT_INCOMPLETE
 
 
@@ -584,7 +599,7 @@ def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err
         return EXIT_INTERRUPTED
     except WayfinderError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=err)
-        return EXIT_ERROR
+        return exc.exit_code
 
 
 if __name__ == "__main__":

@@ -93,6 +93,11 @@ class FlyResult:
     def complete(self) -> bool:
         return self.optimized.log.complete and (self.as_drawn is None or self.as_drawn.log.complete)
 
+    @property
+    def crashed(self) -> bool:
+        """A flight ended in a crash (the vehicle disarmed in flight before its mission was complete)."""
+        return self.optimized.log.crashed or (self.as_drawn is not None and self.as_drawn.log.crashed)
+
     def to_dict(self) -> dict:
         """The JSON report."""
         out = {

@@ -13,6 +13,10 @@ All times are vehicle seconds since boot, so with the simulated vehicle they are
 speedup. Messages are taken through the pymavlink connection's ``message_hooks``, so telemetry that arrives
 while the link waits for a COMMAND_ACK (arming, mode change, start) is recorded too.
 
+A vehicle that disarms once airborne before its mission is complete has crashed (the simulated vehicle does so
+below home altitude, after a STATUSTEXT saying "Impact"); recording stops there, the log says ``crashed`` and
+its end reason quotes the vehicle's last critical STATUSTEXT.
+
 The mission is complete when the vehicle reports MISSION_STATE_COMPLETE in MISSION_CURRENT, or has reached
 item ``until_seq`` (mission numbering, home excluded; default the last item). Recording goes on for ``tail_s``
 more vehicle seconds so that the closest approach to the last waypoint (which a fly-through autopilot
@@ -38,7 +42,7 @@ from mavlink_mission.geodesy import EnuOrigin, geodetic_to_enu
 MOVING_SPEED_M_S = 0.5
 """Ground speed (m/s) above which a position sample counts as moving (launch detection)."""
 _RECORDED = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-                       "HOME_POSITION"})
+                       "HOME_POSITION", "HEARTBEAT", "STATUSTEXT"})
 
 ProgressCallback = Callable[[str], None]
 
@@ -68,6 +72,7 @@ class FlightLog:
         current: MISSION_CURRENT changes in order of arrival.
         launch_time_s: estimated launch instant (s since boot), NaN if the vehicle never moved.
         complete: whether the mission completed before the wall-clock timeout.
+        crashed: the vehicle disarmed in flight before the mission was complete.
         end_reason: why recording stopped, in words.
         wall_time_s: wall-clock duration of the recording.
         messages: number of messages recorded.
@@ -88,6 +93,7 @@ class FlightLog:
     end_reason: str
     wall_time_s: float
     messages: int
+    crashed: bool = False
 
     @property
     def last_time_s(self) -> float:
@@ -111,6 +117,10 @@ class _Recorder:
     vehicle_time_s: float = math.nan
     mission_state_complete: bool = False
     messages: int = 0
+    airborne: bool = False
+    armed: bool | None = None
+    armed_seen: bool = False  # a HEARTBEAT said armed: a later disarmed one is a change, not a stale report
+    alarm: str | None = None  # the vehicle's last STATUSTEXT of severity CRITICAL or worse
 
     def __call__(self, _conn: object, msg: object) -> None:
         kind = msg.get_type()
@@ -122,6 +132,7 @@ class _Recorder:
             t = msg.time_boot_ms * 1e-3
             self.vehicle_time_s = t
             self.geo.append((t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, msg.vy * 1e-2, msg.vx * 1e-2))
+            self.airborne = self.airborne or math.hypot(msg.vx, msg.vy) * 1e-2 > MOVING_SPEED_M_S
         elif kind == "ATTITUDE":
             t = msg.time_boot_ms * 1e-3
             self.vehicle_time_s = t
@@ -136,13 +147,22 @@ class _Recorder:
                 self.current.append(FlightEvent(self.vehicle_time_s, seq))
             state = getattr(msg, "mission_state", 0)
             self.mission_state_complete = state == mavlink2.MISSION_STATE_COMPLETE
+        elif kind == "HEARTBEAT":
+            self.armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.armed_seen = self.armed_seen or self.armed
+        elif kind == "STATUSTEXT" and msg.severity <= mavlink2.MAV_SEVERITY_CRITICAL:
+            self.alarm = msg.text
         elif kind == "HOME_POSITION" and self.origin is None:
             self.origin = EnuOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+
+    def crashed(self) -> bool:
+        """Disarmed after it was seen armed and airborne, with the mission not complete."""
+        return self.airborne and self.armed_seen and self.armed is False and not self.mission_state_complete
 
     def launched(self) -> bool:
         return any(math.hypot(row[4], row[5]) > MOVING_SPEED_M_S for row in self.geo[-3:])
 
-    def log(self, complete: bool, end_reason: str, wall_time_s: float) -> FlightLog:
+    def log(self, complete: bool, end_reason: str, wall_time_s: float, crashed: bool = False) -> FlightLog:
         geo = np.asarray(self.geo, dtype=float).reshape(-1, 6)
         origin = self.origin
         if origin is None:
@@ -157,6 +177,7 @@ class _Recorder:
             airspeed_time_s=hud[:, 0].copy(), airspeed_m_s=hud[:, 1].copy(), reached=tuple(self.reached),
             current=tuple(self.current), launch_time_s=launch_time(geo[:, 0], enu[:, :2], geo[:, 4:6]),
             complete=complete, end_reason=end_reason, wall_time_s=wall_time_s, messages=self.messages,
+            crashed=crashed,
         )
 
 
@@ -222,16 +243,22 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
             if last is None:
                 total = _mission_total(conn, info.system_id)
                 last = None if total is None else total - 1
-            return _done(rec, last, until_count if until_seq is not None else 1)
+            return rec.crashed() or _done(rec, last, until_count if until_seq is not None else 1)
 
         complete = _pump(conn, rec, until=finished, deadline=deadline)
-        reason = "mission complete" if complete else f"timed out after {timeout_s:.1f} s (wall)"
+        crashed = rec.crashed()
+        complete = complete and not crashed
+        if crashed:
+            said = f": vehicle said {rec.alarm!r}" if rec.alarm else ""
+            reason = f"crashed (disarmed in flight before the mission was complete){said}"
+        else:
+            reason = "mission complete" if complete else f"timed out after {timeout_s:.1f} s (wall)"
         if complete:
             end_vehicle_time = rec.vehicle_time_s + tail_s
             _pump(conn, rec, until=lambda: rec.vehicle_time_s >= end_vehicle_time, deadline=deadline)
         if progress:
             progress(reason)
-        return rec.log(complete, reason, time.monotonic() - started)
+        return rec.log(complete, reason, time.monotonic() - started, crashed=crashed)
     finally:
         conn.message_hooks.remove(rec)
 

@@ -422,3 +422,56 @@ def test_clear_is_explicit_and_read_back(circuit, vehicle):
     assert code == 0, err
     assert "cleared the mission" in stdout and "0 items" in stdout
     assert _vehicle_items(url) == []
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("column, value, field", [(8, "95.0", "x"), (8, "214.7483647", "x"), (10, "nan", "z")])
+def test_an_invalid_item_is_refused_naming_file_line_and_field_before_anything_is_sent(column, value, field,
+                                                                                        circuit, vehicle, tmp_path):
+    """Latitude 95 deg, INT32_MAX degE7, a NaN altitude: refused from the one table the vehicle checks too."""
+    url, _ = vehicle
+    original = read_mission(circuit)
+    with connect(url, timeout_s=5.0) as link:
+        link.upload_and_verify(original.items)
+    lines = circuit.read_text().splitlines()
+    row = lines[3].split("\t")
+    row[column] = value  # 214.7483647 deg is INT32_MAX degE7
+    lines[3] = "\t".join(row)
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("\n".join(lines) + "\n")
+    code, _, err = run_cli(["upload-optimized-mission", str(bad), "--connect", url, "--timeout", "5"])
+    assert_one_line_error(code, err, "bad.waypoints:4:", f"field '{field}'")
+    kept = ARDUPLANE.stored_mission(original.items)
+    assert [replace(i, current=0) for i in _vehicle_items(url)] == [replace(i, current=0) for i in kept]
+
+
+@pytest.mark.timeout(90)
+def test_an_upload_that_fails_after_its_count_says_what_the_vehicle_holds_with_its_exit_code(circuit):
+    """A vehicle too small for the timed mission refuses it (MAV_MISSION_NO_SPACE) after MISSION_COUNT: the error
+    says the vehicle still holds its previous mission, and the exit code is 4, not 1."""
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    home = read_mission(circuit).home
+    port = free_port()
+    config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z),
+                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=50.0, mission_capacity=8)
+    with SimulatedVehicle(config):
+        url = f"udpin:127.0.0.1:{port}"
+        with connect(url, timeout_s=5.0) as link:
+            link.upload_and_verify(read_mission(circuit).items[:3])
+        code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", url, "--timeout", "5"])
+    assert code == 4, err
+    assert "MAV_MISSION_NO_SPACE" in err and "vehicle still holds its previous mission" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.timeout(120)
+def test_fly_below_the_ground_reports_a_crash(circuit, tmp_path, capsys):
+    mission = read_mission(circuit)
+    low = replace(mission, items=[replace(i, z=-40.0) if i.command == m2.MAV_CMD_NAV_WAYPOINT else i
+                                  for i in mission.items])
+    path = tmp_path / "low.waypoints"
+    write_mission(low, path)
+    code, stdout, err = run_cli(["fly", str(path), "--speedup", "50"])
+    assert code == cli.EXIT_CRASHED, err
+    assert "crashed" in stdout and "Impact" in stdout

@@ -74,8 +74,12 @@ def test_items_out_of_order_or_of_another_type_are_refused() -> None:
         link.to_wire_items([items[0], items[2]])
     with pytest.raises(InvalidMissionInput, match="mission_type"):
         link.to_wire_items(items, mission_type=1)
-    with pytest.raises(InvalidMissionInput, match="item 1 field x = 2147483648 does not fit"):
+    with pytest.raises(InvalidMissionInput, match="item 1 field x: 2147483648 does not fit int32; nothing was sent"):
         link.to_wire_items([items[0], replace(items[1], x=2**31)])
+    with pytest.raises(InvalidMissionInput, match="item 2 field z: altitude nan is not a number"):
+        link.to_wire_items([items[0], items[1], replace(items[2], z=float("nan"))])
+    with pytest.raises(InvalidMissionInput, match="item 0 field x: latitude 95.0000000 is outside"):
+        link.to_wire_items([replace(items[0], x=95 * 10**7)] + items[1:])
 
 
 def test_comparison_is_exactly_as_strict_as_the_storage() -> None:
@@ -158,12 +162,15 @@ def test_upload_and_verify_round_trip_with_progress() -> None:
     items = waypoints(20) + [_jump(20, 3)]
     seen: list[tuple[int, int]] = []
     with FakeVehicle() as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
-        result = gcs.upload_and_verify(items, progress=lambda sent, total: seen.append((sent, total)))
+        stages: list[str] = []
+        result = gcs.upload_and_verify(items, progress=lambda sent, total: seen.append((sent, total)),
+                                       stage=stages.append)
         assert _same(vehicle.missions[0], items)
         assert _same(gcs.download_mission(), items)
     assert result.upload.items == result.upload.sent_count == 21
     assert not result.upload.home_inserted
-    assert seen[0] == (1, 21) and seen[-1] == (21, 21) and len(seen) == 21
+    assert seen == [(k, 21) for k in range(1, 22)] * 2  # the upload, then the read-back (the old mission was empty)
+    assert stages == ["reading the vehicle's mission", "uploading", "verifying"]
     assert _same(result.downloaded.items, items)
 
 
@@ -198,8 +205,8 @@ def test_rerequests_and_ardupilot_invalid_sequence_mid_transfer_are_tolerated() 
     behaviour = Behaviour(rerequest_seqs=frozenset({2, 5, 7}), invalid_sequence_on_duplicate=True)
     with FakeVehicle(behaviour) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
         result = gcs.upload_and_verify(items)
-    assert result.upload.rerequests == 3
-    assert result.upload.invalid_sequence_acks == 3  # each duplicate item got an INVALID_SEQUENCE
+    assert result.upload.ignored_requests == 3  # each duplicated request was answered once
+    assert result.upload.rerequests == 0 and result.upload.invalid_sequence_acks == 0  # so no item went twice
     assert _same(result.downloaded.items, items)
 
 
@@ -240,7 +247,7 @@ def test_quiet_link_fails_within_the_qgc_bound() -> None:
     with FakeVehicle(Behaviour(quiet_after_items=0)) as vehicle, link.connect(vehicle.url, timeout_s=5) as gcs:
         started = time.monotonic()
         with pytest.raises(LinkTimeout, match="after 6 attempt") as caught:
-            gcs.upload_and_verify(waypoints(3))
+            gcs.upload_mission(waypoints(3))
         elapsed = time.monotonic() - started
     assert elapsed >= 8.5  # each of the 6 attempts waited its 1.5 s acknowledgement timeout
     assert vehicle.received_types.count("MISSION_COUNT") == 6  # and no more: the retries are bounded
@@ -332,9 +339,8 @@ def test_unsigned_ground_station_is_ignored_by_a_signing_vehicle() -> None:
     with FakeVehicle(Behaviour(signing_key=key)) as vehicle:
         with link.connect(vehicle.url, timeout_s=5, **FAST) as gcs, pytest.raises(LinkTimeout):
             gcs.upload_mission(waypoints(2))
-        with link.connect(vehicle.url, timeout_s=5, signing_key=bytes(32), **FAST) as gcs, \
-                pytest.raises(LinkTimeout):
-            gcs.upload_mission(waypoints(2))  # wrong key
+        with pytest.raises(NoHeartbeat):  # wrong key: the vehicle's signed heartbeats are refused too
+            link.connect(vehicle.url, timeout_s=2, signing_key=bytes(32), **FAST)
     assert vehicle.unsigned_rejected > 0 and 0 not in vehicle.missions
 
 

@@ -2,15 +2,13 @@
 
 ``FakeVehicle`` is the vehicle side of the mission and command protocols on its own pymavlink connection, in a
 thread, with knobs for the faults the ground station must survive or report. Downloads return items as the
-autopilot it reports stores them (``mavlink_mission.autopilots``), not verbatim. ``LossyUdpProxy`` sits between
-ground station and vehicle on loopback and drops a seeded fraction of the datagrams in each direction.
+autopilot it reports stores them (``mavlink_mission.autopilots``), not verbatim. ``LossyUdpProxy`` (the
+fault proxy of ``tests/fault_proxy.py``) drops a seeded fraction of the datagrams in each direction.
 Both stop by themselves (``stop()``/context manager) and never spin: every wait is a bounded select.
 """
 from __future__ import annotations
 
 import os
-import random
-import select
 import socket
 import threading
 import time
@@ -24,6 +22,7 @@ from gcs_planner import link  # noqa: E402  (also makes sure the dialect is MAVL
 from mavlink_mission.autopilots import autopilot_of_heartbeat
 from mavlink_mission.item import MissionItem, item_from_message
 from loopback import free_port
+from fault_proxy import FaultProxy
 
 mavlink = mavutil.mavlink
 
@@ -311,61 +310,9 @@ class FakeVehicle:
         self.conn.mav.command_ack_send(msg.command, result, 0, 0, *self._gcs)
 
 
-class LossyUdpProxy:
-    """Forwards UDP datagrams between a ground station and a vehicle, dropping ``loss`` of them each way.
-
-    The ground station sends to ``url`` (``udpout:127.0.0.1:<front port>``); the proxy forwards to
-    ``vehicle_port`` and sends the vehicle's replies back to the last ground-station address it saw.
-    """
-
-    def __init__(self, vehicle_port: int, *, loss: float = 0.1, seed: int = 1) -> None:
-        self.loss = loss
-        self._up_rng = random.Random(seed)
-        self._down_rng = random.Random(seed + 1)
-        self._front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._front.bind(("127.0.0.1", 0))
-        self._back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._back.connect(("127.0.0.1", vehicle_port))
-        self.url = f"udpout:127.0.0.1:{self._front.getsockname()[1]}"
-        self.forwarded = {"up": 0, "down": 0}
-        self.dropped = {"up": 0, "down": 0}
-        self._gcs_addr: tuple[str, int] | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="lossy-proxy", daemon=True)
-
-    def __enter__(self) -> LossyUdpProxy:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self._front.close()
-        self._back.close()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            readable, _, _ = select.select([self._front, self._back], [], [], 0.05)
-            for sock in readable:
-                try:
-                    data, addr = sock.recvfrom(65535)
-                except OSError:
-                    continue
-                if sock is self._front:
-                    self._gcs_addr = addr
-                    self._pass("up", self._up_rng, lambda d: self._back.send(d), data)
-                elif self._gcs_addr is not None:
-                    self._pass("down", self._down_rng, lambda d: self._front.sendto(d, self._gcs_addr), data)
-
-    def _pass(self, direction: str, rng: random.Random, send: Callable[[bytes], object], data: bytes) -> None:
-        if rng.random() < self.loss:
-            self.dropped[direction] += 1
-            return
-        self.forwarded[direction] += 1
-        try:
-            send(data)
-        except OSError:
-            pass
+def LossyUdpProxy(vehicle_port: int, *, loss: float = 0.1, seed: int = 1) -> FaultProxy:
+    """The fault proxy dropping ``loss`` of the datagrams each way (and nothing else)."""
+    return FaultProxy(vehicle_port, loss=loss, seed=seed)
 
 
 def waypoints(n: int, *, lat0: int = 473977418, lon0: int = 85455939) -> list[MissionItem]:
@@ -386,10 +333,10 @@ def test_proxy_drops_about_the_asked_fraction_each_way() -> None:
     try:
         with LossyUdpProxy(echo.getsockname()[1], loss=0.1, seed=7) as proxy:
             front = int(proxy.url.rsplit(":", 1)[1])
-            for i in range(400):
+            for i in range(200):  # fewer than the echo socket's receive buffer holds
                 client.sendto(b"%d" % i, ("127.0.0.1", front))
             deadline = time.monotonic() + 10.0  # the proxy thread may lag on a busy machine
-            while proxy.forwarded["up"] + proxy.dropped["up"] < 400 and time.monotonic() < deadline:
+            while proxy.forwarded["up"] + proxy.dropped["up"] < 200 and time.monotonic() < deadline:
                 time.sleep(0.01)
             echo.settimeout(0.5)
             got = 0
@@ -400,7 +347,7 @@ def test_proxy_drops_about_the_asked_fraction_each_way() -> None:
             except socket.timeout:
                 pass
         assert got == proxy.forwarded["up"]
-        assert 20 <= proxy.dropped["up"] <= 60
+        assert 8 <= proxy.dropped["up"] <= 35  # 20 expected
     finally:
         echo.close()
         client.close()
