@@ -646,11 +646,10 @@ class VehicleLink:
             check_until = max(deadline, time.monotonic()) + self._quiet_limit_s() \
                 + UPLOAD_DEADLINE_PER_ITEM_S * len(expected) / 3  # one more transfer, even past the deadline
             held = self._read_back(mission_type, None, check_until, quiet=True)
-            accepted = report is not None or self._upload_stats.accepted
-            holds = vehicle_holds(expected, previous.items, None if held is None else held.items, accepted,
-                                  centimetre_altitude=cm)
-            if holds is not VehicleHolds.NEW_UNVERIFIED or held is None:
-                raise failure.found(holds) from None
+            if held is None or first_difference(expected, held.items, centimetre_altitude=cm) is not None:
+                accepted = report is not None or self._upload_stats.accepted
+                raise failure.found(vehicle_holds(expected, previous.items, None if held is None else held.items,
+                                                  accepted, centimetre_altitude=cm)) from None
             downloaded = held  # the read-back matches what was sent: the upload did what it had to
             if report is None:
                 wire = to_wire_items(items, mission_type=mission_type, home_at_seq0=self.info.home_at_seq0,

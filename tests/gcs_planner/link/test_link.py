@@ -282,6 +282,21 @@ def test_read_back_that_differs_fails_verification_naming_item_and_field() -> No
         with pytest.raises(VerificationFailed, match=r"item 4 field z: expected 51\.0, vehicle holds 56\.0") as caught:
             gcs.upload_and_verify(waypoints(8))
     assert (caught.value.seq, caught.value.field) == (4, "z")
+    # neither what was sent nor what the vehicle held before (nothing): said plainly, with its own exit code
+    assert "the vehicle now holds a mission that is neither: another ground station may be uploading" \
+        in str(caught.value)
+    assert caught.value.holds is link.VehicleHolds.NEITHER and caught.value.exit_code == 6
+
+
+def test_what_the_vehicle_holds_is_told_by_the_read_backs_alone() -> None:
+    old, new = waypoints(3), waypoints(4, lat0=473990000)
+    holds = link.vehicle_holds
+    assert holds(new, old, new, accepted=False) is link.VehicleHolds.NEW_UNVERIFIED
+    assert holds(new, old, old, accepted=True) is link.VehicleHolds.PREVIOUS  # an ACCEPTED ack is not the truth
+    assert holds(new, old, new[:2] + old[2:], accepted=True) is link.VehicleHolds.NEITHER
+    assert holds(new, old, None, accepted=True) is link.VehicleHolds.NEW_UNVERIFIED
+    assert holds(new, old, None, accepted=False) is link.VehicleHolds.UNKNOWN
+    assert {h.exit_code for h in link.VehicleHolds} == {4, 5, 6, 7}
 
 
 def test_read_back_with_fewer_items_fails_verification() -> None:
