@@ -158,3 +158,21 @@ def test_the_track_is_kept_only_when_asked_and_then_only_its_newest_steps():
     assert flown(0) == []
     track = flown(100)
     assert len(track) == 100 and track[-1].time == pytest.approx(20.0) and track[0].time == pytest.approx(18.02)
+
+
+def test_a_fast_upload_neither_slows_nor_speeds_the_simulated_clock():
+    """Messages are handled the moment they arrive, between steps; the clock is paced by the wall alone."""
+    from gcs_planner import link as gcs_link
+    from mavlink_mission.item import MissionItem
+
+    waypoints = [MissionItem(seq=i, frame=m2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=m2.MAV_CMD_NAV_WAYPOINT,
+                             x=473977418 + 91 * i, y=85455939 - 37 * i, z=50.0 + i % 40) for i in range(1000)]
+    speedup = 20.0
+    with SimulatedVehicle(VehicleConfig(home=HOME, endpoints=("udpin:127.0.0.1:0",), speedup=speedup,
+                                        mission_capacity=2000)) as v:
+        with gcs_link.connect(f"udpout:127.0.0.1:{v.local_ports[0]}", timeout_s=5) as gcs:
+            wall0, sim0 = time.monotonic(), v.sim_time
+            result = gcs.upload_and_verify(waypoints)
+            wall, sim = time.monotonic() - wall0, v.sim_time - sim0
+    assert 1000 / (result.upload.duration_s + result.downloaded.duration_s) > 500  # items/s (the bench: ~4500)
+    assert sim == pytest.approx(speedup * wall, rel=0.1, abs=0.1)

@@ -145,28 +145,28 @@ def test_duplicate_last_item_reacked_only_after_complete_transfer():
     assert srv.revision == 1  # re-acknowledging did not store anything again
 
 
-def test_an_item_not_requested_cancels_the_upload_and_keeps_the_old_mission():
-    srv = MissionServer()
-    upload(srv, 2)
-    old = srv.items()
-    srv.handle(count(3), 1.0, GCS)
-    srv.handle(item_int(0), 1.0, GCS)
-    outs = srv.handle(item_int(2), 1.0, GCS)  # seq 1 is the one requested
-    assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_OPERATION_CANCELLED
-    assert srv.items() == old and not srv.uploading
-
-
-def test_a_resent_item_whose_content_changed_cancels_the_upload():
-    srv = MissionServer()
-    upload(srv, 2)
-    old = srv.items()
-    srv.handle(count(3), 1.0, GCS)
-    srv.handle(item_int(0), 1.0, GCS)
+def _changed_first_item():
     other = item_int(0)
     other.x += 10  # the same seq from another uploader with the same ids
-    outs = srv.handle(other, 1.5, GCS)
+    return other
+
+
+@pytest.mark.parametrize("anomaly", [
+    lambda: item_int(2),  # an item for a seq not requested (seq 1 is)
+    _changed_first_item,  # a re-sent item whose content changed
+    lambda: count(2),  # a MISSION_COUNT during the transfer, another count
+    lambda: count(3),  # ... or the same count once items arrived
+], ids=["not-requested", "changed-on-resend", "other-count", "same-count"])
+def test_an_anomaly_cancels_the_upload_and_keeps_the_old_mission(anomaly):
+    srv = MissionServer()
+    upload(srv, 2)
+    old = srv.items()
+    srv.handle(count(3), 1.0, GCS)
+    srv.handle(item_int(0), 1.0, GCS)
+    outs = srv.handle(anomaly(), 1.5, GCS)
     assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_OPERATION_CANCELLED
-    assert srv.items() == old and not srv.uploading
+    assert srv.items() == old and not srv.uploading and srv.cancelled == 1
+    assert types(upload(srv, 2, t=2.0)) == ["MISSION_ACK"]  # a fresh upload then goes through
 
 
 def test_a_duplicate_is_ignored_soon_after_our_answer_and_answered_later():
@@ -196,19 +196,6 @@ def upload_rest(srv, first, n, peer=GCS, t=2.0):
     for seq in range(first, n):
         outs = srv.handle(item_int(seq), t, peer)
     return outs
-
-
-@pytest.mark.parametrize("second", [count(2), count(3)])
-def test_a_count_during_a_transfer_cancels_it_and_keeps_the_old_mission(second):
-    srv = MissionServer()
-    upload(srv, 2)
-    old = srv.items()
-    srv.handle(count(3), 1.0, GCS)
-    srv.handle(item_int(0), 1.0, GCS)
-    outs = srv.handle(second, 1.2, GCS)
-    assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_OPERATION_CANCELLED
-    assert srv.items() == old and not srv.uploading
-    assert types(upload(srv, 2, t=2.0)) == ["MISSION_ACK"]  # a fresh upload then goes through
 
 
 def test_the_uploaders_ids_from_another_address_cancel_the_transfer():
