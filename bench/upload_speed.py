@@ -19,7 +19,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "gcs_planner" / "link")]  # the fake vehicle and
+sys.path.insert(0, str(ROOT))  # before the tests' folders: their gcs_planner/ must not shadow the package
+sys.path += [str(ROOT / "tests"), str(ROOT / "tests" / "gcs_planner" / "link")]  # the fake vehicle and
 # the loopback-port helper live with the tests
 
 from gcs_planner import link  # noqa: E402

@@ -105,6 +105,7 @@ class FakeVehicle:
         self._items_received = 0
         self._last_upload: tuple[int, int] | None = None  # (mission_type, count) of the last completed upload
         self._gcs: tuple[int, int] = (255, 190)
+        self._stored: tuple[list, int, list[MissionItem]] | None = None  # (received list, its length, as stored)
         self._thread = threading.Thread(target=self._run, name="fake-vehicle", daemon=True)
 
     # ------------------------------------------------------------------ lifecycle
@@ -262,9 +263,16 @@ class FakeVehicle:
         """What a download returns: the items as the reported autopilot stores them (ArduPilot's seq 0: its
         own home). ``missions`` keeps them exactly as received."""
         with self._lock:
-            items = list(self.missions.get(mission_type, []))
+            received = self.missions.get(mission_type, [])
+            items = list(received)
+        cached = self._stored
+        if cached is not None and cached[0] is received and cached[1] == len(items):  # once per upload, not request
+            items = list(cached[2])
+        else:
+            model = autopilot_of_heartbeat(self.behaviour.autopilot)
+            items = [model.store(item, len(items)) for item in items]
+            self._stored = (received, len(items), list(items))
         model = autopilot_of_heartbeat(self.behaviour.autopilot)
-        items = [model.store(item, len(items)) for item in items]
         if model.home_at_seq0 and mission_type == mavlink.MAV_MISSION_TYPE_MISSION and items:
             items[0] = replace(VEHICLE_HOME, seq=0)
         if self.behaviour.readback_limit is not None:
