@@ -11,8 +11,9 @@ where the firmware would let two uploads mix, stricter ones:
   ``append_item`` after ``truncate``: a failed upload there leaves the new items up to the failure);
 - a transfer is the uploader's ids *and* the link and address it came through (``Peer``), its count, and the
   items as received. Any anomaly cancels it (MAV_MISSION_OPERATION_CANCELLED to the uploader, the old plan
-  kept): a MISSION_COUNT during the transfer (but the uploader's own repeat before any item arrived, which is
-  answered with the request again, as PX4 does), an item for a seq not yet requested, a re-sent item whose
+  kept): a MISSION_COUNT during the transfer (but a repeat of the uploader's own, same count from the same link
+  and address: before any item arrived it is answered with the request again, as PX4 does, later it is a late
+  copy and ignored), an item for a seq not yet requested, a re-sent item whose
   content differs from what arrived the first time, an item of the uploader's ids from another link or
   address. Neither firmware cancels on these (ArduPilot restarts on a second MISSION_COUNT from the same ids,
   PX4 answers it MAV_MISSION_ERROR and goes on): two ground stations with the same ids on one radio then mix
@@ -223,7 +224,9 @@ class MissionServer:
         if up is not None:
             if not up.peer.same_ids(peer):
                 return [self._ack(peer, self.autopilot.busy_result, mtype)]
-            if peer == up.peer and int(msg.count) == up.count and mtype == up.mission_type and not up.items:
+            if peer == up.peer and int(msg.count) == up.count and mtype == up.mission_type:
+                if up.items:  # a late copy of its own MISSION_COUNT: the network duplicated it
+                    return []
                 # the uploader sent its MISSION_COUNT again: our first request was lost (PX4 asks again)
                 return [self._request(up, now)] if now - up.last_request >= DUPLICATE_HOLDOFF_S else []
             return self._cancel(peer)

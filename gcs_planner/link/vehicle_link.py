@@ -613,7 +613,8 @@ class VehicleLink:
 
         1. Before anything is sent, every item is checked against the autopilot's storage: one it would refuse
            is InvalidMissionInput naming the item and the MAV_MISSION_RESULT, and the vehicle keeps its mission.
-        2. The vehicle's mission is read (what it holds before: the only way to tell it afterwards).
+        2. The vehicle's mission is read (what it holds before: the only way to tell it afterwards), tried again
+           as the read-back is.
         3. Upload, then read back (a read-back that merely timed out is tried again, ``READBACK_ATTEMPTS`` times).
         4. On any failure from here on, the vehicle's mission is read again and the error says what it holds
            (``LinkError.holds``: its previous mission, the new one unverified, neither, or unknown): a failure
@@ -631,7 +632,7 @@ class VehicleLink:
         cm = centimetre_altitudes(self.info.model)
         say("reading the vehicle's mission")
         try:
-            previous = self.download(mission_type, progress=progress, deadline=deadline)
+            previous = self._read_back(mission_type, progress, deadline)
         except LinkError as failure:
             raise failure.noted("nothing was sent: the vehicle keeps its mission") from None
         say("uploading")

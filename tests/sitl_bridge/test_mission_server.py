@@ -7,6 +7,7 @@ from sitl_bridge.mission_server import MissionServer, Peer
 
 GCS = Peer(255, 190, 0)
 OTHER = Peer(254, 190, 1)
+OTHER_ADDRESS = Peer(255, 190, 0, "127.0.0.1:6000")  # the ground station's ids from elsewhere
 LAT, LON = 473977420, 85455940
 
 
@@ -155,16 +156,19 @@ def _changed_first_item():
     lambda: item_int(2),  # an item for a seq not requested (seq 1 is)
     _changed_first_item,  # a re-sent item whose content changed
     lambda: count(2),  # a MISSION_COUNT during the transfer, another count
-    lambda: count(3),  # ... or the same count once items arrived
-], ids=["not-requested", "changed-on-resend", "other-count", "same-count"])
+    lambda: (count(3), OTHER_ADDRESS),  # ... or the same count from another address
+], ids=["not-requested", "changed-on-resend", "other-count", "same-count-elsewhere"])
 def test_an_anomaly_cancels_the_upload_and_keeps_the_old_mission(anomaly):
     srv = MissionServer()
     upload(srv, 2)
     old = srv.items()
     srv.handle(count(3), 1.0, GCS)
     srv.handle(item_int(0), 1.0, GCS)
-    outs = srv.handle(anomaly(), 1.5, GCS)
-    assert types(outs) == ["MISSION_ACK"] and outs[0].message.type == m2.MAV_MISSION_OPERATION_CANCELLED
+    message = anomaly()
+    message, sender = message if isinstance(message, tuple) else (message, GCS)
+    outs = srv.handle(message, 1.5, sender)
+    assert outs[0].message.get_type() == "MISSION_ACK"
+    assert {o.message.type for o in outs} == {m2.MAV_MISSION_OPERATION_CANCELLED}
     assert srv.items() == old and not srv.uploading and srv.cancelled == 1
     assert types(upload(srv, 2, t=2.0)) == ["MISSION_ACK"]  # a fresh upload then goes through
 
@@ -182,13 +186,16 @@ def test_a_duplicate_is_ignored_soon_after_our_answer_and_answered_later():
     assert srv.uploading
 
 
-def test_a_repeated_count_before_any_item_is_answered_with_the_request_again():
+def test_a_repeated_count_is_answered_with_the_request_again_before_any_item_and_ignored_after():
     srv = MissionServer()
     srv.handle(count(3), 0.0, GCS)
     assert srv.handle(count(3), 0.01, GCS) == []  # duplicated on the way
     outs = srv.handle(count(3), 1.6, GCS)  # the uploader's retry: request 0 was lost
     assert types(outs) == ["MISSION_REQUEST_INT"] and outs[0].message.seq == 0
-    assert types(upload_rest(srv, 0, 3)) == ["MISSION_ACK"]
+    srv.handle(item_int(0), 1.7, GCS)
+    assert srv.handle(count(3), 1.9, GCS) == []  # a late copy of the same count: delayed on the way
+    assert srv.uploading
+    assert types(upload_rest(srv, 1, 3)) == ["MISSION_ACK"]
 
 
 def upload_rest(srv, first, n, peer=GCS, t=2.0):
@@ -234,12 +241,15 @@ def test_second_uploader_gets_the_firmwares_busy_answer(name, busy):
 @pytest.mark.parametrize("same_address", [True, False])
 def test_two_uploaders_with_the_same_ids_never_leave_a_mix(seed, same_address):
     """Two ground stations with the same ids (QGroundControl's defaults) upload different missions at once to one
-    endpoint, each answering every request it hears, with random loss: the vehicle ends with the old mission, A's
-    or B's, never anything else. From two addresses (two laptops on one UDP endpoint) this holds whatever the
-    order of arrival; from one address (one radio) it holds for a link that keeps the order of what it carries,
-    as a serial radio does: with reordering, an answer of one uploader overtaken by the other's answer to the
-    next request is indistinguishable from it (the protocol carries no transfer id), and only the read-back
-    tells each ground station what the vehicle holds."""
+    endpoint, each answering the requests it hears as ``gcs_planner.link`` does (once each, never one older than
+    the newest it answered nor one beyond the next, none after a MISSION_ACK), with random loss: the vehicle ends
+    with the old mission, A's or B's, never anything else. From two addresses (two laptops on one UDP endpoint)
+    this holds whatever the order of arrival; from one address (one radio) it holds for a link that keeps each
+    sender's order, as a serial radio does: with reordering, an answer of one uploader overtaken by the other's
+    answer to the next request is indistinguishable from it (the protocol carries no transfer id), and only the
+    read-back tells each ground station what the vehicle holds. One residue on one address: over 10,000 seeds one
+    mixed, where a sender whose final MISSION_ACK was lost re-sent its last item into the other's transfer of the
+    same size, the very next one."""
     import random
 
     rng = random.Random(seed)
@@ -258,6 +268,7 @@ def test_two_uploaders_with_the_same_ids_never_leave_a_mix(seed, same_address):
         missions.append(items)
     queue = [(rng.random() * 0.1, k, count(len(missions[k]))) for k in (0, 1)]
     last_sent = [at for at, _, _ in queue]
+    newest, done = [-1, -1], [False, False]
     t = 0.0
     for _ in range(400):
         outs = []
@@ -270,14 +281,22 @@ def test_two_uploaders_with_the_same_ids_never_leave_a_mix(seed, same_address):
             t += 0.1
             outs = srv.poll(t)
         for out in outs:  # a radio: both ground stations hear every reply to their ids
-            if out.message.get_type() != "MISSION_REQUEST_INT" or rng.random() < 0.2:
+            if rng.random() < 0.2:
                 continue
+            kind, seq = out.message.get_type(), getattr(out.message, "seq", None)
             for k in (0, 1):
-                if out.message.seq < len(missions[k]):
-                    at = t + rng.random() * 0.05
-                    if same_address:  # a radio keeps each sender's order
-                        at = last_sent[k] = max(at, last_sent[k])
-                    queue.append((at, k, missions[k][out.message.seq]))
+                if done[k]:
+                    continue
+                if kind == "MISSION_ACK" or (kind == "MISSION_REQUEST_INT" and seq > newest[k] + 1):
+                    done[k] = True  # its upload ends (accepted, refused, or a request that is not its transfer)
+                    continue
+                if kind != "MISSION_REQUEST_INT" or seq < newest[k] or seq >= len(missions[k]):
+                    continue
+                newest[k] = seq
+                at = t + rng.random() * 0.05
+                if same_address:  # a radio keeps each sender's order
+                    at = last_sent[k] = max(at, last_sent[k])
+                queue.append((at, k, missions[k][seq]))
     expected = [old] + [[(m.x, m.z) for m in mission] for mission in missions]
     assert stored() in expected
 
