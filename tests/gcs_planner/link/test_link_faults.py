@@ -152,3 +152,24 @@ def test_two_ground_stations_at_once_end_truthfully(autopilot):
                     truth = {id(old): (VehicleHolds.PREVIOUS,), id(missions[k]): (VehicleHolds.NEW_UNVERIFIED,),
                              id(missions[1 - k]): (VehicleHolds.NEITHER,)}[id(final[0])]
                     assert outcome.holds in truth + (VehicleHolds.UNKNOWN, None), (ids, k, str(outcome))
+
+
+def test_a_read_back_waits_out_a_silence_longer_than_qgcs_six_quarter_seconds():
+    """3 s without any answer in the middle of a download: QGroundControl's 6 x 0.25 s would give up; the
+    read-back asks again every 0.25 s until 9 s of silence, and completes."""
+    items = waypoints(40)
+    with _vehicle() as vehicle, FaultProxy(vehicle.local_ports[0]) as proxy, \
+            link.connect(proxy.url, timeout_s=10) as gcs:
+        gcs.upload_mission(items)
+        seen = {"items": 0}
+
+        def outage(direction, types):
+            if direction == DOWN and "MISSION_ITEM_INT" in types:
+                seen["items"] += 1
+                if seen["items"] == 10:
+                    proxy.cut()
+                    threading.Timer(3.0, proxy.restore).start()
+
+        proxy.watch(outage)
+        downloaded = gcs.download()
+    assert len(downloaded.items) == len(items) and downloaded.item_retries >= 8
