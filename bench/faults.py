@@ -171,10 +171,12 @@ def upload_cases(quick: bool, trials: int | None) -> list[UploadCase]:
     return cases
 
 
-def bench_uploads(quick: bool, trials: int | None, parallel: int) -> None:
+def bench_uploads(quick: bool, trials: int | None, parallel: int, only: str | None = None) -> None:
     print(f"{'case':<48} {'trials':>6} {'verified':>8} {'false':>6} {'new held':>9} {'wrong':>6} {'mixed':>6} "
           f"{'median s':>9} {'datagrams':>9}")
     for case in upload_cases(quick, trials):
+        if only is not None and only not in case.name:
+            continue
         with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
             results = list(pool.map(lambda seed: run_trial(case, seed), range(1, case.trials + 1)))
         j = judge(results)
@@ -259,7 +261,7 @@ def bench_floods(quick: bool) -> None:
                     rng = random.Random(1)
                     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                     size = 1000 if payload is None else len(payload)
-                    period = size / rate
+                    period = size / rate if payload is None else 1.0 / rate  # bytes/s, or datagrams/s
                     next_at = time.monotonic()
                     while not stop.is_set():
                         data = payload or bytes(rng.getrandbits(8) for _ in range(size))
@@ -468,11 +470,12 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=None, help="trials of each upload case (default 20, quick 3)")
     parser.add_argument("--parallel", type=int, default=4, help="trials run at once (they mostly wait)")
     parser.add_argument("--case", action="append", choices=sorted(CASES), help="run only these (repeatable)")
+    parser.add_argument("--only", default=None, metavar="TEXT", help="upload cases whose name holds TEXT")
     args = parser.parse_args()
     for name in args.case or list(CASES):
         started = time.monotonic()
         if name == "uploads":
-            bench_uploads(args.quick, args.trials, args.parallel)
+            bench_uploads(args.quick, args.trials, args.parallel, args.only)
         elif name == "two":
             bench_two_ground_stations(args.quick, args.parallel)
         elif name == "replay":
