@@ -329,10 +329,14 @@ def _viewer_for(rerun: RerunTarget):
     return importlib.import_module("gcs_planner.viewer")
 
 
-def _read(path: str) -> Mission:
-    from gcs_planner.missions import read_mission
+def _read(path: str, out: TextIO | None = None) -> Mission:
+    """The mission file to plan (a timed mission's inserted items taken out, and said so on ``out``)."""
+    from gcs_planner.planning.replan import mission_to_plan
 
-    return read_mission(path)
+    mission, note = mission_to_plan(path)
+    if note is not None and out is not None:
+        print(f"note: {note}", file=out)
+    return mission
 
 
 def _signing_key(path: str | None) -> bytes | None:
@@ -469,7 +473,7 @@ def _save(timed: TimedMission, output: str, out: TextIO) -> None:
 def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission)
+    mission = _read(args.mission, out)
     _require_something_to_fly(mission)
     plan = _plan(mission, args, err)
     _save(plan.timed, args.output, out)
@@ -533,7 +537,7 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.wind == VEHICLE_WIND and args.connect is None:
         raise CliError("--wind vehicle needs --connect URL (the wind is the one the vehicle reports)")
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission) if args.mission is not None else None
+    mission = _read(args.mission, out) if args.mission is not None else None
     if mission is not None:
         _require_something_to_fly(mission)
     key = _signing_key(args.signing_key_file)

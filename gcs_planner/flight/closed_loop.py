@@ -35,8 +35,9 @@ from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath,
 from gcs_planner.flight.recording import FlightLog, record_flight
 from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
-from gcs_planner.missions import Mission, MissionItem, read_mission
+from gcs_planner.missions import Mission, MissionItem
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission
+from gcs_planner.planning.replan import mission_to_plan
 from gcs_planner.planning.runs import origin_of
 from solver.wind import air_heading_for_course
 from mavlink_mission.geodesy import EnuOrigin
@@ -343,16 +344,16 @@ def plan_flight(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     from solver import warm_up
 
     say = progress or (lambda _msg: None)
-    mission = read_mission(mission_path)
+    mission, replanned = mission_to_plan(mission_path)
     embedded = isinstance(vehicle, EmbeddedVehicle)
     home = None
-    notes: tuple[str, ...] = ()
+    notes: tuple[str, ...] = () if replanned is None else (replanned,)
     if embedded:
         home = launch_point(mission)
         start = VehicleStart(course_rad=vehicle.launch_heading_rad)
         if _home_of(mission) is None:
             start = VehicleStart(position_deg=(home.lat_deg, home.lon_deg), course_rad=vehicle.launch_heading_rad)
-            notes = ("the mission has no home: the embedded vehicle launches at its first positioned item",)
+            notes += ("the mission has no home: the embedded vehicle launches at its first positioned item",)
     say("loading the solver (the first run after installing compiles it, once)")
     warm_up()
     say("planning")

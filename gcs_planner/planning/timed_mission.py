@@ -3,7 +3,8 @@
 The timed mission is the original mission with, per optimized run:
 
 * a DO_CHANGE_SPEED (airspeed = the planned speed) at the start of the run, after the original items that
-  precede its first leg;
+  precede its first leg, unless the mission's own item right there already sets that airspeed (speed items
+  never stack, so a timed mission planned again gets no second one);
 * each leg's dense optimized path decimated into inserted NAV_WAYPOINT items, curvature-adaptively:
   Douglas-Peucker on the leg's dense nodes (each kept chord's farthest dense point, measured to the chord
   *segment*, must lie within the tolerance, else the chord is split there). Every dense point is then within
@@ -46,7 +47,7 @@ from gcs_planner.planning.acceptance import acceptance_radii_m
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.geodesy import xy_to_geodetic
 from gcs_planner.planning.options import DEFAULT_TOLERANCE_M
-from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun
+from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun, is_navigation
 from gcs_planner.planning.schedule import ItemTiming, ScheduleRow, walk_schedule, write_schedule_csv
 from mavlink_mission.autopilots import ItemRefused
 
@@ -87,7 +88,8 @@ class TimedMission:
 
     @property
     def inserted_speed_items(self) -> int:
-        """Number of DO_CHANGE_SPEED items inserted (one per optimized run)."""
+        """Number of DO_CHANGE_SPEED items inserted (one per optimized run that the mission did not already start
+        with its own)."""
         return sum(1 for row, item in zip(self.schedule, self.mission.items)
                    if row.original_seq is None and item.command == mavlink2.MAV_CMD_DO_CHANGE_SPEED)
 
@@ -230,6 +232,23 @@ def _run_out_item(run: PlannedRun, last: MissionItem) -> MissionItem:
     return inserted_waypoint(float(lat), float(lon), float(last.z), last.frame)
 
 
+def _speed_item_to_reuse(items: list[MissionItem], timings: list[ItemTiming], route: MissionRoute,
+                         run: PlannedRun) -> int | None:
+    """The seq of the mission's own DO_CHANGE_SPEED that already sets ``run``'s airspeed just before it (nothing
+    but DO items since), to stand for the run's speed item; None if there is none."""
+    autopilot = route.options.autopilot_model
+    for seq in range(len(items) - 1, -1, -1):
+        item = items[seq]
+        if item.command == mavlink2.MAV_CMD_DO_CHANGE_SPEED and timings[seq].run is None:
+            request = autopilot.speed_request(item)
+            same = request is not None and request.airspeed_m_s is not None and \
+                abs(request.airspeed_m_s - run.speed_m_s) < 1e-3
+            return seq if same else None
+        if is_navigation(item) or item.command == DO_JUMP:
+            return None
+    return None
+
+
 def _check_inputs(route: MissionRoute, solutions: Sequence[Solution]) -> None:
     runs = route.runs
     if len(runs) != len(solutions):
@@ -321,7 +340,11 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> T
         r, j = routed.run, routed.leg
         run, solution = runs[r], solutions[r]
         if j == 0:
-            emit(speed_item(run.speed_m_s), ItemTiming(original=None, run=r, run_time_s=0.0))
+            reused = _speed_item_to_reuse(items, timings, route, run)
+            if reused is None:
+                emit(speed_item(run.speed_m_s), ItemTiming(original=None, run=r, run_time_s=0.0))
+            else:  # the mission already sets this airspeed right before the run: never stack a second one
+                timings[reused] = replace(timings[reused], run=r, run_time_s=0.0)
         leg = _leg_items(run, solution, j, mission, tolerance_m)
         for inserted, time_s, xy in zip(leg.items, leg.times_s, leg.xy):
             run_waypoints.setdefault(r, []).append(len(items))

@@ -89,7 +89,8 @@ def test_plan_every_mission(path, tmp_path):
     total, originals, waypoints, speeds = map(int, re.search(
         r"timed mission for [\w ]+: (\d+) items \((\d+) original, (\d+) inserted waypoints, (\d+) speed items?\)", stdout).groups())
     assert (total, originals) == (len(timed.items), len(original.items))
-    assert total == originals + waypoints + speeds and speeds == len(runs) == sum(
+    # one speed item a run, but where the mission's own item right before it already asks that airspeed
+    assert total == originals + waypoints + speeds and speeds <= len(runs) and speeds == sum(
         i.command == m2.MAV_CMD_DO_CHANGE_SPEED for i in inserted)
     # every leg row: length / time is the run's speed (constant-speed flight), and no shorter than as drawn
     for block in re.split(r"^run \d+/\d+: ", stdout, flags=re.M)[1:]:
@@ -464,3 +465,23 @@ def test_a_vehicle_that_reports_no_wind_is_said_so(circuit, monkeypatch):
         code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", vehicle.url, "--wind",
                                 "vehicle", "--timeout", "1"])
     assert_one_line_error(code, err, "the vehicle reported no wind (WIND or WIND_COV) within 1 s")
+
+
+@each_circuit
+def test_planning_a_timed_mission_again_gives_the_same_timed_mission(circuit, tmp_path):
+    """The schedule beside a timed file names what was inserted: planned again, the same items and schedule
+    come out (no second speed item, no waypoints planned through the previous plan's)."""
+    first, second = tmp_path / "first.plan", tmp_path / "second.plan"
+    assert run_cli(["plan", str(circuit), "-o", str(first)])[0] == 0
+    code, stdout, err = run_cli(["plan", str(first), "-o", str(second)])
+    assert code == 0, err
+    assert "note: first.plan is a timed mission (its schedule first.plan.schedule.csv names" in stdout
+    assert read_mission(second).items == read_mission(first).items
+    csv_of = lambda path: Path(str(path) + ".schedule.csv").read_text().splitlines()  # noqa: E731
+    assert csv_of(second) == csv_of(first)
+    # a schedule that no longer describes the file (an item moved since) is not trusted: planned as it is
+    moved = read_mission(first)
+    moved.items[5] = replace(moved.items[5], x=moved.items[5].x + 100)
+    write_mission(moved, first)
+    code, stdout, _ = run_cli(["plan", str(first), "-o", str(second)])
+    assert code == 0 and "note:" not in stdout

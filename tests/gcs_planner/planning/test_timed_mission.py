@@ -23,7 +23,7 @@ from gcs_planner.planning.timed_mission import (
     schedule_path,
     write_timed_mission,
 )
-from locations import ALL_FILES, file_id, over_shape, OWN_FILES, own_or_real
+from locations import ALL_FILES, MISSIONS, file_id, over_shape, OWN_FILES, own_or_real
 from gcs_planner.planning import PlanningOptions
 
 NAV_POSITIONED = {m2.MAV_CMD_NAV_WAYPOINT, m2.MAV_CMD_NAV_SPLINE_WAYPOINT, m2.MAV_CMD_NAV_TAKEOFF,
@@ -131,20 +131,34 @@ def test_do_jump_target_remapped(path):
 
 
 @over_shape("speeds")
-def test_one_speed_item_at_the_start_of_each_run(path):
+def test_each_run_starts_with_one_speed_item_and_none_is_stacked(path):
+    """Every run is flown at its planned airspeed from its first leg: a DO_CHANGE_SPEED to it comes right before
+    the run's first items, inserted unless the mission's own item there already asks that airspeed."""
     plan = plan_mission(read_mission(path))
     timed = plan.timed
-    inserted_speeds = [(seq, item) for seq, (item, row) in enumerate(zip(timed.mission.items, timed.schedule))
-                       if row.original_seq is None and item.command == m2.MAV_CMD_DO_CHANGE_SPEED]
-    assert len(inserted_speeds) == len(plan.runs) == timed.inserted_speed_items
-    for (seq, item), run in zip(inserted_speeds, plan.runs):
-        assert item.param1 == 0 and item.param2 == run.speed_m_s and item.param3 == -1
-        first_wp = timed.new_seq[run.waypoint_items[0]]
-        between = timed.mission.items[seq + 1:first_wp]
-        assert all(i.command == m2.MAV_CMD_NAV_WAYPOINT for i in between)  # only the leg's inserted points
-        # after the original speed item that set it, if any
-        if run.start_item is not None:
-            assert seq > timed.new_seq[run.start_item]
+    speed_items = 0
+    for run in plan.runs:
+        seq = timed.new_seq[run.waypoint_items[0]] - 1
+        while timed.schedule[seq].original_seq is None and timed.mission.items[seq].command == m2.MAV_CMD_NAV_WAYPOINT:
+            seq -= 1  # the first leg's inserted waypoints
+        item = timed.mission.items[seq]
+        assert item.command == m2.MAV_CMD_DO_CHANGE_SPEED and item.param1 == 0 and item.param2 == run.speed_m_s
+        inserted = timed.schedule[seq].original_seq is None
+        speed_items += inserted
+        if not inserted:  # reused: the mission's own request, exactly at the planned airspeed
+            assert plan.mission.items[timed.schedule[seq].original_seq].param2 == run.speed_m_s
+        # never two speed items in a row, but after a request the vehicle cannot fly (planned at its limit)
+        before = timed.mission.items[seq - 1]
+        if before.command == m2.MAV_CMD_DO_CHANGE_SPEED:
+            assert inserted and before.param2 != run.speed_m_s and "asks" in run.speed_source
+    assert speed_items == timed.inserted_speed_items
+
+
+def test_a_timed_mission_planned_again_gets_no_second_speed_item():
+    first = plan_mission(read_mission(MISSIONS / "paper_scenario2.plan")).timed.mission
+    again = plan_mission(first).timed
+    assert again.inserted_speed_items == 0
+    assert sum(i.command == m2.MAV_CMD_DO_CHANGE_SPEED for i in again.mission.items) == 1
 
 
 @pytest.mark.parametrize("anticipate_turns", [True, False])
@@ -224,7 +238,7 @@ def _run_speed_item(timed, run):
     seq = timed.new_seq[run.waypoint_items[0]] - 1
     while timed.schedule[seq].original_seq is None and timed.mission.items[seq].command == m2.MAV_CMD_NAV_WAYPOINT:
         seq -= 1
-    assert timed.mission.items[seq].command == m2.MAV_CMD_DO_CHANGE_SPEED and timed.schedule[seq].original_seq is None
+    assert timed.mission.items[seq].command == m2.MAV_CMD_DO_CHANGE_SPEED  # inserted, or the mission's own
     return seq
 
 
