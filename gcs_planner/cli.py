@@ -409,11 +409,14 @@ def _viewer_for(rerun: RerunTarget):
     return importlib.import_module("gcs_planner.viewer")
 
 
-def _read(path: str, fence_path: str | None = None) -> Mission:
-    """The mission at ``path``, with the fence of ``fence_path`` (``--fence``) in place of its own if given."""
-    from gcs_planner.missions import read_mission
+def _read(path: str, fence_path: str | None = None, out: TextIO | None = None) -> Mission:
+    """The mission file to plan (a timed mission's inserted items taken out, and said so on ``out``), with the
+    fence of ``fence_path`` (``--fence``) in place of its own if given."""
+    from gcs_planner.planning.replan import mission_to_plan
 
-    mission = read_mission(path)
+    mission, note = mission_to_plan(path)
+    if note is not None and out is not None:
+        print(f"note: {note}", file=out)
     return _with_fence(mission, fence_path)
 
 
@@ -594,7 +597,7 @@ def _save(timed: TimedMission, output: str, out: TextIO) -> None:
 def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission, args.fence)
+    mission = _read(args.mission, args.fence, out)
     _require_something_to_fly(mission)
     plan = _plan(mission, args, err)
     _save(plan.timed, args.output, out)
@@ -663,7 +666,7 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.wind == VEHICLE_WIND and args.connect is None:
         raise CliError("--wind vehicle needs --connect URL (the wind is the one the vehicle reports)")
     viewer = _viewer_for(args.rerun)
-    mission = _read(args.mission, args.fence) if args.mission is not None else None
+    mission = _read(args.mission, args.fence, out) if args.mission is not None else None
     if mission is not None:
         _require_something_to_fly(mission)
     key = _signing_key(args.signing_key_file)
