@@ -44,6 +44,7 @@ from gcs_planner.planning.options import (
     DEFAULT_TOLERANCE_M,
     PlanningOptions,
 )
+from gcs_planner.flight.vehicles import VEHICLE_WIND
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M
 from mavlink_mission.autopilots import AUTOPILOT_NAMES as AUTOPILOT_CHOICES
 from mavlink_mission.geodesy import heading_deg_to_psi, psi_to_heading_deg
@@ -125,9 +126,6 @@ def parse_wind(text: str) -> Wind:
         return _parse_wind_text(text)
     except WindError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-VEHICLE_WIND = "vehicle"
 
 
 def parse_wind_choice(text: str):
@@ -328,8 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
         "campaign", help="fly a mission many times in seeded winds and gusts (Monte Carlo, on Dask)",
         description="Fly MISSION --runs times, each run a whole closed loop (plan, upload, verify, fly, measure) on "
                     "a simulated vehicle of its own, in a steady wind drawn uniform in [0, --wind-max] m/s from a "
-                    "uniform direction plus gusts; run i's draws depend on (--seed, i) only. The planner is told "
-                    "still air. Runs run on Dask: a LocalCluster of --workers processes, or the cluster at "
+                    "uniform direction plus gusts; run i's draws depend on (--seed, i) only. Each run is planned for "
+                    "the wind its vehicle reports (--plan-wind). Runs run on Dask: a LocalCluster of --workers processes, or the cluster at "
                     "--scheduler. Prints percentiles of miss, arrival error and cross-track; --out DIR also gets "
                     "runs.csv, summary.json and summary.png. --rerun records the worst run, flown again.")
     campaign.add_argument("mission", metavar="MISSION", help="mission file")
@@ -340,6 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
                           metavar="M_S", help="RMS of each horizontal gust component, m/s (default 0: no gusts)")
     campaign.add_argument("--seed", type=_count("--seed", 0), default=0, metavar="S",
                           help="campaign seed: run i's draws depend on (S, i) only (default 0)")
+    campaign.add_argument("--plan-wind", type=parse_wind_choice, default=VEHICLE_WIND,
+                          metavar="vehicle|none|SPEED,FROM_DEG",
+                          help="the wind each run is planned for: vehicle (default: the estimate its vehicle reports, "
+                               "read over MAVLink before planning), none (still air) or a steady wind")
     engine = campaign.add_mutually_exclusive_group()
     engine.add_argument("--workers", type=_count("--workers", 1), default=None, metavar="K",
                         help="worker processes of the local Dask cluster (default: the machine's cores)")
@@ -798,14 +800,16 @@ def _writable(path: str, what: str) -> None:
 def _embedded_vehicle_wind(vehicle, args: argparse.Namespace, out: TextIO) -> Wind:
     """The wind the embedded vehicle will report, read from one started for the purpose (same wind, same seed:
     the same estimate the flight's vehicles report)."""
-    from contextlib import ExitStack
-
     from gcs_planner.missions import read_mission
     from gcs_planner.flight.closed_loop import launch_point
 
-    with ExitStack() as stack:
-        link = vehicle.open(stack, launch_point(read_mission(args.mission)), args.autopilot or "ardupilot", 0.0)
-        return _vehicle_wind(link, args.timeout, out)
+    wind = vehicle.reported_wind(launch_point(read_mission(args.mission)), args.autopilot or "ardupilot",
+                                 args.timeout)
+    if wind is None:
+        raise CliError(f"the vehicle reported no wind (WIND or WIND_COV) within {args.timeout:g} s; give "
+                       "--plan-wind SPEED,FROM_DEG instead")
+    print(f"planning for the vehicle's wind estimate: {wind.describe()}", file=out)
+    return wind
 
 
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -918,6 +922,7 @@ def cmd_campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.out is not None:
         _writable_folder(args.out, "--out")
     from gcs_planner.flight import EmbeddedVehicle, FlightError, plan_flight
+    from gcs_planner.planning import PlanningError
     from gcs_planner.flight.campaign import Campaign, FlightOutcome, MissionText, fly_spec
     from gcs_planner.flight.campaign_engine import Engine, run_campaign
     from gcs_planner.flight.campaign_outputs import PlanOutline, write_outputs
@@ -926,15 +931,18 @@ def cmd_campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     launch = None if args.launch_heading is None else float(heading_deg_to_psi(args.launch_heading))
     campaign = Campaign(mission=MissionText.read(args.mission), options=planning_options(args), runs=args.runs,
                         seed=args.seed, wind_max_m_s=args.wind_max, gust_rms_m_s=args.gust_rms,
+                        planning_wind=args.plan_wind,
                         compare_as_drawn=args.compare_as_drawn, speedup=args.speedup, launch_heading_rad=launch)
     engine = Engine(workers=args.workers, scheduler=args.scheduler, connect_timeout_s=args.timeout)
     mission = campaign.mission.parse()
     _require_something_to_fly(mission)
     _warm_up(err)
     strongest = EmbeddedVehicle(wind=Wind(args.wind_max, 0.0), launch_heading_rad=launch)
+    checked = strongest.wind if args.plan_wind == VEHICLE_WIND else args.plan_wind  # the strongest wind planned for
     try:
-        flight = plan_flight(mission, campaign.options, strongest, compare_as_drawn=args.compare_as_drawn)
-    except FlightError as exc:
+        flight = plan_flight(mission, planning_options(args, checked), strongest,
+                             compare_as_drawn=args.compare_as_drawn)
+    except (FlightError, PlanningError) as exc:
         raise CliError(f"--wind-max {args.wind_max:g}: {exc}") from None
     where = f"the Dask cluster at {args.scheduler}" if args.scheduler else \
         f"a local Dask cluster of {engine.local_workers} worker process{'es' if engine.local_workers > 1 else ''}"

@@ -8,8 +8,9 @@ Its inputs (:class:`RunDraw`) come from a generator seeded with ``(seed, run)`` 
 - gusts of ``gust_rms_m_s`` RMS per horizontal component, from a vehicle seed drawn with them;
 
 so run i is the same run whichever worker flies it, whenever, and however many workers there are. The wind
-the planner is told is one field of the run's inputs (:attr:`RunSpec.planning_wind`): still air for now (the
-planner takes no wind yet; with wind-aware planning it becomes the vehicle's estimate).
+the planner is told is one field of the run's inputs (:attr:`RunSpec.planning_wind`): by default the wind the
+run's vehicle reports (its WIND / WIND_COV estimate: the truth plus a seeded error), read over MAVLink before
+the run is planned, as ``fly --plan-wind vehicle`` does; or a given wind, or still air.
 
 :func:`fly_run` is the task a Dask worker runs (``gcs_planner.flight.campaign_engine``): it never raises for a
 run that goes wrong, it returns a :class:`RunResult` whose flight says why (an exception, a vehicle timeout, a
@@ -22,14 +23,15 @@ import math
 import os
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from gcs_planner.flight.errors import FlightError
+from gcs_planner.flight.vehicles import VEHICLE_WIND
 from gcs_planner.planning.options import PlanningOptions
-from mavlink_mission.wind import CALM, Wind
+from mavlink_mission.wind import Wind
 
 TRACK_POINTS = 600
 """At most this many points of each flown track come back from a run (for the summary's map), float32."""
@@ -118,7 +120,7 @@ class RunSpec:
         mission: the mission file's text.
         options: the planning options (the autopilot among them: the simulated vehicle is that autopilot).
         draw: the run's wind, gusts and vehicle seed.
-        planning_wind: the wind the planner is told (still air until the planner takes a wind).
+        planning_wind: the wind the planner is told: a Wind, or ``VEHICLE_WIND`` (the one the vehicle reports).
         compare_as_drawn: fly the mission as drawn too, in the same draws, on a vehicle of its own.
         speedup: the vehicle's speedup (0: as fast as it can, paced only by the ground station).
         launch_heading_rad: the launch course (rad, CCW from east); None: the plan's.
@@ -128,7 +130,7 @@ class RunSpec:
     mission: MissionText
     options: PlanningOptions
     draw: RunDraw
-    planning_wind: Wind = CALM
+    planning_wind: Wind | str = VEHICLE_WIND
     compare_as_drawn: bool = False
     speedup: float = 0.0
     launch_heading_rad: float | None = None
@@ -136,12 +138,8 @@ class RunSpec:
 
 
 def planning_options_for(options: PlanningOptions, planning_wind: Wind) -> PlanningOptions:
-    """The options a run is planned with, told ``planning_wind``. The planner takes no wind yet: only still air
-    can be told (CampaignError otherwise); with wind-aware planning this is where the wind goes in."""
-    if planning_wind != CALM:
-        raise CampaignError(f"the planner cannot be told a wind yet ({planning_wind.describe()}): it plans in still "
-                            "air")
-    return options
+    """The options a run is planned with: ``options`` told the steady ``planning_wind``."""
+    return replace(options, wind_m_s=planning_wind.east_north_m_s)
 
 
 # ------------------------------------------------------------------------------------------- results
@@ -298,10 +296,18 @@ def fly_spec(spec: RunSpec, viewer=None):
 
     ``viewer``: a ``gcs_planner.viewer`` viewer logging the plan and the optimized flight (the worst run's
     recording)."""
-    from gcs_planner.flight.closed_loop import fly_plan, plan_flight
+    from gcs_planner.flight.closed_loop import fly_plan, launch_point, plan_flight
 
-    options = planning_options_for(spec.options, spec.planning_wind)
-    flight = plan_flight(spec.mission.parse(), options, run_vehicle(spec), compare_as_drawn=spec.compare_as_drawn)
+    mission, vehicle = spec.mission.parse(), run_vehicle(spec)
+    wind = spec.planning_wind
+    if wind == VEHICLE_WIND:
+        wind = vehicle.reported_wind(launch_point(mission), spec.options.autopilot or "ardupilot",
+                                     vehicle.connect_timeout_s)
+        if wind is None:
+            raise CampaignError(f"the vehicle reported no wind (WIND or WIND_COV) within "
+                                f"{vehicle.connect_timeout_s:g} s")
+    options = planning_options_for(spec.options, wind)
+    flight = plan_flight(mission, options, vehicle, compare_as_drawn=spec.compare_as_drawn)
     return fly_plan(flight, timeout_s=spec.timeout_s, viewer=viewer)
 
 
@@ -330,7 +336,7 @@ class Campaign:
         seed: the campaign seed; run i's draws depend on (seed, i) only.
         wind_max_m_s: steady winds are drawn uniform in [0, wind_max_m_s] m/s, from a uniform direction.
         gust_rms_m_s: RMS of each horizontal gust component (m/s), every run.
-        planning_wind: the wind the planner is told (still air until the planner takes a wind).
+        planning_wind: the wind the planner is told: a Wind, or ``VEHICLE_WIND`` (each run's vehicle's estimate).
         compare_as_drawn: every run also flies the mission as drawn, in the same draws.
         speedup: the vehicles' speedup (0: as fast as they can, paced only by their ground stations).
         launch_heading_rad: the launch course (rad, CCW from east); None: the plan's.
@@ -343,7 +349,7 @@ class Campaign:
     seed: int = 0
     wind_max_m_s: float = 0.0
     gust_rms_m_s: float = 0.0
-    planning_wind: Wind = CALM
+    planning_wind: Wind | str = VEHICLE_WIND
     compare_as_drawn: bool = False
     speedup: float = 0.0
     launch_heading_rad: float | None = None

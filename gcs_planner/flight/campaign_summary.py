@@ -172,7 +172,11 @@ def summarize(campaign: Campaign, run: CampaignRun, miss_threshold_m: float, arr
 
 
 def _planning_wind_words(campaign: Campaign) -> str:
+    from gcs_planner.flight.vehicles import VEHICLE_WIND
+
     wind = campaign.planning_wind
+    if wind == VEHICLE_WIND:
+        return "each vehicle's wind estimate"
     return "still air" if wind.speed_m_s == 0.0 else wind.describe()
 
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.wind import CALM, Wind
 
+VEHICLE_WIND = "vehicle"
+"""The planning wind that is the one the vehicle reports (``--wind vehicle``, ``--plan-wind vehicle``)."""
 PACING_LEAD_S = 1.0
 """The embedded vehicle runs at most this many simulated seconds ahead of the last TIMESYNC stamp the ground
 station echoed (``sitl_bridge.vehicle.VehicleConfig.consumer_lead_s``): about 26 telemetry messages, far less
@@ -74,6 +76,16 @@ class EmbeddedVehicle:
         vehicle = stack.enter_context(SimulatedVehicle(config))
         return stack.enter_context(connect(f"udpout:127.0.0.1:{vehicle.local_ports[0]}",
                                            signing_key=self.signing_key, timeout_s=self.connect_timeout_s))
+
+    def reported_wind(self, home: EnuOrigin, autopilot: str, timeout_s: float) -> Wind | None:
+        """The wind this vehicle reports (WIND or WIND_COV, ``gcs_planner.link.vehicle_wind``), read from one
+        started at ``home`` for the purpose: the same wind and seed, so the same estimate its flights' vehicles
+        report (the truth plus a seeded error, never the truth). None if it reports none within ``timeout_s``."""
+        from gcs_planner.link.vehicle_wind import read_vehicle_wind
+
+        with ExitStack() as stack:
+            link = self.open(stack, home, autopilot, 0.0)
+            return read_vehicle_wind(link.connection, link.info.system_id, timeout_s)
 
     def flight_timeout_s(self, planned_s: float) -> float:
         """Wall-clock bound (s) of one flight scheduled to last ``planned_s`` simulated seconds."""

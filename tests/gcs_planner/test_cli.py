@@ -602,7 +602,7 @@ def test_campaign_bad_command_lines_exit_2_in_one_line(argv, message, capsys):
 
 def test_campaign_requests_that_cannot_be_flown_are_one_line_errors(tmp_path):
     code, _, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--wind-max", "40"])
-    assert_one_line_error(code, err, "--wind-max 40", "cannot hold its track upwind")
+    assert_one_line_error(code, err, "--wind-max 40", "cannot hold its track")
     a_file = tmp_path / "runs"
     a_file.write_text("")
     code, _, err = run_cli(["campaign", str(SCENARIO2), "--runs", "4", "--out", str(a_file)])
@@ -640,7 +640,7 @@ def test_campaign_command_line_end_to_end(tmp_path):
     report = tmp_path / "again.json"
     code, _, err = run_cli(["fly", str(SCENARIO2), "--speedup", "40", "--wind",
                             f"{row['wind_speed_m_s']},{row['wind_from_deg']}", "--gust-rms", row["gust_rms_m_s"],
-                            "--seed", row["seed"], "--report", str(report)])
+                            "--seed", row["seed"], "--plan-wind", "vehicle", "--report", str(report)])
     assert code in (0, 4), err
     again = json.loads(report.read_text())["optimized"]
     assert f"{again['max_miss_m']:.4f}" == row["max_miss_m"]
@@ -687,7 +687,12 @@ def test_an_upload_that_fails_after_its_count_says_what_the_vehicle_holds_with_i
 
 
 @pytest.mark.timeout(120)
-def test_fly_below_the_ground_reports_a_crash(circuit, tmp_path, capsys):
+def test_fly_below_the_ground_reports_a_crash(circuit, tmp_path, monkeypatch):
+    """A vehicle that hits the ground ends the flight as a crash (exit code 9), saying what the vehicle said. The
+    planner refuses waypoints below the ground, so its check is bypassed here to make the vehicle crash."""
+    import gcs_planner.planning.runs as runs
+
+    monkeypatch.setattr(runs, "_check_above_ground", lambda mission, index: None)
     mission = read_mission(circuit)
     low = replace(mission, items=[replace(i, z=-40.0) if i.command == m2.MAV_CMD_NAV_WAYPOINT else i
                                   for i in mission.items])

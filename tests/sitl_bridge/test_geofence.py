@@ -40,7 +40,8 @@ def _upload(vehicle, items, mission_type=m2.MAV_MISSION_TYPE_MISSION):
 
 def flying_east(autopilot=ARDUPLANE, fence=None, action="report"):
     """A vehicle with ``fence`` stored and a mission east to 3000 m, armed and started; sent messages captured."""
-    vehicle = SimulatedVehicle(VehicleConfig(home=HOME, autopilot=autopilot, fence_action=action))
+    vehicle = SimulatedVehicle(VehicleConfig(home=HOME, autopilot=autopilot, fence_action=action,
+                                             track_limit=100_000))
     sent = []
     vehicle._send_all = sent.append  # synchronous use: no endpoints, keep what the vehicle sends
     _upload(vehicle, mission_items([(3000.0, 0.0)], home_row=autopilot.home_at_seq0))

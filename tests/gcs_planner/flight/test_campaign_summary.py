@@ -67,14 +67,14 @@ def test_the_summary_table_and_json_say_how_it_ran_and_what_it_found():
     summary, run = _summary(as_drawn=True)
     assert run.runs_per_minute == 40.0 and run.runs_per_minute_per_core == 20.0
     text = format_summary(summary)
-    assert "made_up.plan: 4 runs, seed 3; wind 0-6 m/s" in text and "planner told still air" in text
+    assert "made_up.plan: 4 runs, seed 3; wind 0-6 m/s" in text and "planner told each vehicle's wind estimate" in text
     assert "40.0 runs/min, 20.0 runs/min per core" in text
     assert "optimized" in text and "as drawn" in text
     assert "beyond 5 m or 2 s: 75.0 % of runs (miss 50.0 %, arrival 50.0 %" in text
     assert "1 failed: incomplete: timed out" in text and "worst run 2" in text
     data = json.loads(json.dumps(summary.to_dict()))  # NaN-free, serializable
     assert data["optimized"]["miss_m"]["max"] == 6.0 and data["as_drawn"]["miss_m"]["p50"] == 20.0
-    assert data["worst_run"] == 2 and data["planning_wind"] == "still air"
+    assert data["worst_run"] == 2 and data["planning_wind"] == "each vehicle's wind estimate"
 
 
 def test_the_files_one_row_per_run_in_the_stated_columns(tmp_path):

@@ -81,6 +81,8 @@ WIND_EXCEPTIONS = {
     "speed_changes.txt": (7.0, 3.0, "legs flown at 15 m/s, two-thirds of which is the 10 m/s wind: the L1 law "
                                     "tracks the slow legs late"),
     "survey_lawnmower.plan": (1.5, 9.0, "the hairpins' ground turns in the wind: the vehicle swings 4-8 m wide"),
+    "fenced_survey.plan": (1.5, 11.0, "the survey's hairpins in the wind, as above, held 5 m inside a tight fence: "
+                                      "from 135 deg the swing crosses the fence once (the margin does not cover it)"),
     "do_jump_loop.waypoints": (1.0, 4.0, "the jump back into the loop is flown straight, not optimized"),
     "takeoff_loiter_land.plan": (1.0, 3.0, "the loiter's exit in the wind"),
 }
