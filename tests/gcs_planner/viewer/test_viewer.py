@@ -283,7 +283,9 @@ def test_telemetry_hook_on_a_real_flight_of_the_simulated_vehicle(tmp_path):
             link.connection.message_hooks.remove(hook)
     assert log.complete
     n = log.position_time_s.size
-    assert n > 200 and hook.samples == n
+    # the recorder keeps one sample per vehicle timestamp (the launch can share the tube's last millisecond);
+    # the viewer logs every message
+    assert n > 200 and n <= hook.samples <= n + 1
     rec = Recording(path)
     times, translations = rec.rows("/" + entities.VEHICLE, "Transform3D:translation", entities.SIM_TIME)
     assert len(translations) == n
