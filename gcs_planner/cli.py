@@ -65,6 +65,7 @@ EXIT_INCOMPLETE = 3
 EXIT_OFF_PLAN = 4
 EXIT_CRASHED = 9
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what a Unix tool whose reader went away exits with
 
 
 class CliError(WayfinderError):
@@ -997,8 +998,13 @@ def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
     argv = join_rerun_save(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    if not argv:  # a bare gcs-planner: what it takes, and where to read more
+        print(parser.format_usage().rstrip(), file=err)
+        print(f"{PROG}: give a command; {PROG} --help lists them, {PROG} COMMAND --help explains one", file=err)
+        return EXIT_USAGE
     try:
-        args = build_parser().parse_args(argv)
+        args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a bad command line (already reported by argparse)
         return int(exc.code or 0)
     try:
@@ -1009,6 +1015,18 @@ def main(argv: Optional[Sequence[str]] = None, *, out: TextIO | None = None, err
     except WayfinderError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=err)
         return exc.exit_code
+    except BrokenPipeError:  # stdout closed by its reader (| head): stop quietly, as Unix tools do
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real stdout (tests): nothing to flush
+        pass
 
 
 if __name__ == "__main__":

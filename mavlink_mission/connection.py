@@ -50,6 +50,7 @@ class Codec(mavlink2.MAVLink):
         self.datagram_source: str | None = None
         self.replay_guard: ReplayGuard | None = None
         self.signature_failed = False
+        self.signatures_refused = 0  # frames refused for a wrong signature or a replayed timestamp, ever
         self._pending: collections.deque = collections.deque()
 
     # ------------------------------------------------------------------------------------ parsing
@@ -86,6 +87,7 @@ class Codec(mavlink2.MAVLink):
         digest = hashlib.sha256(self.signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
         if digest != bytes(msgbuf[-6:]):
             self.signature_failed = True
+            self.signatures_refused += 1
             return False
         low, high = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
         timestamp = low + (high << 32)
@@ -93,6 +95,7 @@ class Codec(mavlink2.MAVLink):
             self.replay_guard = ReplayGuard()
         if not self.replay_guard.accept((msgbuf[-13], srcSystem, srcComponent), timestamp):
             self.signature_failed = True
+            self.signatures_refused += 1
             return False
         self.signing.timestamp = max(self.signing.timestamp, timestamp)
         return True
@@ -120,13 +123,52 @@ def _recv_datagram(conn: Any, n: int | None = None):
     return data
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udpbcast", "udp", "tcpin", "tcp")
+"""pymavlink's network connection prefixes (``mavutil.mavlink_connection``); anything else is a serial device
+(or a log file, which a link never opens)."""
+
+
+def check_url(url: str) -> str:
+    """``url`` itself if pymavlink can open it as given; ValueError naming what is wrong otherwise.
+
+    A network URL is ``SCHEME:HOST:PORT`` (SCHEME one of NETWORK_SCHEMES) with PORT 0-65535 (0 only for a port
+    that listens: udpin, tcpin, udp). pymavlink opens a bare ``HOST:PORT`` as UDP, and reports a bad port with a
+    traceback (an OverflowError from ``bind``, or ``invalid literal for int()``); this says it in words first.
+    Anything without a colon is a serial device path (e.g. /dev/ttyUSB0, COM3), left to the OS to find.
+    """
+    text = url.strip()
+    if ":" not in text:
+        return url
+    scheme, _, rest = text.partition(":")
+    bare = scheme.lower() not in NETWORK_SCHEMES
+    if bare:
+        if "/" in text or "\\" in text:  # a serial device path with a colon in it (rare), or a Windows path
+            return url
+        scheme, rest = "udp", text  # pymavlink's reading of a bare HOST:PORT
+    host, sep, port_text = rest.rpartition(":")
+    if bare and (text.count(":") != 1 or not port_text.strip().isdigit()):
+        raise ValueError("not a connection URL: give udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                         "tcpin:HOST:PORT or a serial device")
+    if not sep or not host:
+        raise ValueError(f"a {scheme} connection needs HOST:PORT after '{scheme}:'")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"the port must be a number 0-65535, got {port_text!r}") from None
+    lowest = 0 if scheme.lower() in ("udpin", "tcpin", "udp") else 1
+    if not lowest <= port <= 65535:
+        raise ValueError(f"the port must be {lowest}-65535, got {port}")
+    return url
+
+
 def open_connection(url: str, *, system_id: int, component_id: int, baud: int = 57600) -> Any:
     """A pymavlink connection for ``url`` (udpin:, udpout:, tcp:, tcpin:, a serial device at ``baud``)
     speaking MAVLink 2 as (``system_id``, ``component_id``), with a :class:`Codec` of its own.
 
-    Raises what pymavlink raises for a connection that cannot be opened (OSError, ValueError, ImportError
-    for a serial device without pyserial).
+    Raises ValueError for a URL that cannot name a connection (``check_url``), and what pymavlink raises for
+    one that cannot be opened (OSError, ImportError for a serial device without pyserial).
     """
+    check_url(url)
     conn = mavutil.mavlink_connection(url, baud=baud, source_system=system_id, source_component=component_id)
     datagrams = isinstance(conn, mavutil.mavudp)
     conn.mav = Codec(conn, srcSystem=system_id, srcComponent=component_id, datagrams=datagrams)

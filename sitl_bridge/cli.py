@@ -15,6 +15,7 @@ import sys
 import threading
 
 from mavlink_mission.autopilots import AUTOPILOT_NAMES, autopilot_named
+from mavlink_mission.connection import check_url
 from mavlink_mission.geodesy import EnuOrigin
 from mavlink_mission.signing import SigningKeyError, load_signing_key
 from mavlink_mission.wind import WindError, parse_wind
@@ -51,7 +52,10 @@ def parse_home(text: str) -> EnuOrigin:
 def _endpoint(text: str) -> str:
     if not text.startswith(_SCHEMES) or text.count(":") != 2:
         raise UsageError(f"--connect must look like udpout:HOST:PORT, udpin:, tcp: or tcpin:, got {text!r}")
-    return text
+    try:
+        return check_url(text)
+    except ValueError as exc:
+        raise UsageError(f"--connect {text}: {exc}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -118,6 +118,7 @@ class VehicleInfo:
     component_id: int
     autopilot: int
     mav_type: int
+    signs: bool = False  # its HEARTBEAT came MAVLink 2 signed
 
     @property
     def autopilot_name(self) -> str:
@@ -326,6 +327,15 @@ class VehicleLink:
         self._upload_stats = _UploadStats()
 
     # ----------------------------------------------------------------- plumbing
+    def _timeout(self, operation: str, waiting_for: str, attempts: int, timeout_s: float) -> LinkTimeout:
+        """A LinkTimeout, with a hint when the vehicle signs its messages and we do not: it may ignore unsigned
+        commands (``sitl-bridge --signing-key-file``, ArduPilot with signing set up)."""
+        error = LinkTimeout(operation, waiting_for, attempts, timeout_s)
+        if self.info.signs and not getattr(getattr(self._conn.mav, "signing", None), "sign_outgoing", False):
+            error.noted("no reply; the vehicle signs its messages and may require MAVLink signing: give "
+                        "--signing-key-file")
+        return error
+
 
     def close(self) -> None:
         """Close the underlying connection."""
@@ -473,14 +483,14 @@ class VehicleLink:
                     continue  # the overall deadline: checked at the top
                 if last_sent is None:
                     if stats.count_sends > self.max_retries:
-                        raise LinkTimeout(operation, "MISSION_REQUEST", stats.count_sends, self.ack_timeout_s)
+                        raise self._timeout(operation, "MISSION_REQUEST", stats.count_sends, self.ack_timeout_s)
                     self._conn.mav.mission_count_send(self.info.system_id, self.info.component_id, count,
                                                       mission_type)
                     stats.count_sends += 1
                     wait_until = now + self.ack_timeout_s
                     continue
                 if now - quiet_since >= self._quiet_limit_s():
-                    raise LinkTimeout(operation, "MISSION_REQUEST or MISSION_ACK", stats.item_resends + 1,
+                    raise self._timeout(operation, "MISSION_REQUEST or MISSION_ACK", stats.item_resends + 1,
                                       self.item_timeout_s)
                 self._send_item(wire[last_sent])
                 stats.item_resends += 1
@@ -584,7 +594,7 @@ class VehicleLink:
                 if msg.type != mavlink.MAV_MISSION_ACCEPTED:
                     raise self._rejected(msg, operation, None)
             self._check_deadline(deadline, operation, 0, 0)
-        raise LinkTimeout(operation, "MISSION_COUNT", self.max_retries + 1, self.ack_timeout_s)
+        raise self._timeout(operation, "MISSION_COUNT", self.max_retries + 1, self.ack_timeout_s)
 
     def _request_item(self, seq: int, mission_type: int, operation: str, deadline: float | None = None,
                       count: int = 0) -> tuple[MissionItem, int]:
@@ -606,7 +616,7 @@ class VehicleLink:
             self._check_deadline(deadline, f"{operation} of item {seq}", seq, count)
             attempt += 1
             if time.monotonic() >= give_up:
-                raise LinkTimeout(f"{operation} of item {seq}", "MISSION_ITEM_INT", attempt, self.item_timeout_s)
+                raise self._timeout(f"{operation} of item {seq}", "MISSION_ITEM_INT", attempt, self.item_timeout_s)
 
     def _check_deadline(self, deadline: float | None, operation: str, done: int, total: int) -> None:
         if deadline is not None and time.monotonic() >= deadline:
@@ -733,7 +743,7 @@ class VehicleLink:
                 if msg.type == mavlink.MAV_MISSION_ACCEPTED:
                     return
                 raise self._rejected(msg, operation, None)
-        raise LinkTimeout(operation, "MISSION_ACK", self.max_retries + 1, self.ack_timeout_s)
+        raise self._timeout(operation, "MISSION_ACK", self.max_retries + 1, self.ack_timeout_s)
 
     def set_current(self, seq: int) -> None:
         """Make item ``seq`` (0-based, home excluded) current.
@@ -772,7 +782,7 @@ class VehicleLink:
                                                             wire_seq)
                     deadline = time.monotonic() + self.ack_timeout_s
             use_message = True
-        raise LinkTimeout(f"set current item {seq}", f"COMMAND_ACK or MISSION_CURRENT with seq {wire_seq}",
+        raise self._timeout(f"set current item {seq}", f"COMMAND_ACK or MISSION_CURRENT with seq {wire_seq}",
                           self.max_retries + 1, self.ack_timeout_s)
 
     # ----------------------------------------------------------------- commands
@@ -801,7 +811,7 @@ class VehicleLink:
                     continue
                 raise CommandRejected(name, _enum_name("MAV_RESULT", msg.result), result=msg.result,
                                       status_text=self._status_text)
-        raise LinkTimeout(name, "COMMAND_ACK", self.max_retries + 1, self.ack_timeout_s)
+        raise self._timeout(name, "COMMAND_ACK", self.max_retries + 1, self.ack_timeout_s)
 
     def start_mission(self) -> None:
         """MAV_CMD_MISSION_START from the current item."""
@@ -870,12 +880,17 @@ def connect(url: str, *, source_system: int = 255, source_component: int = mavli
         answer_timesync(conn)
         heartbeat = _wait_vehicle_heartbeat(conn, source_system, time.monotonic() + timeout_s, target_system)
         if heartbeat is None:
-            raise NoHeartbeat(url, timeout_s)
+            error = NoHeartbeat(url, timeout_s)
+            if getattr(conn.mav, "signatures_refused", 0):
+                error.noted(f"{conn.mav.signatures_refused} frame(s) came signed with another key or replayed: "
+                            "check --signing-key-file")
+            raise error
     except BaseException:
         conn.close()
         raise
     info = VehicleInfo(system_id=heartbeat.get_srcSystem(), component_id=heartbeat.get_srcComponent(),
-                       autopilot=heartbeat.autopilot, mav_type=heartbeat.type)
+                       autopilot=heartbeat.autopilot, mav_type=heartbeat.type,
+                       signs=bool(heartbeat.get_header().incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED))
     conn.target_system, conn.target_component = info.system_id, info.component_id
     return VehicleLink(conn, info, url=url, ack_timeout_s=ack_timeout_s, item_timeout_s=item_timeout_s,
                        max_retries=max_retries)

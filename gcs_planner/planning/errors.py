@@ -12,3 +12,9 @@ class PlanningError(WayfinderError):
     def __init__(self, message: str, items: Sequence[int] = ()) -> None:
         super().__init__(message)
         self.items = tuple(items)
+
+    def in_file(self, name: str | None) -> "PlanningError":
+        """This error with the mission file's ``name`` in front (as file errors are), unless it names it already."""
+        if not name or str(self).startswith(f"{name}:"):
+            return self
+        return type(self)(f"{name}: {self}", self.items)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
@@ -144,14 +145,17 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
     ``options``: the vehicle and the planner's choices; ``start``: plan from the vehicle's live state instead
     of home; ``callback(run index, record)``: the solver's progress; ``unfenced``: with a fence, also solve each
     run without it (``MissionPlan.unfenced``, the price of the fence). Raises PlanningError for anything that
-    cannot be planned.
+    cannot be planned, its message led by the mission file's name.
     """
-    route = route_mission(mission, options, start)
-    solutions = []
-    for index, run in enumerate(route.runs):
-        per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
-        solutions.append(solve_run(run, per_iteration, mission, route.fence))
-    plan = MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
+    try:
+        route = route_mission(mission, options, start)
+        solutions = []
+        for index, run in enumerate(route.runs):
+            per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
+            solutions.append(solve_run(run, per_iteration, mission, route.fence))
+        plan = MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
+    except PlanningError as exc:
+        raise exc.in_file(Path(mission.source).name if mission.source else None) from None
     return with_unfenced(plan) if unfenced else plan
 
 

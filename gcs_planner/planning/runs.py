@@ -522,7 +522,8 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
         if gap < MIN_SEPARATION_M:
             named = [i for i in owners[k:k + 2] if i is not None]
             raise PlanningError(
-                f"{labels[k]} and {labels[k + 1]} are {gap:.2f} m apart (less than {MIN_SEPARATION_M:g} m): "
+                f"{labels[k]} and {labels[k + 1]} are {math.floor(gap * 1000.0) / 1000.0:.3f} m apart (less than "
+                f"{MIN_SEPARATION_M:g} m): "
                 "a fixed-wing cannot turn through them; merge or move them", named)
     margins = [fence.margin_m] * len(fence.zones)
     if fence:

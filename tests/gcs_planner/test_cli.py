@@ -242,6 +242,13 @@ def test_fly_hands_parsed_arguments_to_the_closed_loop(circuit, monkeypatch, tmp
         parse_wind("5")
 
 
+@pytest.mark.parametrize("url, says", [("udpin:127.0.0.1:99999", "the port must be 0-65535, got 99999"),
+                                       ("foo:bar", "not a connection URL")])
+def test_a_connection_url_that_cannot_be_opened_is_one_line(circuit, url, says):
+    code, _, err = run_cli(["upload-optimized-mission", str(circuit), "--connect", url, "--timeout", "1"])
+    assert_one_line_error(code, err, f"cannot open {url}: {says}")
+
+
 def test_upload_needs_connect_or_dry_run(circuit, tmp_path):
     code, _, err = run_cli(["upload-optimized-mission", str(circuit)])
     assert_one_line_error(code, err, "--connect URL is required")
@@ -721,3 +728,34 @@ def test_planning_a_timed_mission_again_gives_the_same_timed_mission(circuit, tm
     write_mission(moved, first)
     code, stdout, _ = run_cli(["plan", str(first), "-o", str(second)])
     assert code == 0 and "note:" not in stdout
+
+
+def test_a_bare_command_prints_its_usage():
+    code, out, err = run_cli([])
+    assert code == 2 and out == ""
+    assert err.startswith("usage: gcs-planner") and "gcs-planner --help lists them" in err
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(circuit, tmp_path):
+    """``gcs-planner plan ... | head -1``: the pipe closes under the table; no traceback, no error line."""
+    class ClosedPipe(io.StringIO):
+        def write(self, text):
+            if self.tell() > 0:
+                raise BrokenPipeError(32, "Broken pipe")
+            return super().write(text)
+
+    err = io.StringIO()
+    code = main(["plan", str(circuit), "-o", str(tmp_path / "t.plan")], out=ClosedPipe(), err=err)
+    assert code == 141 and err.getvalue() == ""
+    assert (tmp_path / "t.plan").is_file()  # the work was done before the output was cut
+
+
+def test_two_waypoints_closer_than_a_metre_are_named_with_enough_digits(tmp_path):
+    lines = ["QGC WPL 110", "0\t1\t0\t16\t0\t0\t0\t0\t-35.3632610\t149.1652300\t584.0\t1",
+             "1\t0\t3\t16\t0\t0\t0\t0\t-35.3622610\t149.1652300\t50.0\t1",
+             "2\t0\t3\t16\t0\t0\t0\t0\t-35.3622610\t149.1652410\t50.0\t1"]  # 0.0000110 deg of longitude: ~0.998 m
+    path = tmp_path / "close.waypoints"
+    path.write_text("\n".join(lines) + "\n")
+    code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "t.plan")])
+    assert_one_line_error(code, err, "item 1 and item 2 are 0.99", "m apart (less than 1 m)")
+    assert "1.00 m apart" not in err

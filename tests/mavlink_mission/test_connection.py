@@ -1,10 +1,13 @@
 """The project's MAVLink 2 codec: a datagram is a frame boundary on UDP; a signature is checked before its
 timestamp is recorded; one replay table may serve several connections; outgoing timestamps follow the clock."""
 import hashlib
+import re
+
+import pytest
 
 from pymavlink.dialects.v20 import ardupilotmega as m2
 
-from mavlink_mission.connection import Codec
+from mavlink_mission.connection import Codec, check_url
 from mavlink_mission.signing import ReplayGuard, signing_timestamp_now
 
 KEY = hashlib.sha256(b"codec test key").digest()
@@ -113,3 +116,24 @@ def test_a_new_stream_older_than_a_minute_is_refused_and_a_sender_follows_the_cl
     behind, sink = _sender(KEY, timestamp=signing_timestamp_now() - 61 * 100_000)  # set up long ago
     behind.send(_arm())  # sending moves its timestamp up to the clock: the frame is fresh
     assert _types(_receiver(KEY, guard), sink.frames[-1]) == ["COMMAND_LONG"]
+
+
+@pytest.mark.parametrize("url, says", [
+    ("udpin:127.0.0.1:99999", "the port must be 0-65535, got 99999"),
+    ("udpin:127.0.0.1:-1", "the port must be 0-65535, got -1"),
+    ("udpout:127.0.0.1:0", "the port must be 1-65535, got 0"),
+    ("tcp:", "a tcp connection needs HOST:PORT after 'tcp:'"),
+    ("tcp:localhost:http", "the port must be a number 0-65535, got 'http'"),
+    ("foo:bar", "not a connection URL: give udpin:HOST:PORT"),
+    ("a:b:c", "not a connection URL"),
+])
+def test_a_url_pymavlink_cannot_open_is_named_in_words(url, says):
+    """pymavlink answers these with an OverflowError from bind() or ``invalid literal for int()``."""
+    with pytest.raises(ValueError, match=re.escape(says)):
+        check_url(url)
+
+
+@pytest.mark.parametrize("url", ["udpin:127.0.0.1:0", "udpout:10.0.0.1:14550", "tcp:localhost:5760",
+                                 "tcpin:0.0.0.0:5760", "127.0.0.1:14550", "/dev/ttyUSB0", "COM3"])
+def test_urls_pymavlink_opens_pass(url):
+    assert check_url(url) == url

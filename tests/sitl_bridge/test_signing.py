@@ -130,3 +130,4 @@ def test_a_forged_frame_with_the_largest_timestamp_does_not_lock_the_ground_stat
         assert _wait(lambda: vehicle.bad_frames >= 1) and not vehicle.armed
         _send_raw(vehicle.local_ports[0], _signed_frame(_arm(True)))  # the real ground station, same stream
         assert _wait(lambda: vehicle.armed)
+

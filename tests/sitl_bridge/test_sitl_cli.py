@@ -38,6 +38,7 @@ def test_config_from_args(tmp_path):
 @pytest.mark.parametrize("argv, text", [
     (["--connect", "udpout:127.0.0.1:14550", "--home", "x"], "--home"),
     (["--connect", "bogus", "--home", "1,2,3"], "--connect"),
+    (["--connect", "udpout:127.0.0.1:99999", "--home", "1,2,3"], "the port must be 1-65535, got 99999"),
     (["--connect", "udpout:127.0.0.1:1", "--home", "1,2,3", "--speedup", "-1"], "--speedup"),
     (["--connect", "udpout:127.0.0.1:1", "--home", "1,2,3", "--signing-key-file", "/nonexistent/k"], "signing"),
 ])

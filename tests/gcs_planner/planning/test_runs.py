@@ -223,7 +223,7 @@ def test_close_waypoints_are_refused_naming_both_items():
 
 def test_first_waypoint_on_home_is_refused():
     mission = mission_of([waypoint_at(0, 0.3, 0), waypoint_at(0, 300, 0)])
-    with pytest.raises(PlanningError, match="home and item 0 are 0.30 m apart"):
+    with pytest.raises(PlanningError, match=r"home and item 0 are 0\.30\d m apart"):
         route_mission(mission).runs
 
 
