@@ -25,9 +25,11 @@ The codec (:class:`Codec`) differs from pymavlink's in three ways, each a fault 
 from __future__ import annotations
 
 import collections
+import contextlib
 import errno
 import hashlib
 import socket
+import sys
 from typing import Any
 
 from pymavlink import mavutil
@@ -169,7 +171,8 @@ def open_connection(url: str, *, system_id: int, component_id: int, baud: int = 
     one that cannot be opened (OSError, ImportError for a serial device without pyserial).
     """
     check_url(url)
-    conn = mavutil.mavlink_connection(url, baud=baud, source_system=system_id, source_component=component_id)
+    with contextlib.redirect_stdout(sys.stderr):  # pymavlink prints its TCP retries ("... sleeping") to stdout
+        conn = mavutil.mavlink_connection(url, baud=baud, source_system=system_id, source_component=component_id)
     datagrams = isinstance(conn, mavutil.mavudp)
     conn.mav = Codec(conn, srcSystem=system_id, srcComponent=component_id, datagrams=datagrams)
     conn.mav.robust_parsing = True

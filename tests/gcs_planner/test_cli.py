@@ -759,3 +759,12 @@ def test_two_waypoints_closer_than_a_metre_are_named_with_enough_digits(tmp_path
     code, _, err = run_cli(["plan", str(path), "-o", str(tmp_path / "t.plan")])
     assert_one_line_error(code, err, "item 1 and item 2 are 0.99", "m apart (less than 1 m)")
     assert "1.00 m apart" not in err
+
+
+def test_pymavlink_retry_chatter_stays_off_stdout(circuit, capfd):
+    """A refused TCP connection: pymavlink prints '... sleeping' while it retries; stdout is for results."""
+    code = main(["upload-optimized-mission", str(circuit), "--connect", f"tcp:127.0.0.1:{free_port(socket.SOCK_STREAM)}",
+                 "--timeout", "1"])
+    captured = capfd.readouterr()
+    assert code == 1 and captured.out == ""
+    assert "cannot open tcp:127.0.0.1:" in captured.err
