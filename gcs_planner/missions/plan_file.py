@@ -41,6 +41,8 @@ from mavlink_mission.item import (
     encode_position,
     is_known_frame,
     jump_target,
+    param_for_file,
+    same_on_wire,
     position_decimals,
     validate_item,
 )
@@ -427,8 +429,8 @@ def parse_plan(text: str, name: str) -> Mission:
 
 
 def _json_float(value: float) -> float | None:
-    """NaN -> null (as QGroundControl writes it)."""
-    return None if math.isnan(value) else float(value)
+    """NaN -> null (as QGroundControl writes it); a float32 as its shortest decimal (``param_for_file``)."""
+    return None if math.isnan(value) else param_for_file(value)
 
 
 def _json_position(value: int, frame: int) -> float | int:
@@ -516,7 +518,7 @@ def _without_current(item: MissionItem) -> MissionItem:
 def _first_difference(label: str, wanted: list[MissionItem], got: list[MissionItem]) -> str | None:
     """Description of the first item of ``wanted`` that ``got`` does not reproduce, or None."""
     for index, (a, b) in enumerate(zip(wanted, got)):
-        if a != b:
+        if not same_on_wire(a, b):
             return f"{label}[{index}] would read back as {b} instead of {a}"
     if len(wanted) != len(got):
         return f"{label} would read back with {len(got)} items instead of {len(wanted)}"

@@ -32,6 +32,7 @@ from mavlink_mission.item import (
     encode_position,
     format_position,
     jump_target,
+    param_for_file,
     validate_item,
 )
 
@@ -177,8 +178,9 @@ def parse_wpl(text: str, name: str) -> Mission:
 
 
 def _format_float(value: float) -> str:
-    """Shortest text that reads back as exactly ``value``; NaN as ``nan``."""
-    return "nan" if math.isnan(value) else repr(float(value))
+    """The shortest text of ``value`` as MAVLink carries it (``param_for_file``: 42.23, not float32's
+    42.22999954223633); NaN as ``nan``."""
+    return "nan" if math.isnan(value) else repr(param_for_file(value))
 
 
 def _format_row(item: MissionItem) -> str:

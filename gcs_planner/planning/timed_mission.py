@@ -215,11 +215,13 @@ def speed_item(speed_m_s: float) -> MissionItem:
 
 
 def wire_altitude(alt_m: float) -> float:
-    """``alt_m`` rounded to the centimetre and then to float32, MISSION_ITEM_INT's type for z.
+    """``alt_m`` rounded to the centimetre: what ArduPilot stores (``Location.alt`` is in cm, AP_Mission
+    ``mavlink_int_to_mission_cmd``), and what a file shows as written (42.23, not float32's 42.22999954223633).
 
-    An inserted altitude is thus exactly what a vehicle stores and sends back, and what a file holds.
+    On the wire z is float32; the read-back compares each autopilot's stored form of both sides
+    (``mavlink_mission.autopilots``), in which 42.23 and its float32 are the same altitude.
     """
-    return float(np.float32(round(float(alt_m), 2)))
+    return round(float(alt_m), 2)
 
 
 def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int,

@@ -22,7 +22,7 @@ from gcs_planner.cli import RerunTarget, join_rerun_save, main, parse_wind
 from mavlink_mission.wind import Wind
 from gcs_planner.link import connect
 from gcs_planner.missions import Mission
-from mavlink_mission.item import MissionItem
+from mavlink_mission.item import MissionItem, same_on_wire
 from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning.geodesy import xy_to_geodetic
 from mavlink_mission.geodesy import EnuOrigin
@@ -38,6 +38,13 @@ def run_cli(argv):
     out, err = io.StringIO(), io.StringIO()
     code = main(argv, out=out, err=err)
     return code, out.getvalue(), err.getvalue()
+
+
+def assert_same_on_wire(held, expected):
+    """The vehicle's items are the file's, field for field, float32 fields as float32 ('current' aside)."""
+    assert len(held) == len(expected)
+    for a, b in zip(held, expected):
+        assert same_on_wire(replace(a, current=0), replace(b, current=0)), (a, b)
 
 
 def assert_one_line_error(code, err, *fragments):
@@ -303,7 +310,7 @@ def test_upload_to_the_simulated_vehicle_holds_the_timed_mission(circuit, vehicl
     assert "verified them by read-back" in stdout
     held = _vehicle_items(url)
     expected = read_mission(saved).items  # the .plan drops only 'current' flags, which a vehicle sets itself
-    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in expected]
+    assert_same_on_wire(held, expected)
     assert len(held) > len(read_mission(circuit).items)  # the inserted waypoints went up too
 
 
@@ -331,7 +338,7 @@ def test_from_vehicle_downloads_and_plans_from_its_position(circuit, vehicle, tm
     # on the ground, nose east: the takeoff climbs out east from the vehicle's position
     assert "course 90.0 deg true" in stdout and "climb-out" in stdout  # east, as a pilot reads it
     held = _vehicle_items(url)
-    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in read_mission(saved).items]
+    assert_same_on_wire(held, read_mission(saved).items)
     originals = [i for i in held if i.command == m2.MAV_CMD_NAV_WAYPOINT and any(
         (i.x, i.y, i.z) == (o.x, o.y, o.z) for o in original.items)]
     assert len(originals) == 5
@@ -365,8 +372,9 @@ def test_upload_with_do_jump_to_an_ardupilot_vehicle_with_signing(source, tmp_pa
             held = link.download_mission()
     timed = read_mission(saved).items
     assert first_difference(timed, held) is None
-    # the saved timed file is what the vehicle holds: a download equals it field for field
-    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in timed]
+    # the saved timed file is what the vehicle holds: a download equals it field for field (float32 fields as the
+    # float32 they travel as: the file writes 81.43 for the vehicle's 81.43000030517578)
+    assert_same_on_wire(held, timed)
     jump = next(i for i in held if i.command == m2.MAV_CMD_DO_JUMP)
     assert held[int(jump.param1)].x == read_mission(source).items[1].x  # still jumps to original item 1
 

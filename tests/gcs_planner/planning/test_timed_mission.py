@@ -10,6 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as m2
 
 from gcs_planner.missions.errors import MissionFileError
+from mavlink_mission.item import same_on_wire
 from gcs_planner.missions import read_mission
 from gcs_planner.planning import plan_mission
 from gcs_planner.planning import PlanningError
@@ -391,14 +392,15 @@ def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
         assert csv_path == schedule_path(out) == out.with_name(out.name + ".schedule.csv") and csv_path.is_file()
         back = read_mission(out)
         expected = timed.items if suffix == ".waypoints" else [replace(i, current=0) for i in timed.items]
-        assert back.items == expected, name  # .plan has no 'current' flag (see plan_file)
+        assert len(back.items) == len(expected), name  # .plan has no 'current' flag (see plan_file)
+        assert all(same_on_wire(a, b) for a, b in zip(back.items, expected)), name  # float32 fields as float32
         if timed.home is not None:
             assert (back.home.x, back.home.y) == (timed.home.x, timed.home.y)
         # the original items are in the file read back, at their new seq, as the autopilot stores them
         for index, stored in enumerate(plan.route.stored):
             got = back.items[plan.timed.new_seq[index]]
-            assert (got.command, got.x, got.y, got.z, got.frame) == (stored.command, stored.x, stored.y, stored.z,
-                                                                     stored.frame)
+            assert (got.command, got.x, got.y, got.frame) == (stored.command, stored.x, stored.y, stored.frame)
+            assert np.float32(got.z) == np.float32(stored.z)  # the altitude as the float32 it travels as
         # and the schedule beside it has a row per visit, numbered as the file numbers its items
         first = 1 if suffix == ".plan" or timed.home is not None else 0
         with open(csv_path, newline="") as handle:
