@@ -252,6 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "its extension: .plan, .waypoints, .txt) and OUT.schedule.csv.")
     plan.add_argument("mission", metavar="MISSION", help="mission file (.plan, .waypoints, .txt)")
     plan.add_argument("-o", "--output", metavar="OUT", required=True, help="timed mission file to write")
+    plan.add_argument("--force", action="store_true",
+                      help="write OUT even when it is the MISSION file itself (the mission as drawn is then replaced)")
     plan.add_argument("--wind", type=parse_wind, default=CALM, metavar="SPEED,FROM_DEG",
                       help="plan for a steady wind: m/s and the compass direction it blows from (default still air)")
     _planning_options(plan)
@@ -599,6 +601,9 @@ def _save(timed: TimedMission, output: str, out: TextIO) -> None:
 
 def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """``plan``: read, plan, write the timed mission and its schedule, print the tables."""
+    if not args.force and _same_file(args.mission, args.output):
+        raise CliError(f"-o {args.output} is the mission file itself: the mission as drawn would be replaced by its "
+                       "timed mission; write elsewhere, or give --force")
     viewer = _viewer_for(args.rerun)
     mission = _read(args.mission, args.fence, out)
     _require_something_to_fly(mission)
@@ -783,6 +788,14 @@ def _upload_fence_and_rally(mission: Mission, link, out: TextIO, *, skip: bool, 
             raise CliError(f"the mission is uploaded and verified, but the {label} upload failed: {exc}") from None
         print(f"uploaded the {label} ({len(items)} items) and verified them by read-back in "
               f"{verified.duration_s:.2f} s", file=out)
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (through links and relative parts)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet): not the same file
+        return False
 
 
 def _writable(path: str, what: str) -> None:

@@ -135,6 +135,11 @@ FLOAT_PARAMS = ("param1", "param2", "param3", "param4", "z")
 """The MISSION_ITEM_INT fields that travel as float32."""
 
 
+def on_wire(item: "MissionItem") -> "MissionItem":
+    """``item`` with its float fields as the float32 they travel as (what any vehicle receives)."""
+    return replace(item, **{f: _float32(float(getattr(item, f))) for f in FLOAT_PARAMS})
+
+
 def same_on_wire(a: "MissionItem", b: "MissionItem") -> bool:
     """``a`` and ``b`` send the same MISSION_ITEM_INT: equal fields, the float ones compared as the float32 they
     travel as (NaN equal to NaN)."""

@@ -22,7 +22,7 @@ from gcs_planner.cli import RerunTarget, join_rerun_save, main, parse_wind
 from mavlink_mission.wind import Wind
 from gcs_planner.link import connect
 from gcs_planner.missions import Mission
-from mavlink_mission.item import MissionItem, same_on_wire
+from mavlink_mission.item import MissionItem, on_wire, same_on_wire
 from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning.geodesy import xy_to_geodetic
 from mavlink_mission.geodesy import EnuOrigin
@@ -65,9 +65,11 @@ def circuit():
 
 def _key(item):
     """An item as the timed mission must keep it: all but its seq, a DO_JUMP's renumbered target and a
-    waypoint's acceptance radius (the planner sets it where the mission left the autopilot's default)."""
-    return replace(item, seq=0, current=0, param1=0.0 if item.command == m2.MAV_CMD_DO_JUMP else item.param1,
-                   param2=0.0 if item.command == m2.MAV_CMD_NAV_WAYPOINT else item.param2)
+    waypoint's acceptance radius (the planner sets it where the mission left the autopilot's default); float
+    fields as the float32 they travel as (a file shows float32 -0.03 as -0.03)."""
+    wire = on_wire(item)
+    return replace(wire, seq=0, current=0, param1=0.0 if item.command == m2.MAV_CMD_DO_JUMP else wire.param1,
+                   param2=0.0 if item.command == m2.MAV_CMD_NAV_WAYPOINT else wire.param2)
 
 
 def _stored(mission):
@@ -776,3 +778,15 @@ def test_pymavlink_retry_chatter_stays_off_stdout(circuit, capfd):
     captured = capfd.readouterr()
     assert code == 1 and captured.out == ""
     assert "cannot open tcp:127.0.0.1:" in captured.err
+
+
+def test_plan_refuses_to_overwrite_its_own_mission_unless_forced(circuit, tmp_path):
+    mission = tmp_path / "mine.plan"
+    mission.write_text((MISSIONS / "paper_scenario2.plan").read_text())
+    before = mission.read_text()
+    code, _, err = run_cli(["plan", str(mission), "-o", str(tmp_path / "." / "mine.plan")])
+    assert_one_line_error(code, err, "is the mission file itself", "--force")
+    assert mission.read_text() == before
+    code, _, err = run_cli(["plan", str(mission), "-o", str(mission), "--force"])
+    assert code == 0, err
+    assert mission.read_text() != before

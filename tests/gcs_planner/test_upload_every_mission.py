@@ -18,6 +18,7 @@ from gcs_planner.missions import read_mission
 from locations import ALL_FILES, MISSIONS, file_id
 from loopback import free_port
 from mavlink_mission.autopilots import autopilot_named
+from mavlink_mission.item import on_wire
 from mavlink_mission.geodesy import EnuOrigin
 
 REFUSED = {
@@ -39,7 +40,8 @@ def _run(argv):
 
 
 def _plain(items):
-    return [replace(i, current=0) for i in items]
+    """Items as they travel ('current' aside): float fields as float32 (a file writes 42.23 for float32 42.23)."""
+    return [on_wire(replace(i, current=0)) for i in items]
 
 
 @pytest.mark.slow

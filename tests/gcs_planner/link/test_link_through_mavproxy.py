@@ -21,6 +21,7 @@ from gcs_planner.missions import read_mission
 from locations import MISSIONS
 from loopback import free_port
 from mavlink_mission.autopilots import autopilot_named
+from mavlink_mission.item import on_wire
 from mavproxy_peer import MavProxy, require_mavproxy
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]
@@ -76,5 +77,5 @@ def test_upload_optimized_mission_through_mavproxy_verifies_and_the_vehicle_hold
         vehicle_log.close()
     timed = read_mission(saved).items
     assert len(timed) > len(read_mission(MISSION).items)  # the inserted waypoints went up too
-    assert [replace(i, current=0) for i in held] == [replace(i, current=0) for i in timed]
-    assert autopilot.stored_mission(timed) == [replace(i, current=0) for i in timed]  # the file survives storage
+    assert [on_wire(replace(i, current=0)) for i in held] == [on_wire(replace(i, current=0)) for i in timed]
+    assert [on_wire(i) for i in autopilot.stored_mission(timed)] == [on_wire(replace(i, current=0)) for i in timed]
