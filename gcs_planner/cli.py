@@ -229,6 +229,10 @@ def _planning_options(parser: argparse.ArgumentParser) -> None:
                         default=DEFAULT_FENCE_MARGIN_M, metavar="M",
                         help="clearance the plan keeps from every fence boundary, metres (default "
                              f"{DEFAULT_FENCE_MARGIN_M:g})")
+    parser.add_argument("--max-items", type=_count("--max-items", 2), default=None, metavar="N",
+                        help="items the timed mission may use, the vehicle's home row included (default: the "
+                             "autopilot's capacity, ArduPlane 724, PX4 2000); beyond, the tolerance is loosened "
+                             "and the plan says by how much")
     parser.add_argument("--rerun", type=parse_rerun, default=RerunTarget("off"), metavar="spawn|serve|save PATH|off",
                         help="show the plan in rerun: spawn a viewer, serve a web viewer, save to PATH, or off "
                              "(default)")
@@ -382,7 +386,8 @@ def planning_options(args: argparse.Namespace, wind: Wind = CALM) -> PlanningOpt
     """The PlanningOptions of a parsed command line, planned for ``wind``."""
     return PlanningOptions(tolerance_m=args.tolerance, speed_m_s=args.speed, time_weight=args.time_weight,
                            climb_rate_m_s=args.climb_rate, airspeed_range_m_s=args.airspeed_range,
-                           autopilot=args.autopilot, wind_m_s=wind.east_north_m_s, fence_margin_m=args.fence_margin)
+                           autopilot=args.autopilot, wind_m_s=wind.east_north_m_s, fence_margin_m=args.fence_margin,
+                           max_items=args.max_items)
 
 
 def _vehicle_wind(link, timeout_s: float, out: TextIO) -> Wind:

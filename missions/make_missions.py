@@ -109,13 +109,15 @@ def scenario1_case(index: int) -> Mission:
     return mission([waypoint(*SCENARIO1_WAYPOINTS[index - 1]), waypoint(*SCENARIO_TARGET)])
 
 
-def survey_lawnmower() -> Mission:
-    """A field survey: takeoff (a 40 m climb on the launch heading, 8 s at 5 m/s: ~240 m east), six 400 m survey lines 80 m apart with a camera distance trigger, RTL."""
+def survey_lawnmower(lines_count: int = 6) -> Mission:
+    """A field survey: takeoff (a 40 m climb on the launch heading, 8 s at 5 m/s: ~240 m east), ``lines_count``
+    400 m survey lines 80 m apart (two waypoints each) with a camera distance trigger, RTL. The shipped file has
+    six lines; 50 make the 100-waypoint survey of the item-budget floor (issue 15)."""
     C = mavlink2
     items = [nav(C.MAV_CMD_NAV_TAKEOFF, 240.0, 0.0, 40.0, params=(15.0, 0.0, 0.0, 0.0)),
              command(C.MAV_CMD_DO_CHANGE_SPEED, 0.0, 25.0, -1.0)]
     lines = []
-    for k in range(6):
+    for k in range(lines_count):
         north = 150.0 + 80.0 * k
         ends = [(-200.0, north), (200.0, north)]
         lines.append(ends if k % 2 == 0 else ends[::-1])

@@ -421,7 +421,7 @@ def plan_flight(mission_path: str | Path | Mission, options: PlanningOptions = P
         runs=len(plan.runs), converged=all(s.converged for s in plan.solutions), solve_time_s=solve_time,
         planned_time_s=optimized.planned_total_time_s, planned_energy=optimized.planned_energy,
         timed_items=len(plan.timed.mission.items), inserted_waypoints=plan.timed.inserted_waypoints,
-        tolerance_m=options.tolerance_m,
+        tolerance_m=plan.timed.tolerance_m,
         anticipation_radius_m=max(run.turn_radius_m for run in plan.runs) if options.anticipate_turns else 0.0,
         launch_heading_rad=launch if embedded else None, **_fence_summary_fields(plan),
     )

@@ -62,6 +62,7 @@ class PlanningOptions:
             toward: the solver flies the turns in the air and times the legs over the ground, and the schedule
             is in ground time. (0, 0): still air.
         fence_margin_m: clearance kept from every zone of the mission's fence (m; ``planning.fencing``).
+        max_items: items the timed mission may use (``planning.item_budget``); None: the autopilot's capacity.
     """
 
     tolerance_m: float = DEFAULT_TOLERANCE_M
@@ -80,6 +81,7 @@ class PlanningOptions:
         """The planning wind's speed (m/s)."""
         return math.hypot(float(self.wind_m_s[0]), float(self.wind_m_s[1]))
     fence_margin_m: float = DEFAULT_FENCE_MARGIN_M
+    max_items: int | None = None
 
     @property
     def autopilot_model(self) -> Autopilot:

@@ -22,7 +22,8 @@ from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.fencing import PlannedFence, worst_zone
 from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, VehicleStart, route_mission
-from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
+from gcs_planner.planning.item_budget import fit_item_budget
+from gcs_planner.planning.timed_mission import TimedMission
 from mavlink_mission.fence import FenceZone, polyline_clearance
 import solver
 from solver.wind import ground_speed_along
@@ -153,7 +154,7 @@ def plan_mission(mission: Mission, options: PlanningOptions = PlanningOptions(),
         for index, run in enumerate(route.runs):
             per_iteration = None if callback is None else (lambda record, i=index: callback(i, record))
             solutions.append(solve_run(run, per_iteration, mission, route.fence))
-        plan = MissionPlan(route=route, solutions=solutions, timed=build_timed_mission(route, solutions))
+        plan = MissionPlan(route=route, solutions=solutions, timed=fit_item_budget(route, solutions))
     except PlanningError as exc:
         raise exc.in_file(Path(mission.source).name if mission.source else None) from None
     return with_unfenced(plan) if unfenced else plan

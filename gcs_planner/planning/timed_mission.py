@@ -90,6 +90,20 @@ class TimedMission:
     endless: str | None = None
     wind_m_s: tuple[float, float] = (0.0, 0.0)
     run_paths: tuple[np.ndarray, ...] = ()
+    item_budget: int | None = None
+    requested_tolerance_m: float | None = None
+
+    @property
+    def wire_items(self) -> int:
+        """Items the vehicle stores for this mission: its items, and ArduPilot's home at seq 0."""
+        from mavlink_mission.autopilots import autopilot_named
+
+        return len(self.mission.items) + (1 if autopilot_named(self.autopilot).home_at_seq0 else 0)
+
+    @property
+    def tolerance_loosened(self) -> bool:
+        """The tolerance was loosened to fit the item budget (``requested_tolerance_m`` was asked for)."""
+        return self.requested_tolerance_m is not None and self.tolerance_m > self.requested_tolerance_m
 
     @property
     def inserted_waypoints(self) -> int:
@@ -352,17 +366,19 @@ def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRo
                          [original] if original is not None else [])
 
 
-def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution]) -> TimedMission:
+def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
+                        tolerance_m: float | None = None) -> TimedMission:
     """The timed mission of ``route.mission`` given the solutions of its runs (see the module docstring).
 
     Reads only its inputs: the route says what every item is (as the autopilot stores it), where the vehicle
     flies for it, at what speed and how; the solutions give the runs' paths and times; ``route.options`` the
-    tolerance, the autopilot and whether waypoints anticipate turns.
+    tolerance (unless ``tolerance_m`` is given: ``fit_item_budget``), the autopilot and whether waypoints
+    anticipate turns.
     """
     _check_inputs(route, solutions)
     mission, runs, options = route.mission, route.runs, route.options
     autopilot = options.autopilot_model
-    tolerance_m = options.tolerance_m
+    tolerance_m = options.tolerance_m if tolerance_m is None else float(tolerance_m)
     items: list[MissionItem] = []
     timings: list[ItemTiming] = []
     new_seq: dict[int, int] = {}

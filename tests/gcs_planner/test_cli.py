@@ -703,6 +703,28 @@ def test_an_upload_that_fails_after_its_count_says_what_the_vehicle_holds_with_i
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.timeout(90)
+def test_max_items_fits_a_small_vehicle_and_says_how_far_the_tolerance_was_loosened(tmp_path, capsys):
+    """A vehicle of 40 items: the survey at 2 m needs more; --max-items 40 plans into them and the upload verifies."""
+    from sitl_bridge.vehicle import SimulatedVehicle, VehicleConfig
+
+    survey = MISSIONS / "survey_lawnmower.plan"
+    home = read_mission(survey).home
+    port = free_port()
+    config = VehicleConfig(home=EnuOrigin(home.x / 1e7, home.y / 1e7, home.z),
+                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=50.0, mission_capacity=40)
+    saved = tmp_path / "timed.plan"
+    with SimulatedVehicle(config):
+        code, stdout, err = run_cli(["upload-optimized-mission", str(survey), "--connect", f"udpin:127.0.0.1:{port}",
+                                     "--max-items", "40", "--save-timed", str(saved), "--timeout", "5"])
+    assert code == 0, err
+    assert re.search(r"fits the 40-item budget at [\d.]+ m tolerance \(asked 2 m: \d+ items\)", stdout), stdout
+    assert len(read_mission(saved).items) + 1 <= 40  # and ArduPlane's home row
+    capsys.readouterr()
+    code, _, _ = run_cli(["plan", str(survey), "-o", str(tmp_path / "t.plan"), "--max-items", "1"])
+    assert code == 2 and "--max-items must be at least 2" in capsys.readouterr().err
+
+
 @pytest.mark.timeout(120)
 def test_fly_below_the_ground_reports_a_crash(circuit, tmp_path, monkeypatch):
     """A vehicle that hits the ground ends the flight as a crash (exit code 9), saying what the vehicle said. The

@@ -1,0 +1,79 @@
+"""The item budget: a timed mission that fits the vehicle's flight plan.
+
+A vehicle stores a bounded number of mission items (``mavlink_mission.autopilots``: ArduPlane 724 on a
+16 KiB-storage board, ``AP_Mission::num_commands_max``; PX4 2000, its dataman's mission slots) and refuses a
+longer upload with MAV_MISSION_NO_SPACE after the old mission was already being replaced. The budget is
+``PlanningOptions.max_items`` (``--max-items``), else the capacity of the autopilot the plan is for.
+
+The decimation (``timed_mission.douglas_peucker``) already spends items only where the path curves: a straight
+stretch costs none, a turn as many as its curvature needs at the tolerance. When the items at the requested
+tolerance do not fit, the tolerance is loosened, by bisection, to the smallest that fits (to
+TOLERANCE_RESOLUTION); the timed mission says so (``TimedMission.requested_tolerance_m``). When even the fewest
+items (the mission's own, its speed items and what a fence needs) exceed the budget, the plan is refused.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING, Sequence
+
+from gcs_planner.planning.errors import PlanningError
+from gcs_planner.planning.runs import MissionRoute
+from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
+
+if TYPE_CHECKING:
+    from solver import Solution
+
+TOLERANCE_RESOLUTION = 0.05
+"""The loosened tolerance is found to within this fraction of itself."""
+LOOSEST_TOLERANCE_M = 1.0e6
+"""A tolerance no path needs: the decimation then keeps only what it must (the fewest items)."""
+
+
+def item_budget(route: MissionRoute) -> int:
+    """Items the timed mission may use (the vehicle stores): ``--max-items``, else the autopilot's capacity."""
+    options = route.options
+    return options.max_items if options.max_items is not None else options.autopilot_model.mission_capacity
+
+
+def fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> TimedMission:
+    """The timed mission of ``route`` within its item budget, at the requested tolerance if it fits there, else at
+    the smallest tolerance that fits. PlanningError when the fewest items it can have do not fit."""
+    budget = item_budget(route)
+    requested = route.options.tolerance_m
+    timed = build_timed_mission(route, solutions)
+    if timed.wire_items <= budget:
+        return replace(timed, item_budget=budget)
+    fewest = build_timed_mission(route, solutions, LOOSEST_TOLERANCE_M)
+    if fewest.wire_items > budget:
+        label = route.options.autopilot_model.label
+        source = "--max-items" if route.options.max_items is not None else f"{label}'s mission capacity"
+        raise PlanningError(
+            f"the timed mission needs at least {fewest.wire_items} items (at {requested:g} m tolerance: "
+            f"{timed.wire_items}), more than the {budget} the vehicle holds ({source}); split the mission")
+    fits, fails = _first_fitting(route, solutions, budget, requested)
+    while fits.tolerance_m - fails > max(TOLERANCE_RESOLUTION * fits.tolerance_m, 0.01):
+        middle = build_timed_mission(route, solutions, _centimetres(math.sqrt(fits.tolerance_m * fails)))
+        if middle.wire_items <= budget:
+            fits = middle
+        else:
+            fails = middle.tolerance_m
+    note = (f"the timed mission fits the {budget}-item budget at {fits.tolerance_m:.2f} m tolerance (asked "
+            f"{requested:g} m: {timed.wire_items} items)")
+    return replace(fits, item_budget=budget, requested_tolerance_m=requested, notes=fits.notes + (note,))
+
+
+def _centimetres(tolerance_m: float) -> float:
+    """A tolerance rounded up to the centimetre (as it is printed)."""
+    return math.ceil(tolerance_m * 100.0) / 100.0
+
+
+def _first_fitting(route: MissionRoute, solutions: Sequence["Solution"], budget: int, failing_m: float
+                   ) -> tuple[TimedMission, float]:
+    """A timed mission within ``budget`` at a tolerance doubled from ``failing_m``, and the last that failed."""
+    tolerance = failing_m
+    while True:
+        candidate = build_timed_mission(route, solutions, _centimetres(tolerance * 2.0))
+        if candidate.wire_items <= budget:
+            return candidate, tolerance
+        tolerance *= 2.0

@@ -1,0 +1,82 @@
+"""The item budget: the timed mission fits the vehicle's flight plan, loosening the tolerance only as far as it
+must and saying so; a mission whose fewest items do not fit is refused in one line."""
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gcs_planner.flight.metrics import distances_to_polyline
+from gcs_planner.missions import read_mission
+from gcs_planner.planning import PlanningError, PlanningOptions, plan_mission
+from gcs_planner.planning.item_budget import TOLERANCE_RESOLUTION, fit_item_budget
+from gcs_planner.planning.timed_mission import build_timed_mission
+from locations import MISSIONS
+from mavlink_mission.autopilots import ARDUPLANE, PX4_FIXED_WING as PX4
+
+SURVEY = MISSIONS / "survey_lawnmower.plan"
+
+
+def survey(lines: int):
+    """``missions/make_missions.py``'s survey with ``lines`` 400 m lines (two waypoints each)."""
+    spec = importlib.util.spec_from_file_location("make_missions", MISSIONS / "make_missions.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    mission = module.survey_lawnmower(lines)
+    mission.source = f"survey_{2 * lines}.plan"
+    return mission
+
+
+def within_tolerance(plan) -> float:
+    """The largest distance (m) of a dense planned point from the polyline the timed mission flies."""
+    worst = 0.0
+    for run, solution, path in zip(plan.runs, plan.solutions, plan.timed.run_paths):
+        dense = np.asarray(solution.states[:run.last_waypoint_node + 1, :2])
+        worst = max(worst, float(distances_to_polyline(dense, path).max()))
+    return worst
+
+
+def test_a_timed_mission_that_fits_keeps_its_tolerance_and_knows_its_budget():
+    for autopilot in (ARDUPLANE, PX4):
+        plan = plan_mission(read_mission(SURVEY), PlanningOptions(autopilot=autopilot.name))
+        timed = plan.timed
+        assert timed.item_budget == autopilot.mission_capacity and timed.wire_items <= timed.item_budget
+        assert timed.tolerance_m == 2.0 and not timed.tolerance_loosened
+        assert timed.wire_items == len(timed.mission.items) + (1 if autopilot.home_at_seq0 else 0)
+
+
+def test_a_small_budget_loosens_the_tolerance_to_about_the_smallest_that_fits():
+    plan = plan_mission(read_mission(SURVEY), PlanningOptions(max_items=40))
+    timed = plan.timed
+    assert timed.wire_items <= 40 < plan_mission(read_mission(SURVEY)).timed.wire_items
+    assert timed.tolerance_loosened and timed.requested_tolerance_m == 2.0
+    assert within_tolerance(plan) <= timed.tolerance_m  # the loosened tolerance still holds, as the old one did
+    tighter = build_timed_mission(plan.route, plan.solutions, timed.tolerance_m * (1.0 - 2 * TOLERANCE_RESOLUTION))
+    assert tighter.wire_items > 40  # no much smaller tolerance would have fitted
+    assert any(f"fits the 40-item budget at {timed.tolerance_m:.2f} m tolerance (asked 2 m" in n for n in timed.notes)
+
+
+def test_a_budget_below_the_fewest_items_is_refused_naming_both_counts():
+    with pytest.raises(PlanningError, match=r"survey_lawnmower.plan: the timed mission needs at least \d+ items "
+                                            r"\(at 2 m tolerance: \d+\), more than the 10 the vehicle holds "
+                                            r"\(--max-items\)"):
+        plan_mission(read_mission(SURVEY), PlanningOptions(max_items=10))
+
+
+def test_the_100_waypoint_survey_fits_arduplanes_default_capacity():
+    """Issue 15's survey: 754 items at the default 2 m for ArduPlane, more than its 724; planned into them."""
+    plan = plan_mission(survey(50), PlanningOptions(autopilot="ardupilot"))
+    timed = plan.timed
+    assert sum(1 for i in plan.route.mission.items if i.command == 16) == 100
+    assert timed.wire_items <= ARDUPLANE.mission_capacity
+    assert within_tolerance(plan) <= timed.tolerance_m <= 3.0
+
+
+def test_fitting_is_the_identity_when_the_budget_holds_the_plan():
+    plan = plan_mission(read_mission(SURVEY))
+    again = fit_item_budget(plan.route, plan.solutions)
+    assert [i for i in again.mission.items] == [i for i in plan.timed.mission.items]
+    route = replace(plan.route, options=replace(plan.route.options, max_items=plan.timed.wire_items))
+    assert not fit_item_budget(route, plan.solutions).tolerance_loosened  # exactly full: still fits
