@@ -506,6 +506,41 @@ def _check_waypoint(mission: Mission, index: int) -> None:
         raise PlanningError(f"item {mission.number(index)}: NAV_WAYPOINT at latitude/longitude 0/0 has no position to plan", [index])
 
 
+CLIMB_OUT_LEAD_M = 2.0
+"""A climb-out that ends on the first waypoint starts its run this far before the waypoint, on its line."""
+
+
+def _start_clear_of_the_first_waypoint(mission: Mission, cursor: _Cursor, start: tuple[float, float],
+                                       first: tuple[float, float], options: PlanningOptions,
+                                       notes: list[str] | None) -> tuple[float, float]:
+    """``start``, or the point CLIMB_OUT_LEAD_M before the first waypoint on the climb-out line when ``start`` is
+    the end of a takeoff's climb-out that the vehicle takes as having passed that waypoint. The climb-out's
+    ground length depends on the wind, so in some wind it ends on the waypoint or just beyond it:
+
+    * within MIN_SEPARATION_M of it (any autopilot): the vehicle flies the climb-out line straight on either side
+      of its end, so a run starting a few metres earlier flies the same path;
+    * past it, less than a turn diameter beyond, on ArduPlane: ``verify_nav_wp`` takes a waypoint as reached once
+      the vehicle is past its finish line (``past_interval_finish_line`` from the leg's start, here the launch),
+      so the vehicle does not turn back for it (PX4 does: it needs its acceptance radius; the run loops back).
+
+    The run's times then shift by the moved distance over the ground speed, said in a note when above 0.1 s. Two
+    waypoints the user placed that close are still refused: nothing the vehicle flies straight joins them."""
+    if cursor.item is None or mission.items[cursor.item].command != TAKEOFF or cursor.course is None:
+        return start
+    along = ((start[0] - first[0]) * math.cos(cursor.course) + (start[1] - first[1]) * math.sin(cursor.course))
+    diameter = 2.0 * cursor.vehicle_speed**2 / options.accel_limit_m_s2
+    passed = options.autopilot_model.uses_item_acceptance and 0.0 < along <= diameter
+    if math.dist(start, first) >= MIN_SEPARATION_M and not passed:
+        return start
+    moved = (first[0] - CLIMB_OUT_LEAD_M * math.cos(cursor.course), first[1] - CLIMB_OUT_LEAD_M * math.sin(cursor.course))
+    shift_s = math.dist(moved, start) / max(cursor.vehicle_speed - math.hypot(*options.wind_m_s), 1.0)
+    if notes is not None and shift_s > 0.1:
+        notes.append(f"{cursor.label} ends {along:.1f} m past its first waypoint, which the autopilot then takes as "
+                     f"passed: the run is planned from {CLIMB_OUT_LEAD_M:g} m before it (the schedule up to "
+                     f"{shift_s:.1f} s behind the vehicle)")
+    return moved
+
+
 def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: EnuOrigin,
               options: PlanningOptions, fence: PlannedFence = PlannedFence(),
               notes: list[str] | None = None) -> PlannedRun:
@@ -517,6 +552,7 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
     points = [cursor.xy] + [item_xy(mission.items[i], origin) for i in indices]
     labels = [cursor.label] + [f"item {mission.number(i)}" for i in indices]
     owners = [cursor.item] + indices
+    points[0] = _start_clear_of_the_first_waypoint(mission, cursor, points[0], points[1], options, notes)
     for k in range(len(points) - 1):
         gap = math.dist(points[k], points[k + 1])
         if gap < MIN_SEPARATION_M:
@@ -655,7 +691,7 @@ def _pass_nav_item(cursor: _Cursor, index: int, motion: Motion | None, mission: 
     cursor.course = leave.leave_course_rad
     cursor.item = index
     if isinstance(motion, Takeoff):
-        distance = cursor.vehicle_speed * motion.climb_s
+        distance = math.dist(launch, leave.leave_xy) if launch is not None else cursor.vehicle_speed * motion.climb_s
         cursor.label = f"item {number} (end of the takeoff climb-out, {distance:.0f} m on)"
     elif isinstance(motion, Loiter):
         cursor.label = f"item {number} (where the vehicle leaves the loiter circle)"
