@@ -379,10 +379,11 @@ def test_loiter_unlimited_leaves_later_items_untimed(path):
 
 @pytest.mark.parametrize("suffix", [".plan", ".waypoints"])
 def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
-    written = 0
+    written, holding = 0, 0  # files written; missions with a fence or rally points (a .waypoints cannot hold them)
     for name, plan in plans.items():
         timed = plan.timed.mission
         out = tmp_path / f"{Path(name).stem}-timed{suffix}"
+        holding += bool(timed.rally or timed.fence)
         if suffix == ".waypoints" and (timed.rally or timed.fence):
             with pytest.raises(MissionFileError, match="QGC WPL 110 cannot hold fence or rally"):
                 write_timed_mission(plan.timed, out)  # refused, never written with a silent change
@@ -406,7 +407,7 @@ def test_timed_mission_round_trips_through_files(plans, tmp_path, suffix):
         with open(csv_path, newline="") as handle:
             listed = [int(row[0]) for row in list(csv.reader(line for line in handle if not line.startswith("#")))[1:]]
         assert listed == [row.seq + first for row in plan.timed.visits]
-    assert written >= len(OWN_FILES) - 1  # every mission but the one with fence and rally fits a .waypoints
+    assert written == len(plans) - (holding if suffix == ".waypoints" else 0) and holding >= 3
 
 
 @over_shape("circuit")

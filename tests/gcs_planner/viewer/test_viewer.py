@@ -517,7 +517,10 @@ def test_fly_with_a_viewer_records_the_plan_and_every_telemetry_sample_of_the_fl
     assert "/" + entities.PLAN_PATH in rec.entities and f"/{entities.SOLVER}/run_0/cost" in rec.entities
     blocks = sorted(e for e in rec.entities if e.startswith(f"/{entities.TRACK}/"))
     rows = sum(len(rec.rows(entity, "LineStrips3D:strips", entities.SIM_TIME)[1]) for entity in blocks)
-    assert rows == len(result.optimized.log.position_time_s)
+    # every position message is logged; the recorder keeps one sample per vehicle timestamp (the launch can share
+    # the tube's last millisecond)
+    samples = len(result.optimized.log.position_time_s)
+    assert samples <= rows <= samples + 1
 
 
 # ------------------------------------------------------------------ fence
