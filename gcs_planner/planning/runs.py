@@ -511,34 +511,22 @@ CLIMB_OUT_LEAD_M = 2.0
 
 
 def _start_clear_of_the_first_waypoint(mission: Mission, cursor: _Cursor, start: tuple[float, float],
-                                       first: tuple[float, float], options: PlanningOptions,
-                                       notes: list[str] | None) -> tuple[float, float]:
+                                       first: tuple[float, float]) -> tuple[float, float]:
     """``start``, or the point CLIMB_OUT_LEAD_M before the first waypoint on the climb-out line when ``start`` is
-    the end of a takeoff's climb-out that the vehicle takes as having passed that waypoint. The climb-out's
-    ground length depends on the wind, so in some wind it ends on the waypoint or just beyond it:
+    the end of a takeoff's climb-out within MIN_SEPARATION_M of that waypoint. The climb-out's ground length
+    depends on the wind, so in some wind it ends on the waypoint; the vehicle flies the climb-out line straight on
+    either side of its end, so a run starting a few metres earlier flies the same path (its times shift by that
+    distance over the ground speed: hundredths of a second). Two waypoints the user placed that close are still
+    refused: nothing the vehicle flies straight joins them.
 
-    * within MIN_SEPARATION_M of it (any autopilot): the vehicle flies the climb-out line straight on either side
-      of its end, so a run starting a few metres earlier flies the same path;
-    * past it, less than a turn diameter beyond, on ArduPlane: ``verify_nav_wp`` takes a waypoint as reached once
-      the vehicle is past its finish line (``past_interval_finish_line`` from the leg's start, here the launch),
-      so the vehicle does not turn back for it (PX4 does: it needs its acceptance radius; the run loops back).
-
-    The run's times then shift by the moved distance over the ground speed, said in a note when above 0.1 s. Two
-    waypoints the user placed that close are still refused: nothing the vehicle flies straight joins them."""
+    A climb-out that ends further past the waypoint is planned as any run: the path turns back through it. (Taking
+    the waypoint as passed at its finish line, as ArduPlane's ``verify_nav_wp`` could, was tried and measured
+    worse on the embedded vehicle: a 1000-run survey campaign's cross-track p90 went from 3.4 to 6.7 m.)"""
     if cursor.item is None or mission.items[cursor.item].command != TAKEOFF or cursor.course is None:
         return start
-    along = ((start[0] - first[0]) * math.cos(cursor.course) + (start[1] - first[1]) * math.sin(cursor.course))
-    diameter = 2.0 * cursor.vehicle_speed**2 / options.accel_limit_m_s2
-    passed = options.autopilot_model.uses_item_acceptance and 0.0 < along <= diameter
-    if math.dist(start, first) >= MIN_SEPARATION_M and not passed:
+    if math.dist(start, first) >= MIN_SEPARATION_M:
         return start
-    moved = (first[0] - CLIMB_OUT_LEAD_M * math.cos(cursor.course), first[1] - CLIMB_OUT_LEAD_M * math.sin(cursor.course))
-    shift_s = math.dist(moved, start) / max(cursor.vehicle_speed - math.hypot(*options.wind_m_s), 1.0)
-    if notes is not None and shift_s > 0.1:
-        notes.append(f"{cursor.label} ends {along:.1f} m past its first waypoint, which the autopilot then takes as "
-                     f"passed: the run is planned from {CLIMB_OUT_LEAD_M:g} m before it (the schedule up to "
-                     f"{shift_s:.1f} s behind the vehicle)")
-    return moved
+    return (first[0] - CLIMB_OUT_LEAD_M * math.cos(cursor.course), first[1] - CLIMB_OUT_LEAD_M * math.sin(cursor.course))
 
 
 def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: EnuOrigin,
@@ -552,7 +540,7 @@ def _make_run(mission: Mission, indices: list[int], cursor: _Cursor, origin: Enu
     points = [cursor.xy] + [item_xy(mission.items[i], origin) for i in indices]
     labels = [cursor.label] + [f"item {mission.number(i)}" for i in indices]
     owners = [cursor.item] + indices
-    points[0] = _start_clear_of_the_first_waypoint(mission, cursor, points[0], points[1], options, notes)
+    points[0] = _start_clear_of_the_first_waypoint(mission, cursor, points[0], points[1])
     for k in range(len(points) - 1):
         gap = math.dist(points[k], points[k + 1])
         if gap < MIN_SEPARATION_M:

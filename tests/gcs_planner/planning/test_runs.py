@@ -269,7 +269,7 @@ def test_a_takeoff_placed_at_home_climbs_out_at_the_vehicles_own_cruise_speed():
     assert run.problem.start == pytest.approx((30.0 * 50.0 / 5.0, 0.0, 0.0), abs=0.05)
 
 
-@pytest.mark.parametrize("beyond_m", [-10.9, -0.6, 0.0, 0.45])
+@pytest.mark.parametrize("beyond_m", [-0.6, 0.0, 0.45])
 def test_a_climb_out_that_ends_on_the_first_waypoint_is_planned(beyond_m):
     """The climb-out's ground length depends on the wind: in some wind it ends on the first waypoint. The run then
     starts on the climb-out line just before the waypoint (a campaign found 8 of 1000 survey runs refused)."""
@@ -283,6 +283,4 @@ def test_a_climb_out_that_ends_on_the_first_waypoint_is_planned(beyond_m):
     assert plan.solutions[0].converged
     times = [plan.timed.schedule[plan.timed.new_seq[i]].planned_time_s for i in (0, 1)]
     assert times[1] - times[0] == pytest.approx(2.0 / 30.0 + max(beyond_m, 0.0) / 30.0, abs=0.1)
-    # past the waypoint by more than a metre: ArduPlane takes it at its finish line; the plan says so
-    assert any("m past its first waypoint, which the autopilot then takes as passed" in n
-               for n in plan.route.notes) == (beyond_m < -3.0)
+
