@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import astuple, dataclass, replace
+from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -196,7 +196,10 @@ class MissionItem:
     mission_type: int = 0
 
     def _key(self) -> tuple:
-        return tuple(_nan_safe(v) for v in astuple(self))
+        # the fields by name (dataclasses.astuple deep-copies each one: the planner compares thousands of items)
+        return (self.seq, self.frame, self.command, self.current, self.autocontinue, _nan_safe(self.param1),
+                _nan_safe(self.param2), _nan_safe(self.param3), _nan_safe(self.param4), self.x, self.y,
+                _nan_safe(self.z), self.mission_type)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, MissionItem):

@@ -28,3 +28,15 @@ def test_items_that_send_the_same_message_are_the_same_on_the_wire():
     assert not same_on_wire(a, MissionItem(seq=1, frame=3, command=16, x=1, y=2, z=42.24, param4=math.nan))
     assert not same_on_wire(a, MissionItem(seq=1, frame=3, command=16, x=1, y=3, z=42.23, param4=math.nan))
     assert not same_on_wire(a, MissionItem(seq=1, frame=3, command=16, x=1, y=2, z=42.23, param4=0.0))
+
+
+def test_equality_sees_every_field():
+    """MissionItem compares its fields by name: a field added later and left out of the comparison fails here."""
+    import dataclasses
+
+    base = MissionItem(seq=1, frame=3, command=16)
+    for f in dataclasses.fields(MissionItem):
+        value = getattr(base, f.name)
+        changed = dataclasses.replace(base, **{f.name: value + 1})
+        assert changed != base, f.name
+    assert MissionItem(seq=1, frame=3, command=16, z=math.nan) == MissionItem(seq=1, frame=3, command=16, z=math.nan)
