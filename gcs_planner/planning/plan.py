@@ -113,12 +113,26 @@ def _fence_refusal(run: PlannedRun, solution: Solution, fence: PlannedFence, ite
         "the fence, move the waypoints or lower --fence-margin", run.waypoint_items)
 
 
+FALLBACK_OPTIONS = ({"long_mission_segments": 1}, {"initial_penalty": 1.0})
+"""C-PDDP options tried, in order, when the default solve of a run does not converge: the per-step
+regularization of long-mission mode, then a gentler first penalty. A 1000-run survey campaign found runs whose
+start lies a few metres past their first waypoint (a climb-out ended beyond it in a tailwind) where the default
+attempt stops at its regularization limit and each of these converges; every attempt must still meet every
+waypoint exactly, so a fallback changes how the optimum is found, not what is accepted."""
+
+
 def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], None]] = None,
               mission: Mission | None = None, fence: PlannedFence = PlannedFence()) -> Solution:
-    """Solve ``run.problem`` with C-PDDP; PlanningError naming the run's items (numbered as ``mission`` numbers
-    them) unless every waypoint is met and every node keeps the ``fence`` margin (the error then names the zone
-    the best attempt breaks)."""
+    """Solve ``run.problem`` with C-PDDP (then with each of FALLBACK_OPTIONS while it does not converge);
+    PlanningError naming the run's items (numbered as ``mission`` numbers them) unless every waypoint is met and
+    every node keeps the ``fence`` margin (the error then names the zone the best attempt breaks)."""
     solution = solver.solve(run.problem, method="cpddp", callback=callback)
+    for options in FALLBACK_OPTIONS:
+        if solution.converged:
+            break
+        again = solver.solve(run.problem, method="cpddp", callback=callback, **options)
+        if again.converged:
+            solution = again
     number = mission.number if mission is not None else (lambda index: index)
     items = ", ".join(str(number(i)) for i in run.waypoint_items)
     refused = _fence_refusal(run, solution, fence, items)

@@ -96,3 +96,18 @@ def test_the_wind_is_kept_with_the_plan(tmp_path):
     again = tmp_path / "again.plan"
     write_mission(back, again)
     assert read_mission(again).plan_info.planned_wind_m_s == pytest.approx(wind.east_north_m_s)
+
+
+@pytest.mark.parametrize("speed, from_deg", [(2.654, 130.89), (3.296, 170.47)])
+def test_a_survey_whose_climb_out_ends_past_its_first_waypoint_is_planned(speed, from_deg):
+    """Draws of a 1000-run campaign: in these tailwinds the takeoff climb-out ends a few metres past the first
+    survey line's end, behind the vehicle; the default solve stops at its regularization limit, a fallback
+    (``plan.FALLBACK_OPTIONS``) finds the path back, through every waypoint exactly."""
+    options = PlanningOptions(wind_m_s=Wind(speed, from_deg).east_north_m_s)
+    mission = read_mission(MISSIONS / "survey_lawnmower.plan")
+    (run,) = route_mission(mission, options).runs
+    start, first = np.asarray(run.problem.start[:2]), np.asarray(run.problem.waypoints[0])
+    course = run.problem.start[2]
+    assert float(np.dot(start - first, (math.cos(course), math.sin(course)))) > 0.0  # the waypoint is behind
+    plan = plan_mission(mission, options)
+    assert plan.solutions[0].converged and float(plan.solutions[0].waypoint_errors_m.max()) < 0.01
