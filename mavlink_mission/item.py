@@ -14,9 +14,9 @@ dialect (which includes ``common``), never from a hand-typed table.
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, replace
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_mission.frames import GLOBAL_FRAMES, MISSION_FRAME
@@ -117,18 +117,21 @@ def format_position(value: int, frame: int) -> str:
     return f"{sign}{whole}.{fraction:0{decimals}d}"
 
 
+def float32(value: float) -> float:
+    """``value`` as the float32 MAVLink carries it (NaN stays NaN; beyond float32's range, an infinity)."""
+    with np.errstate(over="ignore"):
+        return float(np.float32(value))
+
+
 def param_for_file(value: float) -> float:
     """A float MAVLink parameter (param1-4, z: float32 on the wire) as a file should show it: the shortest
     decimal that is the same float32 (42.23 for float32's 42.22999954223633, what ArduPilot reads back as
     ``alt * 0.01f``); a value that is not a float32 (or NaN) as it is. Reading it back and sending it gives the
     same float32, so the vehicle stores the same thing."""
     value = float(value)
-    if not math.isfinite(value):
+    if not math.isfinite(value) or float32(value) != value:
         return value
-    single = _float32(value)
-    if single != value:
-        return value
-    return float(_shortest_float32_text(single))
+    return float(str(np.float32(value)))  # numpy prints a float32 as the shortest decimal that reads back as it
 
 
 FLOAT_PARAMS = ("param1", "param2", "param3", "param4", "z")
@@ -137,31 +140,13 @@ FLOAT_PARAMS = ("param1", "param2", "param3", "param4", "z")
 
 def on_wire(item: "MissionItem") -> "MissionItem":
     """``item`` with its float fields as the float32 they travel as (what any vehicle receives)."""
-    return replace(item, **{f: _float32(float(getattr(item, f))) for f in FLOAT_PARAMS})
+    return replace(item, **{f: float32(getattr(item, f)) for f in FLOAT_PARAMS})
 
 
 def same_on_wire(a: "MissionItem", b: "MissionItem") -> bool:
     """``a`` and ``b`` send the same MISSION_ITEM_INT: equal fields, the float ones compared as the float32 they
-    travel as (NaN equal to NaN)."""
-    def same(x: float, y: float) -> bool:
-        fx, fy = _float32(float(x)), _float32(float(y))
-        return fx == fy or (math.isnan(fx) and math.isnan(fy))
-
-    return (replace(a, **{f: 0.0 for f in FLOAT_PARAMS}) == replace(b, **{f: 0.0 for f in FLOAT_PARAMS})
-            and all(same(getattr(a, f), getattr(b, f)) for f in FLOAT_PARAMS))
-
-
-def _float32(value: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", value))[0] if abs(value) < 3.4e38 else math.nan
-
-
-def _shortest_float32_text(single: float) -> str:
-    """The shortest decimal text (at most 9 significant digits) whose float32 is ``single``."""
-    for digits in range(1, 10):
-        text = f"{single:.{digits}g}"
-        if _float32(float(text)) == single:
-            return text
-    return repr(single)
+    travel as (NaN equal to NaN, as MissionItem compares)."""
+    return on_wire(a) == on_wire(b)
 
 
 def _nan_safe(value: object) -> object:

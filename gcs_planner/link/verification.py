@@ -13,11 +13,10 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavlink_mission.autopilots import Autopilot
-from mavlink_mission.item import MissionItem
+from mavlink_mission.item import MissionItem, float32
 
 FIELD_RULES = {
     "seq": "equals its index",
@@ -56,10 +55,6 @@ class ItemDifference:
         return f"item {self.seq} field {self.field}: expected {self.expected!r}, vehicle holds {self.received!r}"
 
 
-def _f32(value: float) -> np.float32:
-    return np.float32(value)
-
-
 def _same(name: str, expected, received, centimetre_altitude: bool) -> bool:
     if name in ("x", "y", "command", "frame", "autocontinue", "mission_type"):
         return int(expected) == int(received)
@@ -68,7 +63,7 @@ def _same(name: str, expected, received, centimetre_altitude: bool) -> bool:
         return math.isnan(a) and math.isnan(b)
     if name == "z" and centimetre_altitude:
         return round(a * 100.0) == round(b * 100.0)
-    return _f32(a) == _f32(b)
+    return float32(a) == float32(b)
 
 
 def first_difference(expected: Sequence[MissionItem], received: Sequence[MissionItem], *,

@@ -17,10 +17,10 @@ import math
 from dataclasses import dataclass, replace
 from typing import Sequence
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_mission.item import MissionItem, renumbered
+from mavlink_mission.item import float32 as f32  # the float32 MAVLink carries; the autopilots' tables use it
 
 R = mavlink2
 
@@ -57,11 +57,6 @@ class SpeedRequest:
     airspeed_m_s: float | None = None
     min_groundspeed_m_s: float | None = None
     to_default: bool = False
-
-
-def f32(value: float) -> float:
-    """``value`` as the float32 MAVLink carries (NaN stays NaN)."""
-    return float(np.float32(value))
 
 
 def c_unsigned(value: float, bits: int) -> int:
