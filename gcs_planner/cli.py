@@ -390,14 +390,19 @@ def planning_options(args: argparse.Namespace, wind: Wind = CALM) -> PlanningOpt
                            max_items=args.max_items)
 
 
-def _vehicle_wind(link, timeout_s: float, out: TextIO) -> Wind:
+def _vehicle_wind(link, timeout_s: float, out: TextIO, option: str = "--wind") -> Wind:
     """The wind the connected vehicle reports (WIND or WIND_COV), printed; CliError when it reports none."""
     from gcs_planner.link.vehicle_wind import read_vehicle_wind
 
-    wind = read_vehicle_wind(link.connection, link.info.system_id, timeout_s)
+    return _planning_for_reported(read_vehicle_wind(link.connection, link.info.system_id, timeout_s), timeout_s,
+                                  option, out)
+
+
+def _planning_for_reported(wind: Wind | None, timeout_s: float, option: str, out: TextIO) -> Wind:
+    """``wind``, the one a vehicle reported, said on ``out``; CliError naming ``option`` when it reported none."""
     if wind is None:
         raise CliError(f"the vehicle reported no wind (WIND or WIND_COV) within {timeout_s:g} s; give "
-                       "--wind SPEED,FROM_DEG instead")
+                       f"{option} SPEED,FROM_DEG instead")
     print(f"planning for the vehicle's wind estimate: {wind.describe()}", file=out)
     return wind
 
@@ -824,11 +829,7 @@ def _embedded_vehicle_wind(vehicle, args: argparse.Namespace, out: TextIO) -> Wi
 
     wind = vehicle.reported_wind(launch_point(read_mission(args.mission)), args.autopilot or "ardupilot",
                                  args.timeout)
-    if wind is None:
-        raise CliError(f"the vehicle reported no wind (WIND or WIND_COV) within {args.timeout:g} s; give "
-                       "--plan-wind SPEED,FROM_DEG instead")
-    print(f"planning for the vehicle's wind estimate: {wind.describe()}", file=out)
-    return wind
+    return _planning_for_reported(wind, args.timeout, "--plan-wind", out)
 
 
 def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -887,7 +888,7 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             _autopilot_of_vehicle(args, link)
             wind = args.plan_wind if args.plan_wind is not None else CALM
             if wind == VEHICLE_WIND:
-                wind = _vehicle_wind(link, args.timeout, out)
+                wind = _vehicle_wind(link, args.timeout, out, "--plan-wind")
             result = plan_and_fly(vehicle, wind, link, live_start(link, args.timeout))
     thresholds = {"miss_threshold_m": args.miss_threshold, "arrival_threshold_s": args.arrival_threshold}
     print(format_report(result, header=False, **thresholds), file=out)
