@@ -14,7 +14,8 @@ dialect (which includes ``common``), never from a hand-typed table.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import struct
+from dataclasses import dataclass, fields
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -117,10 +118,18 @@ def format_position(value: int, frame: int) -> str:
     return f"{sign}{whole}.{fraction:0{decimals}d}"
 
 
+_FLOAT32 = struct.Struct("<f")
+
+
 def float32(value: float) -> float:
-    """``value`` as the float32 MAVLink carries it (NaN stays NaN; beyond float32's range, an infinity)."""
-    with np.errstate(over="ignore"):
-        return float(np.float32(value))
+    """``value`` as the float32 MAVLink carries it (NaN stays NaN; beyond float32's range, an infinity).
+
+    C's round-to-nearest ``(float)`` cast, through struct (``PyFloat_Pack4``): about ten times cheaper than a
+    numpy scalar in an errstate, and the autopilots' storage tables call it a dozen times an item."""
+    try:
+        return _FLOAT32.unpack(_FLOAT32.pack(value))[0]
+    except OverflowError:  # PyFloat_Pack4 refuses what rounds to an infinity; the C cast gives the infinity
+        return math.copysign(math.inf, value)
 
 
 def param_for_file(value: float) -> float:
@@ -140,7 +149,7 @@ FLOAT_PARAMS = ("param1", "param2", "param3", "param4", "z")
 
 def on_wire(item: "MissionItem") -> "MissionItem":
     """``item`` with its float fields as the float32 they travel as (what any vehicle receives)."""
-    return replace(item, **{f: float32(getattr(item, f)) for f in FLOAT_PARAMS})
+    return item.with_fields(**{f: float32(getattr(item, f)) for f in FLOAT_PARAMS})
 
 
 def same_on_wire(a: "MissionItem", b: "MissionItem") -> bool:
@@ -185,6 +194,23 @@ class MissionItem:
         return (self.seq, self.frame, self.command, self.current, self.autocontinue, _nan_safe(self.param1),
                 _nan_safe(self.param2), _nan_safe(self.param3), _nan_safe(self.param4), self.x, self.y,
                 _nan_safe(self.z), self.mission_type)
+
+    def fields_but_position(self) -> tuple:
+        """Every field but seq, x and y, as a hashable tuple (NaN as in equality): what an item's stored form
+        depends on when the autopilot keeps its position verbatim."""
+        key = self._key()
+        return key[1:9] + key[11:]
+
+    def with_fields(self, **changes) -> "MissionItem":
+        """``dataclasses.replace(self, **changes)`` without its per-call field introspection (a tenth of the
+        cost): the autopilots' storage tables and the timed mission copy tens of thousands of items."""
+        unknown = changes.keys() - _FIELD_NAMES
+        if unknown:
+            raise TypeError(f"MissionItem has no field {', '.join(sorted(unknown))}")
+        copy = object.__new__(type(self))
+        copy.__dict__.update(self.__dict__)
+        copy.__dict__.update(changes)
+        return copy
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, MissionItem):
@@ -233,6 +259,9 @@ class ItemProblem:
     field: str
     result: int
     reason: str
+
+
+_FIELD_NAMES = frozenset(f.name for f in fields(MissionItem))
 
 
 _PARAM_RESULTS = (mavlink2.MAV_MISSION_INVALID_PARAM1, mavlink2.MAV_MISSION_INVALID_PARAM2,
@@ -322,7 +351,7 @@ def renumbered(item: MissionItem, offset: int) -> MissionItem:
     How a mission numbered without a home row goes on the wire of an autopilot that keeps home at seq 0
     (offset +1), and back (-1)."""
     param1 = item.param1 + offset if item.command == mavlink2.MAV_CMD_DO_JUMP else item.param1
-    return replace(item, seq=item.seq + offset, param1=param1)
+    return item.with_fields(seq=item.seq + offset, param1=param1)
 
 
 def legacy_position_to_int(value: float, frame: int) -> int:

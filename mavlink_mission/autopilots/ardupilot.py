@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import replace
 from typing import Callable
 
 from mavlink_mission.autopilots.model import (
@@ -443,9 +442,23 @@ class ArduPlane(Autopilot):
     def storable(self, item: MissionItem, count: int) -> MissionItem:
         stored = super().storable(item, count)
         if stored.z != 0.0 and TABLE.get(item.command, ((), False))[1]:
-            fixed = replace(stored, z=storable_altitude_m(item.z))
-            return super().storable(fixed, count)
+            z = storable_altitude_m(item.z)
+            if z == stored.z:  # already the centimetre nearest item.z that reads back as itself
+                return stored
+            return super().storable(stored.with_fields(z=z), count)
         return stored
+
+    def keeps_position(self, item: MissionItem) -> bool:
+        """A command stored with its location (``TABLE``: ``mavlink_int_to_mission_cmd`` copies x and y into
+        ``cmd.content.location`` after ``check_lat``/``check_lng``); DO_JUMP, whose target depends on the
+        count, never is one."""
+        return item.mission_type == R.MAV_MISSION_TYPE_MISSION and TABLE.get(item.command, ((), False))[1]
+
+    def position_refusal(self, item: MissionItem) -> ItemRefused | None:
+        problem = position_problem(item, location=True)
+        if problem is not None and problem.field in ("x", "y"):
+            return ItemRefused(problem.result, problem.reason)
+        return None
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         """``write_home_to_storage``: a NAV_WAYPOINT at home, absolute altitude, in AP_Mission's centimetres."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -192,7 +192,7 @@ class Autopilot:
             if again == stored:
                 break
             stored = again
-        return replace(stored, current=item.current)
+        return stored.with_fields(current=item.current)
 
     def stored_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
         """A mission numbered 0..N-1 without a home row, item by item as a download returns it, same numbering.
@@ -203,12 +203,55 @@ class Autopilot:
         return self._each(items, self.store)
 
     def storable_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
-        """As :meth:`stored_mission` with :meth:`storable`: what to send so that a download returns it unchanged."""
-        return self._each(items, self.storable)
+        """As :meth:`stored_mission` with :meth:`storable`: what to send so that a download returns it unchanged.
+
+        Items whose position the autopilot keeps verbatim (:meth:`keeps_position`) and that differ only in it
+        (a timed mission's inserted waypoints: same frame, params and altitude) are worked out once: the stored
+        form of the first, with each one's own x, y and seq, after :meth:`position_refusal` accepts its position.
+        """
+        offset, count = self._wire_numbering(items)
+        known: dict[tuple, MissionItem] = {}
+        out = []
+        for index, item in enumerate(items):
+            try:
+                if not self.keeps_position(item):
+                    out.append(renumbered(self.storable(renumbered(item, offset), count), -offset))
+                    continue
+                key = item.fields_but_position()
+                stored = known.get(key)
+                if stored is None:
+                    try:
+                        stored = known[key] = self.storable(item.with_fields(seq=0, x=0, y=0), count)
+                    except ItemRefused:  # refused for itself: raise the item's own first reason
+                        self.storable(renumbered(item, offset), count)
+                        raise
+                refused = self.position_refusal(item)  # all it may still be refused for, last in store's order
+                if refused is not None:
+                    raise refused
+                out.append(stored.with_fields(seq=item.seq, x=item.x, y=item.y))
+            except ItemRefused as exc:
+                exc.seq = index
+                raise
+        return out
+
+    def keeps_position(self, item: MissionItem) -> bool:
+        """Whether :meth:`store` keeps ``item``'s x and y verbatim, refuses them only by
+        :meth:`position_refusal`, and stores every other field independently of x, y, seq and the item count
+        (default: no item; each autopilot names its location commands)."""
+        return False
+
+    def position_refusal(self, item: MissionItem) -> ItemRefused | None:
+        """The ItemRefused :meth:`store` raises for ``item``'s x and y alone (an item :meth:`keeps_position`),
+        None if it takes them."""
+        return None
+
+    def _wire_numbering(self, items: Sequence[MissionItem]) -> tuple[int, int]:
+        """(seq offset, item count) of ``items`` on the wire: a home-at-seq-0 autopilot's mission starts at 1."""
+        offset = 1 if self.home_at_seq0 and items and items[0].mission_type == R.MAV_MISSION_TYPE_MISSION else 0
+        return offset, len(items) + offset
 
     def _each(self, items: Sequence[MissionItem], keep) -> list[MissionItem]:
-        offset = 1 if self.home_at_seq0 and items and items[0].mission_type == R.MAV_MISSION_TYPE_MISSION else 0
-        count = len(items) + offset
+        offset, count = self._wire_numbering(items)
         out = []
         for index, item in enumerate(items):
             try:
@@ -268,6 +311,8 @@ class Autopilot:
 
 def zeroed(item: MissionItem, **fields) -> MissionItem:
     """``item`` with ``current`` 0, every param, x, y, z and frame 0, then ``fields`` set (a read-back skeleton)."""
-    base = replace(item, current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=0, y=0,
-                   z=0.0, frame=R.MAV_FRAME_GLOBAL)
-    return replace(base, **fields)
+    return item.with_fields(**{**_ZEROED, **fields})
+
+
+_ZEROED = dict(current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=0, y=0, z=0.0,
+               frame=R.MAV_FRAME_GLOBAL)

@@ -174,6 +174,12 @@ class Px4FixedWing(Autopilot):
                           z=f32(item.z), frame=R.MAV_FRAME_MISSION, autocontinue=item.autocontinue)
         raise ItemRefused(R.MAV_MISSION_UNSUPPORTED_FRAME, f"{item.frame_name} is not a frame PX4 stores")
 
+    def keeps_position(self, item: MissionItem) -> bool:
+        """A global-frame command of ``GLOBAL_TABLE``: ``parse_mavlink_mission_item`` copies x and y (degE7)
+        into ``mission_item.lat/lon`` as they come, whatever they are."""
+        return (item.mission_type == R.MAV_MISSION_TYPE_MISSION and item.command in GLOBAL_TABLE
+                and (item.frame in AMSL_FRAMES or item.frame in RELATIVE_ALT_FRAMES))
+
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         raise ValueError("PX4 keeps no home row in the mission")
 

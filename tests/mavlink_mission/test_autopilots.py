@@ -153,3 +153,44 @@ def test_modes_round_trip_per_autopilot():
     assert ARDUPLANE.custom_mode(FlightMode.AUTO) == 10 and PX4_FIXED_WING.custom_mode(FlightMode.AUTO) == (4 << 16) | (4 << 24)
     with pytest.raises(ValueError, match="ardupilot, px4"):
         autopilot_named("betaflight")
+
+
+def _one_by_one(autopilot, items):
+    """storable_mission without its memo: every item through storable on its own (the reference)."""
+    return autopilot._each(items, autopilot.storable)
+
+
+def _outcome(call):
+    try:
+        return call()
+    except ItemRefused as exc:
+        return ("refused", exc.seq, exc.result, exc.reason)
+
+
+@pytest.mark.parametrize("autopilot", [ARDUPLANE, PX4_FIXED_WING], ids=lambda a: a.name)
+@pytest.mark.parametrize("seed", range(6))
+def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_alone(autopilot, seed):
+    rng = np.random.default_rng(seed)
+    frames = [m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_INT, m.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+              m.MAV_FRAME_MISSION, m.MAV_FRAME_LOCAL_NED]
+    commands = [m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_LOITER_TURNS, m.MAV_CMD_NAV_LOITER_TIME, m.MAV_CMD_NAV_LAND,
+                m.MAV_CMD_DO_CHANGE_SPEED, m.MAV_CMD_DO_JUMP, m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_DO_SET_ROI]
+    params = [0.0, 1.0, 20.8, 300.0, -2.0, math.nan, 0.53]
+    shapes = [dict(frame=int(rng.choice(frames)), command=int(rng.choice(commands)),
+                   param1=float(rng.choice(params)), param2=float(rng.choice(params)),
+                   param3=float(rng.choice(params[:-2])), param4=float(rng.choice(params)),
+                   z=float(rng.choice([0.0, 80.0, 42.23, 0.53, math.nan]))) for _ in range(6)]
+    items = []
+    for seq in range(60):
+        shape = shapes[int(rng.integers(len(shapes)))]
+        lat = int(rng.choice([-353632610, 900000001, -353632610 + int(rng.integers(1000))]))
+        items.append(MissionItem(seq=seq, x=lat, y=1491652300 + int(rng.integers(1000)), **shape))
+    valid = [item for item in items if _outcome(lambda: _one_by_one(autopilot, [replace(item, seq=0)]))[0] !=
+             "refused"]
+    valid = [replace(item, seq=k) for k, item in enumerate(valid)]
+    assert _outcome(lambda: autopilot.storable_mission(valid)) == _outcome(lambda: _one_by_one(autopilot, valid))
+    # with refused items in: the same first refusal (index, result and reason)
+    assert _outcome(lambda: autopilot.storable_mission(items)) == _outcome(lambda: _one_by_one(autopilot, items))
+    for k in range(0, len(items), 7):
+        tail = [replace(item, seq=j) for j, item in enumerate(items[k:])]
+        assert _outcome(lambda: autopilot.storable_mission(tail)) == _outcome(lambda: _one_by_one(autopilot, tail))
