@@ -66,15 +66,21 @@ def frame_name(frame: int) -> str:
     return name
 
 
+_KNOWN_COMMANDS = frozenset(value for value in MAV_CMD if _enum_name(MAV_CMD, value) is not None)
+_KNOWN_FRAMES = frozenset(value for value in MAV_FRAME if "_RESERVED_" not in (_enum_name(MAV_FRAME, value) or
+                                                                              "_RESERVED_"))
+_KNOWN_MISSION_TYPES = frozenset(value for value in MAV_MISSION_TYPE if _enum_name(MAV_MISSION_TYPE, value)
+                                 is not None and value != mavlink2.MAV_MISSION_TYPE_ALL)
+
+
 def is_known_command(command: int) -> bool:
     """True if the MAVLink dialect defines this MAV_CMD id."""
-    return _enum_name(MAV_CMD, command) is not None
+    return command in _KNOWN_COMMANDS
 
 
 def is_known_frame(frame: int) -> bool:
     """True if the MAVLink dialect defines this MAV_FRAME id as a usable (not reserved) frame."""
-    name = _enum_name(MAV_FRAME, frame)
-    return name is not None and "_RESERVED_" not in name
+    return frame in _KNOWN_FRAMES
 
 
 def position_decimals(frame: int) -> int:
@@ -196,10 +202,11 @@ class MissionItem:
                 _nan_safe(self.z), self.mission_type)
 
     def fields_but_position(self) -> tuple:
-        """Every field but seq, x and y, as a hashable tuple (NaN as in equality): what an item's stored form
-        depends on when the autopilot keeps its position verbatim."""
-        key = self._key()
-        return key[1:9] + key[11:]
+        """Every field but seq and the position (x, y, z), as a hashable tuple: what an item's stored form
+        depends on when the autopilot stores its position apart. Equal tuples are equal fields; a NaN equals
+        only the same NaN object (a memo keyed on it then just misses)."""
+        return (self.frame, self.command, self.current, self.autocontinue, self.param1, self.param2, self.param3,
+                self.param4, self.mission_type)
 
     def with_fields(self, **changes) -> "MissionItem":
         """``dataclasses.replace(self, **changes)`` without its per-call field introspection (a tenth of the
@@ -310,7 +317,7 @@ def item_problem(item: MissionItem, *, altitude_required: bool = True) -> ItemPr
     for name in ("current", "autocontinue"):
         if getattr(item, name) not in (0, 1):
             return ItemProblem(name, mavlink2.MAV_MISSION_ERROR, f"{getattr(item, name)} is not 0 or 1")
-    if _enum_name(MAV_MISSION_TYPE, item.mission_type) is None or item.mission_type == mavlink2.MAV_MISSION_TYPE_ALL:
+    if item.mission_type not in _KNOWN_MISSION_TYPES:
         return ItemProblem("mission_type", mavlink2.MAV_MISSION_INVALID,
                            f"unknown MAV_MISSION_TYPE {item.mission_type}")
     for k, name in enumerate(("param1", "param2", "param3", "param4")):

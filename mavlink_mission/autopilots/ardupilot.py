@@ -60,6 +60,7 @@ The mission protocol (``libraries/GCS_MAVLink/MissionItemProtocol.cpp``/``.h``, 
 """
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from typing import Callable
@@ -330,6 +331,29 @@ def storable_altitude_m(z: float) -> float:
     return stored_altitude_m(z)
 
 
+def _settled(z: float) -> float:
+    """``stored_altitude_m`` repeated until it no longer changes, as ``Autopilot.storable`` repeats a store."""
+    stored = stored_altitude_m(z)
+    for _ in range(4):
+        again = stored_altitude_m(stored)
+        if again == stored:
+            break
+        stored = again
+    return stored
+
+
+@functools.lru_cache(maxsize=1 << 16)
+def storable_location_altitude_m(z: float) -> float:
+    """The z that ``ArduPlane.storable`` gives a location command at altitude ``z`` (m): the stored altitude,
+    moved to ``storable_altitude_m`` (the centimetre that reads back as itself) unless it is 0."""
+    stored = _settled(z)
+    if stored != 0.0:
+        centimetre = storable_altitude_m(z)
+        if centimetre != stored:
+            stored = _settled(centimetre)
+    return stored
+
+
 def _check_params(item: MissionItem) -> None:
     allowed = _NAN_ALLOWED.get(item.command, set())
     for k, value in enumerate((item.param1, item.param2, item.param3, item.param4), start=1):
@@ -337,14 +361,20 @@ def _check_params(item: MissionItem) -> None:
             raise ItemRefused(_INVALID_PARAM[k - 1], f"param{k} = {value!r} is not a number ArduPilot stores")
 
 
-def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
-    """(x, y, z, frame) as ``mavlink_int_to_mission_cmd`` keeps a location and ``mission_cmd_to_mavlink_int``
-    returns it; ItemRefused for what it refuses."""
+def _check_position(item: MissionItem) -> None:
+    """ItemRefused for a location ``mavlink_int_to_mission_cmd`` refuses: latitude, longitude (check_lat,
+    check_lng), then an altitude that is not a number or beyond LOCATION_ALT_MAX_M."""
     problem = position_problem(item, location=True)  # the shared table: latitude, longitude, NaN altitude
     if problem is not None:
         raise ItemRefused(problem.result, problem.reason)
     if abs(f32(item.z)) >= LOCATION_ALT_MAX_M:
         raise ItemRefused(R.MAV_MISSION_INVALID_PARAM7, f"altitude {item.z!r} m is not one ArduPilot stores")
+
+
+def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
+    """(x, y, z, frame) as ``mavlink_int_to_mission_cmd`` keeps a location and ``mission_cmd_to_mavlink_int``
+    returns it; ItemRefused for what it refuses."""
+    _check_position(item)
     if item.frame in AMSL_FRAMES or item.frame == R.MAV_FRAME_MISSION:
         frame = R.MAV_FRAME_GLOBAL
     elif item.frame in RELATIVE_ALT_FRAMES:
@@ -450,15 +480,13 @@ class ArduPlane(Autopilot):
 
     def keeps_position(self, item: MissionItem) -> bool:
         """A command stored with its location (``TABLE``: ``mavlink_int_to_mission_cmd`` copies x and y into
-        ``cmd.content.location`` after ``check_lat``/``check_lng``); DO_JUMP, whose target depends on the
-        count, never is one."""
+        ``cmd.content.location`` after ``check_lat``/``check_lng``, and z into its centimetres, after the
+        params' ``sanity_check_params``); DO_JUMP, whose target depends on the count, never is one."""
         return item.mission_type == R.MAV_MISSION_TYPE_MISSION and TABLE.get(item.command, ((), False))[1]
 
-    def position_refusal(self, item: MissionItem) -> ItemRefused | None:
-        problem = position_problem(item, location=True)
-        if problem is not None and problem.field in ("x", "y"):
-            return ItemRefused(problem.result, problem.reason)
-        return None
+    def storable_position(self, item: MissionItem) -> tuple[int, int, float]:
+        _check_position(item)  # the frame is the shape's, already stored
+        return item.x, item.y, storable_location_altitude_m(item.z)
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         """``write_home_to_storage``: a NAV_WAYPOINT at home, absolute altitude, in AP_Mission's centimetres."""

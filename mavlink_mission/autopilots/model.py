@@ -205,9 +205,9 @@ class Autopilot:
     def storable_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
         """As :meth:`stored_mission` with :meth:`storable`: what to send so that a download returns it unchanged.
 
-        Items whose position the autopilot keeps verbatim (:meth:`keeps_position`) and that differ only in it
-        (a timed mission's inserted waypoints: same frame, params and altitude) are worked out once: the stored
-        form of the first, with each one's own x, y and seq, after :meth:`position_refusal` accepts its position.
+        Items whose position the autopilot stores apart from their other fields (:meth:`keeps_position`) and
+        that differ only in it (a timed mission's inserted waypoints: same frame and params) are worked out
+        once: the stored form of the first, with each one's own seq and :meth:`storable_position`.
         """
         offset, count = self._wire_numbering(items)
         known: dict[tuple, MissionItem] = {}
@@ -222,28 +222,27 @@ class Autopilot:
                 if stored is None:
                     try:
                         stored = known[key] = self.storable(item.with_fields(seq=0, x=0, y=0), count)
-                    except ItemRefused:  # refused for itself: raise the item's own first reason
-                        self.storable(renumbered(item, offset), count)
-                        raise
-                refused = self.position_refusal(item)  # all it may still be refused for, last in store's order
-                if refused is not None:
-                    raise refused
-                out.append(stored.with_fields(seq=item.seq, x=item.x, y=item.y))
+                    except ItemRefused:  # refused for itself, or only at (0, 0): the item on its own
+                        out.append(renumbered(self.storable(renumbered(item, offset), count), -offset))
+                        continue
+                x, y, z = self.storable_position(item)  # its refusals come last in store's order
+                out.append(stored.with_fields(seq=item.seq, x=x, y=y, z=z))
             except ItemRefused as exc:
                 exc.seq = index
                 raise
         return out
 
     def keeps_position(self, item: MissionItem) -> bool:
-        """Whether :meth:`store` keeps ``item``'s x and y verbatim, refuses them only by
-        :meth:`position_refusal`, and stores every other field independently of x, y, seq and the item count
-        (default: no item; each autopilot names its location commands)."""
+        """Whether :meth:`store` keeps ``item``'s position (x, y, z) apart: stored as :meth:`storable_position`
+        gives it, refused only there and after any other field's refusal, while every other field is stored
+        independently of it, of seq and of the item count (default: no item; each autopilot names its location
+        commands)."""
         return False
 
-    def position_refusal(self, item: MissionItem) -> ItemRefused | None:
-        """The ItemRefused :meth:`store` raises for ``item``'s x and y alone (an item :meth:`keeps_position`),
-        None if it takes them."""
-        return None
+    def storable_position(self, item: MissionItem) -> tuple[int, int, float]:
+        """(x, y, z) of :meth:`storable` ``(item)`` for an item :meth:`keeps_position`; ItemRefused as
+        :meth:`store` refuses its position."""
+        raise NotImplementedError
 
     def _wire_numbering(self, items: Sequence[MissionItem]) -> tuple[int, int]:
         """(seq offset, item count) of ``items`` on the wire: a home-at-seq-0 autopilot's mission starts at 1."""

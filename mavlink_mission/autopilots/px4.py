@@ -176,9 +176,12 @@ class Px4FixedWing(Autopilot):
 
     def keeps_position(self, item: MissionItem) -> bool:
         """A global-frame command of ``GLOBAL_TABLE``: ``parse_mavlink_mission_item`` copies x and y (degE7)
-        into ``mission_item.lat/lon`` as they come, whatever they are."""
+        into ``mission_item.lat/lon`` as they come, whatever they are, and z into the float altitude."""
         return (item.mission_type == R.MAV_MISSION_TYPE_MISSION and item.command in GLOBAL_TABLE
                 and (item.frame in AMSL_FRAMES or item.frame in RELATIVE_ALT_FRAMES))
+
+    def storable_position(self, item: MissionItem) -> tuple[int, int, float]:
+        return item.x, item.y, f32(item.z)  # lat/lon as sent, altitude the float32 it came as
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         raise ValueError("PX4 keeps no home row in the mission")

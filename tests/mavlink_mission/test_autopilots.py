@@ -168,7 +168,7 @@ def _outcome(call):
 
 
 @pytest.mark.parametrize("autopilot", [ARDUPLANE, PX4_FIXED_WING], ids=lambda a: a.name)
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(12))
 def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_alone(autopilot, seed):
     rng = np.random.default_rng(seed)
     frames = [m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_INT, m.MAV_FRAME_GLOBAL_TERRAIN_ALT,
@@ -184,7 +184,10 @@ def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_
     for seq in range(60):
         shape = shapes[int(rng.integers(len(shapes)))]
         lat = int(rng.choice([-353632610, 900000001, -353632610 + int(rng.integers(1000))]))
-        items.append(MissionItem(seq=seq, x=lat, y=1491652300 + int(rng.integers(1000)), **shape))
+        altitude = rng.choice([shape["z"], float(rng.uniform(-50.0, 500.0)), round(float(rng.uniform(0, 300)), 2),
+                               0.004, 0.53, 9e4, math.nan])
+        items.append(MissionItem(seq=seq, x=lat, y=1491652300 + int(rng.integers(1000)),
+                                 **{**shape, "z": float(altitude)}))
     valid = [item for item in items if _outcome(lambda: _one_by_one(autopilot, [replace(item, seq=0)]))[0] !=
              "refused"]
     valid = [replace(item, seq=k) for k, item in enumerate(valid)]
