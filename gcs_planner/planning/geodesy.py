@@ -7,6 +7,8 @@ in one call.
 """
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from mavlink_mission.geodesy import EnuOrigin
@@ -22,6 +24,16 @@ def geodetic_to_xy(lat_deg: float, lon_deg: float, origin: EnuOrigin) -> tuple[f
 def item_xy(item: MissionItem, origin: EnuOrigin) -> tuple[float, float]:
     """ENU (east, north) metres of a global-frame item."""
     return geodetic_to_xy(item.x / 1e7, item.y / 1e7, origin)
+
+
+def items_xy(items: Sequence[MissionItem], origin: EnuOrigin) -> np.ndarray:
+    """ENU (east, north) metres of global-frame items, shape (len(items), 2): one array conversion."""
+    if not items:
+        return np.zeros((0, 2))
+    lat = np.array([item.x for item in items], dtype=float) / 1e7
+    lon = np.array([item.y for item in items], dtype=float) / 1e7
+    east, north, _ = origin.to_enu(lat, lon, np.full_like(lat, origin.alt_m))
+    return np.column_stack([east, north])
 
 
 def xy_to_geodetic(east_m: np.ndarray, north_m: np.ndarray, origin: EnuOrigin) -> tuple[np.ndarray, np.ndarray]:

@@ -48,22 +48,19 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs_planner.missions import Mission, MissionFileError, MissionItem, PlanInfo, first_number_in_file, write_mission
 from gcs_planner.planning.acceptance import acceptance_radii_m
+from gcs_planner.planning.decimation import douglas_peucker_thresholds, keep_fence
 from gcs_planner.planning.errors import PlanningError
-from gcs_planner.planning.fencing import PlannedFence
-from gcs_planner.planning.geodesy import item_xy, xy_to_geodetic
+from gcs_planner.planning.geodesy import items_xy, xy_to_geodetic
 from gcs_planner.planning.options import DEFAULT_TOLERANCE_M
 from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun, is_navigation
 from gcs_planner.planning.schedule import ItemTiming, ScheduleRow, walk_schedule, write_schedule_csv
 from mavlink_mission.autopilots import ItemRefused
-from mavlink_mission.fence import clearance, segment_clearance
 
 if TYPE_CHECKING:
     from solver import Solution
 
 DEGE7_ROUNDING_M = 0.01
 """Bound on the horizontal shift (m) from rounding a position to degE7 (half a unit is <= 5.6 mm)."""
-FENCE_SLACK_M = 0.001
-"""A chord may come this much (m) closer to a zone than its margin (or its dense points) before it is split."""
 
 __all__ = ["ScheduleRow", "TimedMission", "build_timed_mission", "schedule_path", "write_timed_mission"]
 @dataclass
@@ -139,86 +136,6 @@ def schedule_path(output: str | Path) -> Path:
     return output.with_name(output.name + ".schedule.csv")
 
 
-# --------------------------------------------------------------------------------------------- decimation
-
-
-def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (m) of each point (M, 2) to the segment a-b (each (2,)); shape (M,)."""
-    ab = b - a
-    length2 = float(ab @ ab)
-    if length2 == 0.0:
-        return np.hypot(points[:, 0] - a[0], points[:, 1] - a[1])
-    s = np.clip(((points - a) @ ab) / length2, 0.0, 1.0)
-    closest = a + s[:, None] * ab
-    return np.hypot(points[:, 0] - closest[:, 0], points[:, 1] - closest[:, 1])
-
-
-def douglas_peucker(points: np.ndarray, tolerance_m: float) -> np.ndarray:
-    """Indices (ascending, first and last included) of ``points`` (M, 2) kept by Douglas-Peucker.
-
-    Every point lies within ``tolerance_m`` of the segment between the kept points bracketing it.
-    """
-    count = len(points)
-    if count <= 2:
-        return np.arange(count)
-    keep = np.zeros(count, dtype=bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, count - 1)]
-    while stack:
-        lo, hi = stack.pop()
-        if hi - lo < 2:
-            continue
-        distances = point_segment_distances(points[lo + 1:hi], points[lo], points[hi])
-        worst = int(np.argmax(distances))
-        if distances[worst] > tolerance_m:
-            mid = lo + 1 + worst
-            keep[mid] = True
-            stack.append((lo, mid))
-            stack.append((mid, hi))
-    return np.flatnonzero(keep)
-
-
-def keep_fence(dense: np.ndarray, kept: np.ndarray, fence: PlannedFence, margins_m: Sequence[float]) -> np.ndarray:
-    """``kept`` (ascending indices of ``dense`` (M, 2), ends included) with indices added until every chord
-    between consecutive kept points keeps, from each zone of ``fence``, its margin (``margins_m``) or the
-    clearance of the dense points it replaces where that is less (within FENCE_SLACK_M). A chord that does not
-    is split at its dense point farthest from it; neighbouring nodes are never split."""
-    if not fence:
-        return kept
-    gaps = np.vstack([clearance(zone, dense) for zone in fence.zones])  # (Z, M)
-    steps = np.hypot(*np.diff(dense, axis=0).T)
-    keep = np.zeros(len(dense), dtype=bool)
-    keep[kept] = True
-    stack = list(zip(kept[:-1], kept[1:]))
-    while stack:
-        lo, hi = stack.pop()
-        if hi - lo < 2:
-            continue
-        deviation = point_segment_distances(dense[lo + 1:hi], dense[lo], dense[hi])
-        nearest = gaps[:, lo:hi + 1].min(axis=1)
-        needed = np.minimum(np.asarray(margins_m, dtype=float), nearest) - FENCE_SLACK_M
-        # every point of the chord is within the largest deviation of the dense path's steps, and every point of
-        # a step within half its length of a node: clearance is 1-Lipschitz, so this bounds the chord's
-        bound = nearest - float(deviation.max()) - 0.5 * float(steps[lo:hi].max())
-        if all(low >= need or segment_clearance(zone, dense[lo], dense[hi]) >= need
-               for zone, need, low in zip(fence.zones, needed, bound)):
-            continue
-        mid = lo + 1 + int(np.argmax(deviation))
-        keep[mid] = True
-        stack += [(lo, mid), (mid, hi)]
-    return np.flatnonzero(keep)
-
-
-def polyline_distances(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance (m) of each point (M, 2) to the polyline (P, 2) (nearest of its segments); shape (M,)."""
-    if len(polyline) == 1:
-        return np.hypot(points[:, 0] - polyline[0, 0], points[:, 1] - polyline[0, 1])
-    best = np.full(len(points), np.inf)
-    for a, b in zip(polyline[:-1], polyline[1:]):
-        best = np.minimum(best, point_segment_distances(points, a, b))
-    return best
-
-
 # --------------------------------------------------------------------------------------------- items
 
 
@@ -251,45 +168,150 @@ def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int,
 
 @dataclass(frozen=True)
 class _Leg:
-    """The waypoints a leg inserts before its end waypoint: items, node times from the run start, positions."""
+    """The waypoints a leg inserts before its end waypoint, as lists of K: positions (east, north) m, degE7
+    latitudes and longitudes, wire altitudes m, node times from the run start s; and the end waypoint's time."""
 
-    items: list[MissionItem]
-    times_s: list[float]
     xy: list[tuple[float, float]]
+    x_e7: list[int]
+    y_e7: list[int]
+    z_m: list[float]
+    times_s: list[float]
     end_time_s: float
 
 
-def _leg_items(run: PlannedRun, solution: Solution, leg: int, mission: Mission, tolerance_m: float,
-               fence: PlannedFence = PlannedFence()) -> _Leg:
-    """Decimated inserted waypoints of ``leg`` of ``run`` (times from the run's start), chords keeping ``fence``."""
-    first, last = run.leg_nodes(leg)
-    dense = solution.states[first:last + 1, :2].copy()
-    end_item = mission.items[run.waypoint_items[leg]]
-    dense[0] = run.problem.start[:2] if leg == 0 else run.problem.waypoints[leg - 1]
-    dense[-1] = run.problem.waypoints[leg]
-    kept = douglas_peucker(dense, tolerance_m - DEGE7_ROUNDING_M)
-    kept = keep_fence(dense, kept, fence, [zone.margin_m for zone in run.problem.zones])[1:-1]
-    z_start = run.leg_start_alts_m[leg]
-    z_end = float(end_item.z)
-    steps = np.hypot(*np.diff(dense, axis=0).T)
+@dataclass(frozen=True)
+class _StackedLegs:
+    """Every leg of a route's runs, stacked: leg k, (run, leg) ``keys[k]``, is rows ``starts[k]``..``ends[k]``.
+
+    ``points`` (M, 2) ENU m: the dense optimized path, each leg's ends exactly on its start and waypoint;
+    ``times_s`` (M,): node times from the run's start; ``fraction`` (M,): arc length along the leg / its length;
+    ``z_start_m``/``z_end_m`` (L,): the leg's altitudes at its ends (NaN: unknown in the waypoint's frame).
+    """
+
+    keys: list[tuple[int, int]]
+    points: np.ndarray
+    times_s: np.ndarray
+    fraction: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    z_start_m: np.ndarray
+    z_end_m: np.ndarray
+
+
+def _stacked_legs(route: MissionRoute, solutions: Sequence[Solution]) -> _StackedLegs:
+    """The legs of ``route``'s runs (their solutions ``solutions``), stacked (see _StackedLegs)."""
+    keys = [(routed.run, routed.leg) for routed in route.items if routed.run is not None]
+    dense, times, z_start, z_end = [], [], [], []
+    for r, j in keys:
+        run, solution = route.runs[r], solutions[r]
+        first, last = run.leg_nodes(j)
+        path = solution.states[first:last + 1, :2].copy()
+        path[0] = run.problem.start[:2] if j == 0 else run.problem.waypoints[j - 1]
+        path[-1] = run.problem.waypoints[j]
+        dense.append(path)
+        times.append(solution.times[first:last + 1])
+        start_alt = run.leg_start_alts_m[j]
+        z_start.append(math.nan if start_alt is None else start_alt)
+        z_end.append(float(route.mission.items[run.waypoint_items[j]].z))
+    ends = np.cumsum([len(d) for d in dense], dtype=np.int64) - 1
+    starts = ends - np.array([len(d) - 1 for d in dense], dtype=np.int64)
+    points = np.vstack(dense) if dense else np.zeros((0, 2))
+    steps = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
+    steps[ends[:-1]] = 0.0  # no step from one leg's end to the next leg's start
     arc = np.concatenate([[0.0], np.cumsum(steps)])
-    fraction = arc / arc[-1] if arc[-1] > 0.0 else np.zeros_like(arc)
-    if z_start is None or not math.isfinite(z_end):
-        alts = np.full(len(kept), z_end)
-    else:
-        alts = z_start + (z_end - z_start) * fraction[kept]
-    lats, lons = xy_to_geodetic(dense[kept, 0], dense[kept, 1], run.origin)
-    items = [inserted_waypoint(float(la), float(lo), float(z), end_item.frame)
-             for la, lo, z in zip(lats, lons, alts)]
-    times = [float(solution.times[first + k]) for k in kept]
-    xy = [(float(dense[k, 0]), float(dense[k, 1])) for k in kept]
-    return _Leg(items=items, times_s=times, xy=xy, end_time_s=float(solution.times[last]))
+    leg_of = np.repeat(np.arange(len(keys)), ends - starts + 1)
+    along = arc - arc[starts][leg_of]
+    length = (arc[ends] - arc[starts])[leg_of]
+    fraction = np.divide(along, length, out=np.zeros_like(along), where=length > 0.0)
+    return _StackedLegs(keys=keys, points=points, times_s=np.concatenate(times) if times else np.zeros(0),
+                        fraction=fraction, starts=starts, ends=ends, z_start_m=np.array(z_start, dtype=float),
+                        z_end_m=np.array(z_end, dtype=float))
 
 
-def _run_out_item(run: PlannedRun, last: MissionItem) -> MissionItem:
-    """The run-out waypoint after ``run``'s last waypoint ``last``: at the soft terminal target, its altitude."""
-    (lat,), (lon,) = xy_to_geodetic(np.array([run.problem.target[0]]), np.array([run.problem.target[1]]), run.origin)
-    return inserted_waypoint(float(lat), float(lon), float(last.z), last.frame)
+@dataclass(frozen=True)
+class Decimation:
+    """A route's legs decimated once for every tolerance from ``base_tolerance_m`` up.
+
+    ``survives`` (M,): for each stacked dense point (``legs``), the largest tolerance (the degE7 margin
+    excluded, as Douglas-Peucker is given it) up to which it is kept, inf at each leg's ends, -inf where it is
+    not kept even at the base (``douglas_peucker_thresholds``). The item budget counts items from it and builds
+    missions at other tolerances without decimating again.
+    """
+
+    legs: _StackedLegs
+    survives: np.ndarray
+    base_tolerance_m: float
+
+    def kept(self, tolerance_m: float) -> np.ndarray:
+        """Mask (M,) of the dense points kept at ``tolerance_m`` (>= ``base_tolerance_m``), leg ends included."""
+        if tolerance_m < self.base_tolerance_m:
+            raise ValueError(f"decimated from {self.base_tolerance_m} m, not {tolerance_m} m")
+        return self.survives > tolerance_m - DEGE7_ROUNDING_M
+
+    def inserted_thresholds(self) -> np.ndarray:
+        """For each waypoint inserted at the base tolerance, the largest tolerance (as ``tolerance_m`` is given)
+        that still inserts it; shape (K,), any order. At a tolerance T the inserted waypoints are those above T
+        (fence splits aside)."""
+        inner = self.survives.copy()
+        inner[self.legs.starts] = inner[self.legs.ends] = -np.inf
+        return inner[np.isfinite(inner)] + DEGE7_ROUNDING_M
+
+
+def decimate(route: MissionRoute, solutions: Sequence[Solution], tolerance_m: float) -> Decimation:
+    """The Decimation of ``route``'s legs (``solutions`` its runs' solutions) from ``tolerance_m`` up."""
+    legs = _stacked_legs(route, solutions)
+    survives = douglas_peucker_thresholds(legs.points, legs.starts, legs.ends, tolerance_m - DEGE7_ROUNDING_M)
+    return Decimation(legs=legs, survives=survives, base_tolerance_m=float(tolerance_m))
+
+
+def _leg_paths(route: MissionRoute, decimation: Decimation, tolerance_m: float
+               ) -> tuple[dict[tuple[int, int], _Leg], dict[int, tuple[int, int]]]:
+    """Per (run, leg) of ``route``, the inserted waypoints at ``tolerance_m`` (times from the run's start), chords
+    keeping the fence; and per run with a run-out, its target's degE7 (lat, lon). All converted in one call."""
+    legs = decimation.legs
+    if not legs.keys:
+        return {}, {}
+    keep = decimation.kept(tolerance_m)
+    if route.fence:
+        for (r, _), start, end in zip(legs.keys, legs.starts, legs.ends):
+            margins = [zone.margin_m for zone in route.runs[r].problem.zones]
+            kept = keep_fence(legs.points[start:end + 1], np.flatnonzero(keep[start:end + 1]), route.fence, margins)
+            keep[start + kept] = True
+    keep[legs.starts] = keep[legs.ends] = False
+    rows = np.flatnonzero(keep)
+    leg_of = np.searchsorted(legs.starts, rows, side="right") - 1
+    z_start, z_end = legs.z_start_m[leg_of], legs.z_end_m[leg_of]
+    alts = np.where(np.isfinite(z_start) & np.isfinite(z_end), z_start + (z_end - z_start) * legs.fraction[rows],
+                    z_end)
+    run_outs = [r for r, run in enumerate(route.runs) if run.run_out]
+    targets = np.array([route.runs[r].problem.target[:2] for r in run_outs], dtype=float).reshape(-1, 2)
+    east = np.concatenate([legs.points[rows, 0], targets[:, 0]])
+    north = np.concatenate([legs.points[rows, 1], targets[:, 1]])
+    lats, lons = xy_to_geodetic(east, north, route.origin)  # the run-out targets too: one conversion in all
+    x_e7 = np.rint(lats * 1e7).astype(np.int64).tolist()  # inserted_waypoint's degE7 and altitude, all at once
+    y_e7 = np.rint(lons * 1e7).astype(np.int64).tolist()
+    run_out_e7 = dict(zip(run_outs, zip(x_e7[len(rows):], y_e7[len(rows):])))
+    xy = [tuple(p) for p in legs.points[rows].tolist()]
+    z_m = [wire_altitude(z) for z in alts.tolist()]
+    times = legs.times_s[rows].tolist()
+    bounds = np.searchsorted(leg_of, np.arange(len(legs.keys) + 1)).tolist()
+    paths = {key: _Leg(xy=xy[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b], times_s=times[a:b],
+                       end_time_s=float(legs.times_s[end]))
+             for key, a, b, end in zip(legs.keys, bounds[:-1], bounds[1:], legs.ends)}
+    return paths, run_out_e7
+
+
+def _leg_items(leg: _Leg, template: MissionItem, first_seq: int) -> list[MissionItem]:
+    """The inserted waypoints of ``leg``: ``template`` (an ``inserted_waypoint``) at each one's position,
+    numbered from ``first_seq``."""
+    return [template.with_fields(seq=seq, x=x, y=y, z=z)
+            for seq, x, y, z in zip(range(first_seq, first_seq + len(leg.z_m)), leg.x_e7, leg.y_e7, leg.z_m)]
+
+
+def _run_out_item(target_e7: tuple[int, int], last: MissionItem) -> MissionItem:
+    """The run-out waypoint after a run's last waypoint ``last``: at the soft terminal target (degE7), its
+    altitude."""
+    return inserted_waypoint(0.0, 0.0, float(last.z), last.frame).with_fields(x=target_e7[0], y=target_e7[1])
 
 
 def _speed_item_to_reuse(items: list[MissionItem], timings: list[ItemTiming], route: MissionRoute,
@@ -344,7 +366,7 @@ def _set_acceptance(items: list[MissionItem], timings: list[ItemTiming], run: Pl
         inserted = timings[seq].original is None
         own = route.stored[timings[seq].original] if not inserted else None
         if inserted or (own is not None and own.param2 == 0.0):
-            items[seq] = replace(item, param2=float(radius))
+            items[seq] = item.with_fields(param2=float(radius))
 
 
 def _ground_speeds(points: np.ndarray, times_s: np.ndarray) -> np.ndarray:
@@ -367,13 +389,14 @@ def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRo
 
 
 def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
-                        tolerance_m: float | None = None) -> TimedMission:
+                        tolerance_m: float | None = None, decimation: Decimation | None = None) -> TimedMission:
     """The timed mission of ``route.mission`` given the solutions of its runs (see the module docstring).
 
     Reads only its inputs: the route says what every item is (as the autopilot stores it), where the vehicle
     flies for it, at what speed and how; the solutions give the runs' paths and times; ``route.options`` the
     tolerance (unless ``tolerance_m`` is given: ``fit_item_budget``), the autopilot and whether waypoints
-    anticipate turns.
+    anticipate turns. ``decimation``: the legs already decimated from a tolerance at most ``tolerance_m``
+    (``decimate``), to build at several tolerances without decimating each time.
     """
     _check_inputs(route, solutions)
     mission, runs, options = route.mission, route.runs, route.options
@@ -389,6 +412,11 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
             new_seq[timing.original] = len(items)
         items.append(item)
         timings.append(timing)
+
+    if decimation is None:
+        decimation = decimate(route, solutions, tolerance_m)
+    legs, run_out_e7 = _leg_paths(route, decimation, tolerance_m)
+    templates: dict[int, MissionItem] = {}
 
     for routed, item in zip(route.items, route.stored):
         index = routed.index
@@ -407,17 +435,20 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
                 emit(speed_item(run.speed_m_s), ItemTiming(original=None, run=r, run_time_s=0.0))
             else:  # the mission already sets this airspeed right before the run: never stack a second one
                 timings[reused] = replace(timings[reused], run=r, run_time_s=0.0)
-        leg = _leg_items(run, solution, j, mission, tolerance_m, route.fence)
-        for inserted, time_s, xy in zip(leg.items, leg.times_s, leg.xy):
+        leg = legs[(r, j)]
+        frame = mission.items[index].frame
+        if frame not in templates:
+            templates[frame] = inserted_waypoint(0.0, 0.0, 0.0, frame)
+        for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items)), leg.times_s, leg.xy):
             run_waypoints.setdefault(r, []).append(len(items))
-            emit(inserted, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
+            emit(waypoint, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
         last = j == run.num_legs - 1
         run_waypoints.setdefault(r, []).append(len(items))
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
                               leave_course_rad=run.final_course_rad if last else None))
         if last and run.run_out:
             run_waypoints.setdefault(-1 - r, []).append(len(items))  # the run-out: flown, but no acceptance radius
-            emit(_run_out_item(run, mission.items[index]),
+            emit(_run_out_item(run_out_e7[r], mission.items[index]),
                  ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
                             xy=(float(run.problem.target[0]), float(run.problem.target[1])),
                             leave_course_rad=run.final_course_rad))
@@ -430,7 +461,8 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
     originals = [timing.original for timing in timings]
     renumbered = []
     for seq, item in enumerate(items):
-        item = replace(item, seq=seq)
+        if item.seq != seq:
+            item = item.with_fields(seq=seq)
         if item.command == DO_JUMP and originals[seq] is not None:
             target = int(item.param1)
             if target not in new_seq:
@@ -459,8 +491,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
 
 def _run_path(run: PlannedRun, items: Sequence[MissionItem]) -> np.ndarray:
     """The polyline (P, 2) the timed mission flies for ``run``: its start, then ``items``' degE7 positions (m)."""
-    points = [tuple(run.problem.start[:2])] + [item_xy(item, run.origin) for item in items]
-    return np.asarray(points, dtype=float)
+    return np.vstack([np.asarray(run.problem.start[:2], dtype=float)[None, :], items_xy(items, run.origin)])
 
 
 def write_timed_mission(timed: TimedMission, path: str | Path, original_first_number: int | None = None) -> Path:

@@ -1,6 +1,5 @@
 """Mission -> WaypointProblem: runs, start states, exact targets, speeds, time bounds, refusals."""
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 """Solution -> timed mission: decimation tolerance, exact originals, DO_JUMP remap, speed items, schedule, files."""
 import csv
-import dataclasses
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -17,14 +16,9 @@ from gcs_planner.planning import PlanningError
 from gcs_planner.planning.geodesy import geodetic_to_xy
 from gcs_planner.planning.acceptance import OWN_WAYPOINT_RADIUS_M
 from gcs_planner.planning.schedule import SCHEDULE_COLUMNS
-from gcs_planner.planning.timed_mission import (
-    build_timed_mission,
-    douglas_peucker,
-    polyline_distances,
-    schedule_path,
-    write_timed_mission,
-)
-from locations import ALL_FILES, MISSIONS, file_id, over_shape, OWN_FILES, own_or_real
+from gcs_planner.planning.decimation import douglas_peucker, polyline_distances
+from gcs_planner.planning.timed_mission import build_timed_mission, schedule_path, write_timed_mission
+from locations import ALL_FILES, MISSIONS, file_id, over_shape, own_or_real
 from gcs_planner.planning import PlanningOptions
 
 NAV_POSITIONED = {m2.MAV_CMD_NAV_WAYPOINT, m2.MAV_CMD_NAV_SPLINE_WAYPOINT, m2.MAV_CMD_NAV_TAKEOFF,
@@ -64,20 +58,6 @@ def test_every_dense_point_is_within_tolerance_of_the_timed_polyline(path, toler
         assert len(polyline) >= len(run.waypoint_items) + 1  # the start, then at least every waypoint
         distances = polyline_distances(dense, polyline)
         assert distances.max() <= tolerance, (path.name, r, distances.max())
-
-
-def test_decimation_is_curvature_adaptive():
-    # 200 m straight, then a quarter circle of radius 100 m, sampled uniformly
-    straight = np.column_stack([np.linspace(0, 200, 201), np.zeros(201)])
-    angles = np.linspace(0, math.pi / 2, 158)[1:]
-    arc = np.column_stack([200 + 100 * np.sin(angles), 100 - 100 * np.cos(angles)])
-    path = np.vstack([straight, arc])
-    kept = douglas_peucker(path, 1.0)
-    interior = kept[1:-1]
-    assert np.all(interior >= 199)  # nothing kept inside the straight part but its end
-    assert len(interior) >= 4  # the arc needs several chords at 1 m (sagitta of 90 deg at r 100 is 29 m)
-    assert polyline_distances(path, path[kept]).max() <= 1.0
-    assert len(douglas_peucker(path, 0.1)) > len(kept)
 
 
 @over_shape("circuit")
@@ -468,29 +448,6 @@ def test_a_do_jump_forever_is_scheduled_for_its_first_pass_and_said_so(path):
 
 
 # --------------------------------------------------------------------------------------------- fence
-
-
-def test_keep_fence_splits_the_chords_that_cut_a_corner_the_fence_holds():
-    from fence_truth import polygon_clearances
-    from gcs_planner.planning.fencing import PlannedFence
-    from gcs_planner.planning.timed_mission import keep_fence
-    from mavlink_mission.fence import FenceZone
-
-    # a path rounding a square's corner (an exclusion zone) 10 m off, on a 10 m radius, nodes 0.26-0.5 m apart
-    block = np.array([(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)])
-    zone = FenceZone(1, False, (0, 1, 2, 3), vertices_m=block)
-    t = np.linspace(0.0, np.pi / 2, 60)
-    path = np.vstack([np.column_stack([np.linspace(50, 100, 101), np.full(101, -10.0)]),
-                      np.column_stack([100 + 10 * np.sin(t), -10 * np.cos(t)])[1:],
-                      np.column_stack([np.full(100, 110.0), np.linspace(0, 50, 101)[1:]])])
-    dense_gap = polygon_clearances(block, False, path).min()
-    assert dense_gap == pytest.approx(10.0, abs=0.06)
-    plain = douglas_peucker(path, 8.0)
-    assert polygon_clearances(block, False, _densified(path[plain])).min() < 7.5  # DP alone cuts into the margin
-    fence = PlannedFence(zones=(zone,), margin_m=8.0)
-    kept = keep_fence(path, plain, fence, [8.0])
-    assert set(plain) <= set(kept) and len(kept) > len(plain)
-    assert polygon_clearances(block, False, _densified(path[kept])).min() >= 8.0 - 0.06
 
 
 def _densified(polyline, step=0.25):
