@@ -5,21 +5,27 @@ A vehicle stores a bounded number of mission items (``mavlink_mission.autopilots
 longer upload with MAV_MISSION_NO_SPACE after the old mission was already being replaced. The budget is
 ``PlanningOptions.max_items`` (``--max-items``), else the capacity of the autopilot the plan is for.
 
-The decimation (``timed_mission.douglas_peucker``) already spends items only where the path curves: a straight
+The decimation (``decimation.douglas_peucker``) already spends items only where the path curves: a straight
 stretch costs none, a turn as many as its curvature needs at the tolerance. When the items at the requested
-tolerance do not fit, the tolerance is loosened, by bisection, to the smallest that fits (to
-TOLERANCE_RESOLUTION); the timed mission says so (``TimedMission.requested_tolerance_m``). When even the fewest
-items (the mission's own, its speed items and what a fence needs) exceed the budget, the plan is refused.
+tolerance do not fit, the tolerance is loosened to the smallest that fits, to the centimetre: each inserted
+waypoint is kept up to a tolerance of its own (``timed_mission.inserted_waypoint_thresholds``), so the count at
+any tolerance is known without building the mission again, and the loosest tolerance the budget allows is read
+off them. A fence may split chords on top of that; then the tolerance is found by bisection on built missions
+(to TOLERANCE_RESOLUTION). The timed mission says what happened (``TimedMission.requested_tolerance_m``). When
+even the fewest items (the mission's own, its speed items and what a fence needs) exceed the budget, the plan
+is refused.
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
 from dataclasses import replace
 from typing import TYPE_CHECKING, Sequence
 
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.runs import MissionRoute
-from gcs_planner.planning.timed_mission import TimedMission, build_timed_mission
+from gcs_planner.planning.timed_mission import Decimation, TimedMission, build_timed_mission, decimate
 
 if TYPE_CHECKING:
     from solver import Solution
@@ -38,29 +44,53 @@ def item_budget(route: MissionRoute) -> int:
 
 def fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> TimedMission:
     """The timed mission of ``route`` within its item budget, at the requested tolerance if it fits there, else at
-    the smallest tolerance that fits. PlanningError when the fewest items it can have do not fit."""
+    the smallest tolerance that fits. PlanningError when the fewest items it can have do not fit.
+
+    The legs are decimated once (``timed_mission.decimate``). Without a fence the inserted waypoints'
+    thresholds then say how many items each tolerance gives: a mission is not built at a tolerance that cannot
+    fit (its own items and the waypoints inserted there already exceed the budget), and the tolerance that fits
+    is read off them and built once, beside the fewest items (which say how many items are not inserted)."""
     budget = item_budget(route)
     requested = route.options.tolerance_m
-    timed = build_timed_mission(route, solutions)
-    if timed.wire_items <= budget:
-        return replace(timed, item_budget=budget)
-    fewest = build_timed_mission(route, solutions, LOOSEST_TOLERANCE_M)
+    decimation = decimate(route, solutions, requested)
+    thresholds = None if route.fence else decimation.inserted_thresholds()
+    timed = None
+    if thresholds is None or len(route.stored) + len(thresholds) <= budget:
+        timed = build_timed_mission(route, solutions, requested, decimation)
+        if timed.wire_items <= budget:
+            return replace(timed, item_budget=budget)
+    fewest = build_timed_mission(route, solutions, LOOSEST_TOLERANCE_M, decimation)
+    at_requested = timed.wire_items if timed is not None else fewest.wire_items + len(thresholds)
     if fewest.wire_items > budget:
         label = route.options.autopilot_model.label
         source = "--max-items" if route.options.max_items is not None else f"{label}'s mission capacity"
         raise PlanningError(
             f"the timed mission needs at least {fewest.wire_items} items (at {requested:g} m tolerance: "
-            f"{timed.wire_items}), more than the {budget} the vehicle holds ({source}); split the mission")
-    fits, fails = _first_fitting(route, solutions, budget, requested)
-    while fits.tolerance_m - fails > max(TOLERANCE_RESOLUTION * fits.tolerance_m, 0.01):
-        middle = build_timed_mission(route, solutions, _centimetres(math.sqrt(fits.tolerance_m * fails)))
-        if middle.wire_items <= budget:
-            fits = middle
-        else:
-            fails = middle.tolerance_m
+            f"{at_requested}), more than the {budget} the vehicle holds ({source}); split the mission")
+    fits = None
+    if thresholds is not None:
+        fits = build_timed_mission(route, solutions, _loosest_needed(thresholds, budget - fewest.wire_items,
+                                                                     requested), decimation)
+    if fits is None or fits.wire_items > budget:  # a fence's splits: search by building
+        fits, fails = _first_fitting(route, solutions, budget, requested, decimation)
+        while fits.tolerance_m - fails > max(TOLERANCE_RESOLUTION * fits.tolerance_m, 0.01):
+            middle = build_timed_mission(route, solutions, _centimetres(math.sqrt(fits.tolerance_m * fails)),
+                                         decimation)
+            if middle.wire_items <= budget:
+                fits = middle
+            else:
+                fails = middle.tolerance_m
     note = (f"the timed mission fits the {budget}-item budget at {fits.tolerance_m:.2f} m tolerance (asked "
-            f"{requested:g} m: {timed.wire_items} items)")
+            f"{requested:g} m: {at_requested} items)")
     return replace(fits, item_budget=budget, requested_tolerance_m=requested, notes=fits.notes + (note,))
+
+
+def _loosest_needed(thresholds: np.ndarray, room: int, requested_m: float) -> float:
+    """The smallest tolerance (to the centimetre, at least ``requested_m``) that inserts at most ``room`` of the
+    waypoints whose ``thresholds`` (each one's loosest tolerance) are given."""
+    if room >= len(thresholds):
+        return requested_m
+    return max(_centimetres(float(np.sort(thresholds)[::-1][room])), requested_m)
 
 
 def _centimetres(tolerance_m: float) -> float:
@@ -68,12 +98,12 @@ def _centimetres(tolerance_m: float) -> float:
     return math.ceil(tolerance_m * 100.0) / 100.0
 
 
-def _first_fitting(route: MissionRoute, solutions: Sequence["Solution"], budget: int, failing_m: float
-                   ) -> tuple[TimedMission, float]:
+def _first_fitting(route: MissionRoute, solutions: Sequence["Solution"], budget: int, failing_m: float,
+                   decimation: Decimation) -> tuple[TimedMission, float]:
     """A timed mission within ``budget`` at a tolerance doubled from ``failing_m``, and the last that failed."""
     tolerance = failing_m
     while True:
-        candidate = build_timed_mission(route, solutions, _centimetres(tolerance * 2.0))
+        candidate = build_timed_mission(route, solutions, _centimetres(tolerance * 2.0), decimation)
         if candidate.wire_items <= budget:
             return candidate, tolerance
         tolerance *= 2.0

@@ -47,6 +47,27 @@ def test_a_timed_mission_that_fits_keeps_its_tolerance_and_knows_its_budget():
         assert timed.wire_items == len(timed.mission.items) + (1 if autopilot.home_at_seq0 else 0)
 
 
+@pytest.mark.parametrize("budget", [40, 33, 60])
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_the_loosened_tolerance_is_the_smallest_centimetre_that_fits(budget, autopilot):
+    plan = plan_mission(read_mission(SURVEY), PlanningOptions(autopilot=autopilot, max_items=budget))
+    timed = plan.timed
+    assert timed.tolerance_loosened and timed.wire_items <= budget
+    below = round(timed.tolerance_m - 0.01, 2)
+    assert build_timed_mission(plan.route, plan.solutions, below).wire_items > budget  # a centimetre less: too many
+    # the counts the budget reads off the decimation are what the built missions hold, tolerance by tolerance
+    from gcs_planner.planning.timed_mission import decimate
+
+    decimation = decimate(plan.route, plan.solutions, 2.0)
+    thresholds = decimation.inserted_thresholds()
+    fewest = build_timed_mission(plan.route, plan.solutions, 1e6).wire_items
+    for tolerance in (2.0, 2.5, 3.3, below, timed.tolerance_m, 8.0, 20.0):
+        built = build_timed_mission(plan.route, plan.solutions, tolerance)
+        assert built.wire_items == fewest + int(np.sum(thresholds > tolerance))
+        assert [i for i in build_timed_mission(plan.route, plan.solutions, tolerance, decimation).mission.items] \
+            == [i for i in built.mission.items]
+
+
 def test_a_small_budget_loosens_the_tolerance_to_about_the_smallest_that_fits():
     plan = plan_mission(read_mission(SURVEY), PlanningOptions(max_items=40))
     timed = plan.timed
