@@ -318,7 +318,7 @@ class MissionFollower:
         target = self._positions[self.current]
         pos, vel = (state.x, state.y), ground_velocity(state, self.flight)
         if cmd == mavlink2.MAV_CMD_DO_CHANGE_SPEED:
-            self._change_speed(item)
+            self.change_speed(item)
             self._advance(self.current)
             return None
         if cmd == mavlink2.MAV_CMD_DO_JUMP:
@@ -341,7 +341,8 @@ class MissionFollower:
         self._advance(self.current)
         return None
 
-    def _change_speed(self, item: MissionItem) -> None:
+    def change_speed(self, item: MissionItem) -> None:
+        """What a DO_CHANGE_SPEED item (flown, or sent as a command) asks of the airspeed target."""
         request = self.autopilot.speed_request(item)
         if request is None:
             return

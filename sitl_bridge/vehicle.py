@@ -34,6 +34,9 @@ falls behind (a loaded CPU, a vehicle at full speed) slows the vehicle down inst
 full socket buffer. The start counts as an echo; after ``consumer_timeout_s`` of wall time without one (a peer
 that does not answer, or is gone) the vehicle runs free until the next.
 
+MAV_CMD_DO_CHANGE_SPEED sent as a command sets the airspeed target as its mission item does, in the modes the
+autopilot takes it in (``Autopilot.speed_command_modes``): what a ground station holding a schedule sends.
+
 The stored fence (mission_type FENCE) is enforced while flying (``sitl_bridge.geofence``): a breach is
 reported with FENCE_STATUS and STATUSTEXT as the autopilot reports it, then ``fence_action`` says what the
 vehicle does (``report``, the default, or ``rtl``).
@@ -841,6 +844,8 @@ class SimulatedVehicle:
             if peer is not None:
                 extra.append(Outgoing(peer, msg))
             return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_DO_CHANGE_SPEED:
+            return self._change_speed_command(p)
         if cmd == R.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = int(p[0]), p[1]
             if msg_id not in _DEFAULT_INTERVALS:
@@ -854,6 +859,22 @@ class SimulatedVehicle:
             self._next_due[msg_id] = self._sim_time
             return R.MAV_RESULT_ACCEPTED
         return R.MAV_RESULT_UNSUPPORTED
+
+
+    def _change_speed_command(self, p: list[float]) -> int:
+        """MAV_CMD_DO_CHANGE_SPEED as a command: the speed item's request, taken in the autopilot's
+        ``speed_command_modes`` (ArduPlane: AUTO; PX4: any), FAILED otherwise or, where the autopilot says so, when
+        it asks for no change; the mission's own DO_CHANGE_SPEED items still override it when flown."""
+        autopilot = self.config.autopilot
+        if self._mode not in autopilot.speed_command_modes:
+            return mavlink2.MAV_RESULT_FAILED
+        item = MissionItem(seq=0, frame=mavlink2.MAV_FRAME_MISSION, command=mavlink2.MAV_CMD_DO_CHANGE_SPEED,
+                           param1=float(p[0]), param2=float(p[1]), param3=float(p[2]), param4=float(p[3]))
+        if autopilot.speed_request(item) is None:
+            return mavlink2.MAV_RESULT_FAILED if autopilot.refuses_idle_speed_command else \
+                mavlink2.MAV_RESULT_ACCEPTED
+        self._follower.change_speed(item)
+        return mavlink2.MAV_RESULT_ACCEPTED
 
 
 def _sim_ns(sim_time_s: float) -> int:

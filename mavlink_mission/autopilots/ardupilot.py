@@ -442,6 +442,11 @@ class ArduPlane(Autopilot):
     clear_during_upload_result = R.MAV_MISSION_ERROR
     clear_while_running = False
     empty_upload_keeps_flying = True
+    # GCS_MAVLINK_Plane::handle_command_DO_CHANGE_SPEED: MAV_RESULT_FAILED unless the mode is a guided one or AUTO,
+    # then plane.do_change_speed(param1, param2, param3) (the mission item's own handler): FAILED when it changes
+    # nothing
+    speed_command_modes = frozenset({FlightMode.AUTO})
+    refuses_idle_speed_command = True
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:

@@ -134,6 +134,11 @@ class Autopilot:
             runs.
         clear_during_upload_result: the answer to MISSION_CLEAR_ALL while an upload runs (None: no answer).
         clear_while_running: MISSION_CLEAR_ALL erases a mission that is being flown (else MAV_MISSION_ERROR).
+        speed_command_modes: the flight modes in which a MAV_CMD_DO_CHANGE_SPEED command (COMMAND_LONG/INT, not
+            a mission item) is taken; in others it is refused with MAV_RESULT_FAILED (all modes: frozenset of
+            every FlightMode).
+        refuses_idle_speed_command: such a command that asks for no change (``speed_request`` None) is refused
+            with MAV_RESULT_FAILED (else accepted and ignored).
         empty_upload_keeps_flying: after an upload of 0 items during a flown mission the vehicle goes on flying
             the item it was flying, which never completes (else the mission ends: the vehicle loiters).
     """
@@ -160,6 +165,8 @@ class Autopilot:
     clear_during_upload_result: int | None = R.MAV_MISSION_ERROR
     clear_while_running: bool = False
     empty_upload_keeps_flying: bool = False
+    speed_command_modes: frozenset = frozenset()
+    refuses_idle_speed_command: bool = False
 
     # ------------------------------------------------------------------ storage
     def store(self, item: MissionItem, count: int) -> MissionItem:

@@ -148,6 +148,10 @@ class Px4FixedWing(Autopilot):
     clear_during_upload_result = None
     clear_while_running = True
     empty_upload_keeps_flying = False
+    # Navigator::run, VEHICLE_CMD_DO_CHANGE_SPEED: param2 > FLT_EPSILON sets the cruising speed (else it resets it
+    # and the throttle), in any mode, and the command is always acknowledged VEHICLE_CMD_RESULT_ACCEPTED
+    speed_command_modes = frozenset(FlightMode)
+    refuses_idle_speed_command = False
 
     def store(self, item: MissionItem, count: int) -> MissionItem:
         if item.mission_type != R.MAV_MISSION_TYPE_MISSION:

@@ -246,6 +246,32 @@ def test_rtl_and_loiter_modes():
     assert v.mode == Mode.LOITER
 
 
+@pytest.mark.parametrize("name", ["ardupilot", "px4"])
+def test_a_speed_command_sets_the_airspeed_in_the_modes_the_autopilot_takes_it(name):
+    """GCS_MAVLINK_Plane::handle_command_DO_CHANGE_SPEED takes it only in AUTO (or guided) and refuses one that
+    changes nothing; PX4's navigator takes it in any mode and acknowledges every one ACCEPTED."""
+    autopilot = autopilot_named(name)
+    v = SimulatedVehicle(VehicleConfig(home=HOME, autopilot=autopilot))
+    peer = Peer(255, 190, 0)
+    items = mission_items([(5000.0, 0.0)], home_row=autopilot.home_at_seq0)
+    v.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
+    for item in items:
+        v.handle_message(item, peer)
+    v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
+    v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
+    v.run_for(5.0)
+    cruise = v.state.airspeed
+    assert v.command(m2.MAV_CMD_DO_CHANGE_SPEED, [0.0, cruise - 4.0, -1.0, 0.0]) == m2.MAV_RESULT_ACCEPTED
+    v.run_for(5.0)
+    assert v.state.airspeed == pytest.approx(cruise - 4.0, abs=0.01)  # 3 m/s^2: there in 1.3 s
+    idle = v.command(m2.MAV_CMD_DO_CHANGE_SPEED, [0.0, -1.0, -1.0, 0.0])
+    assert idle == (m2.MAV_RESULT_FAILED if name == "ardupilot" else m2.MAV_RESULT_ACCEPTED)
+    v.command(m2.MAV_CMD_DO_SET_MODE, list(autopilot.set_mode_params(Mode.LOITER)) + [0.0])
+    assert v.mode == Mode.LOITER
+    in_loiter = v.command(m2.MAV_CMD_DO_CHANGE_SPEED, [0.0, cruise, -1.0, 0.0])
+    assert in_loiter == (m2.MAV_RESULT_FAILED if name == "ardupilot" else m2.MAV_RESULT_ACCEPTED)
+
+
 # ------------------------------------------------------------------------------------------- repeatability
 
 
