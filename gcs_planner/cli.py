@@ -321,6 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
                      default=DEFAULT_ARRIVAL_THRESHOLD_S, metavar="S",
                      help="the verdict: a waypoint reached more than this off its schedule is off plan "
                           f"(default {DEFAULT_ARRIVAL_THRESHOLD_S:g} s)")
+    fly.add_argument("--hold-schedule", action="store_true",
+                     help="hold the schedule in flight: airspeed commands (MAV_CMD_DO_CHANGE_SPEED) that bring the "
+                          "vehicle to each waypoint at its planned time, within 15 %% of the planned airspeed")
     fly.add_argument("--report", metavar="PATH", default=None, help="write the flight report as JSON")
     fly.add_argument("--compare-as-drawn", action="store_true",
                      help="also fly the mission as drawn and show both side by side")
@@ -851,7 +854,7 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise CliError("--launch-heading is for the embedded vehicle; a connected vehicle is planned from its "
                            "live position and course")
     progress("loading the planner")
-    from gcs_planner.flight import (ConnectedVehicle, EmbeddedVehicle, fly_plan, format_flight_header,
+    from gcs_planner.flight import (ConnectedVehicle, EmbeddedVehicle, HoldOptions, fly_plan, format_flight_header,
                                     format_report, live_start, plan_flight)
     from gcs_planner.viewer import finish, open_viewer_for
 
@@ -865,7 +868,8 @@ def cmd_fly(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(format_flight_header(flight), file=out, flush=True)
         viewer = open_viewer_for(args.rerun)
         try:
-            result = fly_plan(flight, link=link, progress=progress, viewer=viewer)
+            result = fly_plan(flight, link=link, progress=progress, viewer=viewer,
+                              hold=HoldOptions() if args.hold_schedule else None)
         except BaseException:
             viewer.close()
             raise

@@ -24,6 +24,7 @@ _LAZY = {
                                                         "flight_metrics")},
     **{name: "gcs_planner.flight.recording" for name in ("FlightLog", "record_flight")},
     **{name: "gcs_planner.flight.report" for name in ("format_flight_header", "format_report")},
+    **{name: "gcs_planner.flight.schedule_hold" for name in ("HoldOptions", "HoldReport", "ScheduleHold")},
     **{name: "gcs_planner.flight.verdict" for name in ("Verdict", "judge")},
     **{name: "gcs_planner.flight.campaign" for name in ("Campaign", "CampaignError", "CampaignRun", "MissionText",
                                                          "RunResult", "fly_run")},

@@ -33,6 +33,7 @@ import numpy as np
 from gcs_planner.flight.errors import FlightError
 from gcs_planner.flight.metrics import FlightReport, PlannedFlight, PlannedPath, flight_metrics
 from gcs_planner.flight.recording import FlightLog, record_flight
+from gcs_planner.flight.schedule_hold import HoldOptions, HoldReport, ScheduleHold, hold_targets
 from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
 from gcs_planner.missions import Mission, MissionItem, read_fence
@@ -88,6 +89,7 @@ class FlightRun:
     plan: PlannedFlight
     log: FlightLog
     report: FlightReport
+    hold: HoldReport | None = None
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,7 @@ class FlyResult:
                         "miss_threshold_m": miss_threshold_m, "arrival_threshold_s": arrival_threshold_s},
         }
         out["optimized"]["uploaded_items"] = len(self.optimized.items)
+        out["optimized"]["schedule_hold"] = None if self.optimized.hold is None else self.optimized.hold.__dict__
         if self.as_drawn is not None:
             out["as_drawn"]["uploaded_items"] = len(self.as_drawn.items)
         return json.loads(json.dumps(out, default=_json_default, allow_nan=True).replace("NaN", "null"))
@@ -279,11 +282,13 @@ def launch_point(mission: Mission) -> EnuOrigin:
 def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem | None,
               plan: PlannedFlight, origin: EnuOrigin, timeout_s: float, restart: bool,
               progress: Progress | None, telemetry_hook=None, endless: str | None = None,
-              fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = ()) -> FlightRun:
+              fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (),
+              hold: ScheduleHold | None = None) -> FlightRun:
     """Upload and verify ``items``, then ``fence`` and ``rally`` (mission_type FENCE, RALLY; each verified), fly
     them, record and measure against ``plan``.
 
-    ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only."""
+    ``telemetry_hook``: a pymavlink message hook (the live viewer's) attached for the flight only; ``hold``: the
+    schedule hold steering the airspeed in flight (``schedule_hold``)."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
     say = progress or (lambda _msg: None)
@@ -300,12 +305,13 @@ def _fly_once(link, label: str, items: Sequence[MissionItem], home: MissionItem 
         hooks.append(telemetry_hook)
     try:
         log = record_flight(link, timeout_s=timeout_s, origin=origin, progress=lambda m: say(f"{label}: {m}"),
-                            until_seq=plan.end_seq, until_count=plan.end_visit, endless=endless)
+                            until_seq=plan.end_seq, until_count=plan.end_visit, endless=endless, hold=hold)
     finally:
         if telemetry_hook is not None:
             hooks.remove(telemetry_hook)
     say(f"{label}: measuring the flight ({len(log.position_time_s)} samples)")
-    return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log))
+    return FlightRun(label=label, items=tuple(items), plan=plan, log=log, report=flight_metrics(plan, log),
+                     hold=None if hold is None else hold.report())
 
 
 @dataclass(frozen=True)
@@ -432,14 +438,15 @@ def plan_flight(mission_path: str | Path | Mission, options: PlanningOptions = P
 
 
 def fly_plan(flight: FlightPlan, *, link=None, timeout_s: float | None = None, progress: Progress | None = None,
-             viewer=None) -> FlyResult:
+             viewer=None, hold: HoldOptions | None = None) -> FlyResult:
     """Fly a FlightPlan (the second half of ``fly_mission``): upload, verify, arm, start, record, measure.
 
     On the embedded vehicle the optimized flight and the mission as drawn fly at the same time, each on a fresh
     vehicle of its own in its launch tube (they are measured in vehicle time, so the wall clock they share
     does not matter); a connected vehicle (``link``, else opened from ``flight.setup``) flies them one after the
     other, as drawn by re-uploading. ``timeout_s``: wall-clock bound of each flight (default
-    ``flight.timeout_s``, from the schedule with its loops).
+    ``flight.timeout_s``, from the schedule with its loops). ``hold``: hold the optimized flight to its schedule
+    with airspeed commands (``schedule_hold``); None flies the timed mission alone.
     """
     started = time.monotonic()
     say = progress or (lambda _msg: None)
@@ -461,8 +468,9 @@ def fly_plan(flight: FlightPlan, *, link=None, timeout_s: float | None = None, p
         hook = None if viewer is None else viewer.telemetry_hook(
             plan, seq_offset=1 if vehicle_link.info.home_at_seq0 else 0, system_id=vehicle_link.info.system_id,
             component_id=vehicle_link.info.component_id)
+        steer = None if hold is None else ScheduleHold(hold_targets(plan.timed, origin, plan.route.cruise_m_s), hold)
         return vehicle_link, _fly_once(vehicle_link, "optimized", items, mission.home, flight.optimized, origin, bound,
-                                       False, say, hook, plan.timed.endless, mission.fence, mission.rally)
+                                       False, say, hook, plan.timed.endless, mission.fence, mission.rally, steer)
 
     def drawn_flight(vehicle_link, restart: bool) -> FlightRun:
         return _fly_once(vehicle_link, "as drawn", list(mission.items), mission.home, flight.as_drawn, origin, bound,
@@ -513,7 +521,7 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
                 signing_key: bytes | None = None, compare_as_drawn: bool = False, seed: int = 0,
                 launch_heading_rad: float | None = None, timeout_s: float | None = None,
                 connect_timeout_s: float = 10.0, progress: Progress | None = None, viewer=None,
-                fence_path: str | Path | None = None) -> FlyResult:
+                fence_path: str | Path | None = None, hold: HoldOptions | None = None) -> FlyResult:
     """Plan ``mission_path`` with ``options``, fly it and measure it: ``plan_flight`` then ``fly_plan``.
 
     ``connect_url``: a running vehicle (pymavlink URL), planned from its live position and course; None starts
@@ -523,7 +531,7 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
     ``connect_timeout_s``: how long to wait for the vehicle's heartbeat and position.
     ``viewer``: a ``gcs_planner.viewer.Viewer``: the plan, the solver's convergence and the optimized flight's
     telemetry, live (the as-drawn flight is not logged: one flight per recording). ``fence_path``: a .plan whose
-    geoFence replaces the mission's (see ``plan_flight``).
+    geoFence replaces the mission's (see ``plan_flight``). ``hold``: hold the schedule in flight (``fly_plan``).
     Raises a WayfinderError (MissionFileError, PlanningError, LinkError, FlightError) for what cannot be done.
     """
     started = time.monotonic()
@@ -532,12 +540,13 @@ def fly_mission(mission_path: str | Path, options: PlanningOptions = PlanningOpt
                                   signing_key=signing_key, connect_timeout_s=connect_timeout_s)
         flight = plan_flight(mission_path, options, vehicle, compare_as_drawn=compare_as_drawn, progress=progress,
                              fence_path=fence_path)
-        result = fly_plan(flight, timeout_s=timeout_s, progress=progress, viewer=viewer)
+        result = fly_plan(flight, timeout_s=timeout_s, progress=progress, viewer=viewer, hold=hold)
     else:
         vehicle = ConnectedVehicle(connect_url, signing_key=signing_key, connect_timeout_s=connect_timeout_s)
         with ExitStack() as stack:
             vehicle_link = vehicle.open(stack)
             flight = plan_flight(mission_path, options, vehicle, start=live_start(vehicle_link, connect_timeout_s),
                                  compare_as_drawn=compare_as_drawn, progress=progress, fence_path=fence_path)
-            result = fly_plan(flight, link=vehicle_link, timeout_s=timeout_s, progress=progress, viewer=viewer)
+            result = fly_plan(flight, link=vehicle_link, timeout_s=timeout_s, progress=progress, viewer=viewer,
+                              hold=hold)
     return replace(result, wall_time_s=time.monotonic() - started)

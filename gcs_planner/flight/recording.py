@@ -35,11 +35,15 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_mission.geodesy import EnuOrigin, geodetic_to_enu
+
+if TYPE_CHECKING:
+    from gcs_planner.flight.schedule_hold import ScheduleHold
 
 MOVING_SPEED_M_S = 0.5
 """Ground speed (m/s) above which a position sample counts as moving (launch detection)."""
@@ -262,7 +266,8 @@ def _done(rec: _Recorder, until_seq: int | None, until_count: int = 1) -> bool:
 
 def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until_count: int = 1,
                   start: bool = True, origin: EnuOrigin | None = None, tail_s: float = 2.0,
-                  endless: str | None = None, progress: ProgressCallback | None = None) -> FlightLog:
+                  endless: str | None = None, progress: ProgressCallback | None = None,
+                  hold: "ScheduleHold | None" = None) -> FlightLog:
     """Arm, set the mission mode and start (unless ``start`` is False), then record until the mission is complete.
 
     ``link`` is a :class:`gcs_planner.link.VehicleLink` with the mission already uploaded. ``until_seq``: the
@@ -272,6 +277,7 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
     recorded after completion. ``endless``: why the mission never ends (a loop forever, a LOITER_UNLIM): the
     flight is then recorded for its scheduled first pass and the log says so. ``timeout_s``: wall-clock bound
     of the whole call (the log then says ``complete=False``). Link errors (a refused arm, a lost link) propagate.
+    ``hold``: a ``schedule_hold.ScheduleHold`` that steers the airspeed to the schedule while the mission runs.
     """
     conn = link.connection
     info = link.info
@@ -280,6 +286,10 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
     deadline = started + timeout_s
     lost_before = getattr(conn, "mav_loss", 0)
     conn.message_hooks.append(rec)
+    steer = None
+    if hold is not None:
+        conn.message_hooks.append(hold)
+        steer = _holding(rec, hold, conn, info.system_id, info.component_id)
     try:
         _pump(conn, rec, until=lambda: bool(rec.geo), deadline=min(deadline, started + 5.0))
         if start:
@@ -296,7 +306,7 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
                 last = None if total is None else total - 1
             return rec.crashed() or _done(rec, last, until_count if until_seq is not None else 1)
 
-        complete = _pump(conn, rec, until=finished, deadline=deadline)
+        complete = _pump(conn, rec, until=finished, deadline=deadline, tick=steer)
         crashed = rec.crashed()
         complete = complete and not crashed
         if crashed:
@@ -317,6 +327,30 @@ def record_flight(link, *, timeout_s: float, until_seq: int | None = None, until
                        crashed=crashed)
     finally:
         conn.message_hooks.remove(rec)
+        if hold is not None:
+            conn.message_hooks.remove(hold)
+
+
+def _holding(rec: _Recorder, hold: "ScheduleHold", conn, system_id: int, component_id: int) -> Callable[[], None]:
+    """The recording loop's look at the flight for ``hold``: the launch instant (once the vehicle moves), the
+    latest position in ENU, its ground speed and the item flown to."""
+    launch = [math.nan]
+
+    def tick() -> None:
+        if not rec.geo or rec.origin is None:
+            return
+        if not math.isfinite(launch[0]):
+            if not rec.launched():
+                return
+            geo = np.asarray(rec.geo, dtype=float)
+            enu = np.array([rec.origin.point_to_enu(lat, lon, alt)[:2] for _, lat, lon, alt, _, _ in rec.geo])
+            launch[0] = launch_time(geo[:, 0], enu, geo[:, 4:6])
+        t, lat, lon, alt, ve, vn = rec.geo[-1]
+        east, north, _ = rec.origin.point_to_enu(lat, lon, alt)
+        seq = rec.current[-1].seq if rec.current else None
+        hold.step(conn, system_id, component_id, t, launch[0], seq, (east, north), math.hypot(ve, vn))
+
+    return tick
 
 
 def _mission_total(conn, system_id: int) -> int | None:
@@ -331,10 +365,11 @@ def _mission_total(conn, system_id: int) -> int | None:
     return int(total) if total and total != 0xFFFF else None
 
 
-def _pump(conn, rec: _Recorder, *, until: Callable[[], bool], deadline: float) -> bool:
+def _pump(conn, rec: _Recorder, *, until: Callable[[], bool], deadline: float,
+          tick: Callable[[], None] | None = None) -> bool:
     """Read messages (recorded by the hook) until ``until()`` or ``deadline`` (monotonic s); True if ``until``.
 
-    Sends the ground station's 1 Hz HEARTBEAT meanwhile.
+    Sends the ground station's 1 Hz HEARTBEAT meanwhile, and calls ``tick()`` after each read.
     """
     next_heartbeat = 0.0
     while True:
@@ -348,3 +383,5 @@ def _pump(conn, rec: _Recorder, *, until: Callable[[], bool], deadline: float) -
                                     mavlink2.MAV_STATE_ACTIVE)
             next_heartbeat = now + 1.0
         conn.recv_match(blocking=True, timeout=min(0.05, max(deadline - now, 0.001)))
+        if tick is not None:
+            tick()

@@ -100,6 +100,11 @@ def format_report(result: FlyResult, *, header: bool = True, miss_threshold_m: f
         source = opt.fence.vehicle_source or "nothing: no FENCE_STATUS, no breach STATUSTEXT"
         lines.append(f"fence: closest approach flown (optimized, telemetry samples; negative: across): {closest}; "
                      f"breaches counted by the vehicle from {source}, by the ground station from the track")
+    hold = result.optimized.hold
+    if hold is not None:
+        stopped = f"; stopped: {hold.stopped}" if hold.stopped else ""
+        lines.append(f"schedule hold: {hold.commands} airspeed commands (largest change {hold.largest_change_m_s:+.1f} "
+                     f"m/s), {hold.refused} refused{stopped}")
     lines += list(result.notes)
     lines.append(f"wall time {result.wall_time_s:.2f} s")
     lines.append(f"verdict: {result.verdict(miss_threshold_m, arrival_threshold_s).text}")
