@@ -32,9 +32,11 @@ import os
 import random
 import socket
 import statistics
+import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -190,9 +192,38 @@ def bench_uploads(quick: bool, trials: int | None, parallel: int, only: str | No
 # ------------------------------------------------------------------------------------------- speed
 
 
+@contextmanager
+def sitl_bridge_process(autopilot, capacity: int):
+    """``sitl-bridge`` in a process of its own (as a real autopilot is), sending to a free loopback port; yields
+    the ground station's URL."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_bridge.cli", "--connect", f"udpout:127.0.0.1:{port}",
+                             "--home", f"{HOME.lat_deg},{HOME.lon_deg},{HOME.alt_m}", "--autopilot", autopilot.name,
+                             "--mission-capacity", str(capacity)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        yield f"udpin:127.0.0.1:{port}"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
 def bench_speed(quick: bool) -> None:
-    """Upload + verify on loopback (items/s), and over a 57600-baud radio."""
+    """Upload + verify on loopback (items/s): the vehicle as its own process (sitl-bridge), and in this one (a
+    thread: both ends then share one interpreter); and over a 57600-baud radio."""
     sizes = (500,) if quick else (500, 2000)
+    for autopilot in (ARDUPLANE, PX4_FIXED_WING):
+        with sitl_bridge_process(autopilot, max(max(sizes) + 1, 724)) as url, \
+                link.connect(url, timeout_s=20) as gcs:
+            gcs.upload_and_verify(mission(3))
+            for n in sizes:
+                result = gcs.upload_and_verify(mission(n))
+                both = result.upload.duration_s + result.downloaded.duration_s
+                print(f"loopback, sitl-bridge process, {autopilot.name}, {n} items: upload + verify {both:.2f} s = "
+                      f"{n / both:.0f} items/s (upload {n / result.upload.duration_s:.0f}/s, read-back "
+                      f"{n / result.downloaded.duration_s:.0f}/s)", flush=True)
     for autopilot in (ARDUPLANE, PX4_FIXED_WING):
         for n in sizes:
             items = mission(n)
@@ -203,7 +234,7 @@ def bench_speed(quick: bool) -> None:
                 result = gcs.upload_and_verify(items)
                 total = time.monotonic() - started
             both = result.upload.duration_s + result.downloaded.duration_s
-            print(f"loopback, {autopilot.name}, {n} items: upload + verify {both:.2f} s = {n / both:.0f} items/s "
+            print(f"loopback, in-process thread, {autopilot.name}, {n} items: upload + verify {both:.2f} s = {n / both:.0f} items/s "
                   f"(upload {n / result.upload.duration_s:.0f}/s, read-back {n / result.downloaded.duration_s:.0f}/s);"
                   f" with the read of the old mission {total:.2f} s", flush=True)
     for n in ((100,) if quick else (100, 500)):
