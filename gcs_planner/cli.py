@@ -430,21 +430,11 @@ def _viewer_for(rerun: RerunTarget):
 def _read(path: str, fence_path: str | None = None, out: TextIO | None = None) -> Mission:
     """The mission file to plan (a timed mission's inserted items taken out, and said so on ``out``), with the
     fence of ``fence_path`` (``--fence``) in place of its own if given."""
-    from gcs_planner.planning.replan import mission_to_plan
+    from gcs_planner.planning.replan import read_for_planning
 
-    mission, note = mission_to_plan(path)
+    mission, note = read_for_planning(path, fence_path)
     if note is not None and out is not None:
         print(f"note: {note}", file=out)
-    return _with_fence(mission, fence_path)
-
-
-def _with_fence(mission: Mission, fence_path: str | None) -> Mission:
-    """``mission`` with the geoFence of the .plan ``fence_path`` as its fence (itself when None)."""
-    if fence_path is None:
-        return mission
-    from gcs_planner.missions import read_fence
-
-    mission.fence = read_fence(fence_path)
     return mission
 
 
@@ -705,7 +695,9 @@ def cmd_upload(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if args.from_vehicle:
             mission, start = _from_vehicle(link, mission, args.timeout, out)
             if args.fence is not None:
-                mission = _with_fence(mission, args.fence)
+                from gcs_planner.planning.replan import with_fence_of
+
+                mission = with_fence_of(mission, args.fence)
             elif not mission.fence:
                 mission.fence = _vehicle_fence(link, out)
                 fence_on_vehicle = bool(mission.fence)

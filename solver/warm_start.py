@@ -28,7 +28,7 @@ from numba import njit
 from solver.model import NUMBA_OPTIONS, wrap_angle
 from solver.problem import WaypointProblem
 from solver.zone_kernels import zone_constraint
-from solver.zones import CircleZone, PolygonZone
+from solver.zones import CircleZone
 
 SAMPLES_PER_SEGMENT = 64
 # Path sample spacing used by the warm start (m), and the number of secant corrections of a segment's time.

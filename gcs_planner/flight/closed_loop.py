@@ -36,9 +36,9 @@ from gcs_planner.flight.recording import FlightLog, record_flight
 from gcs_planner.flight.schedule_hold import HoldOptions, HoldReport, ScheduleHold, hold_targets
 from gcs_planner.flight.vehicles import ConnectedVehicle, EmbeddedVehicle, Vehicle
 from gcs_planner.flight.verdict import DEFAULT_ARRIVAL_THRESHOLD_S, DEFAULT_MISS_THRESHOLD_M, Verdict, judge
-from gcs_planner.missions import Mission, MissionItem, read_fence
+from gcs_planner.missions import Mission, MissionItem
 from gcs_planner.planning import PlanningError, PlanningOptions, VehicleStart, plan_mission, with_unfenced
-from gcs_planner.planning.replan import mission_to_plan
+from gcs_planner.planning.replan import read_for_planning, with_fence_of
 from gcs_planner.planning.runs import origin_of
 from solver.wind import air_heading_for_course
 from mavlink_mission.geodesy import EnuOrigin
@@ -393,12 +393,10 @@ def plan_flight(mission_path: str | Path | Mission, options: PlanningOptions = P
 
     say = progress or (lambda _msg: None)
     if isinstance(mission_path, Mission):
-        mission, replanned = mission_path, None
+        mission, replanned = with_fence_of(mission_path, fence_path), None
         source = mission.source or "<mission>"
     else:
-        (mission, replanned), source = mission_to_plan(mission_path), str(mission_path)
-    if fence_path is not None:
-        mission.fence = read_fence(fence_path)
+        (mission, replanned), source = read_for_planning(mission_path, fence_path), str(mission_path)
     embedded = isinstance(vehicle, EmbeddedVehicle)
     home = None
     notes: tuple[str, ...] = () if replanned is None else (replanned,)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs_planner.missions import Mission, read_mission
+from gcs_planner.missions import Mission, read_fence, read_mission
 from gcs_planner.planning.timed_mission import schedule_path
 
 
@@ -86,3 +86,20 @@ def mission_to_plan(path: str | Path) -> tuple[Mission, str | None]:
     note = (f"{Path(path).name} is a timed mission (its schedule {csv_path.name} names {len(drop)} inserted "
             f"item{'s' if len(drop) != 1 else ''}): planned again from the {len(original.items)} items it was made from")
     return original, note
+
+
+def with_fence_of(mission: Mission, fence_path: str | Path | None) -> Mission:
+    """``mission`` with the geoFence of the .plan ``fence_path`` (``--fence``) in place of its own; itself when
+    None. Raises MissionFileError as ``read_fence`` does."""
+    if fence_path is not None:
+        mission.fence = read_fence(fence_path)
+    return mission
+
+
+def read_for_planning(path: str | Path, fence_path: str | Path | None = None) -> tuple[Mission, str | None]:
+    """The mission file ``path`` as it is planned, and the note of ``mission_to_plan`` (a timed mission planned
+    again from its own items), with the fence of ``fence_path`` if given: what ``plan``, ``upload`` and ``fly``
+    read."""
+    mission, note = mission_to_plan(path)
+    return with_fence_of(mission, fence_path), note
+

@@ -1,7 +1,6 @@
 """The examples run as a user runs them (a fresh interpreter each) and print what they promise."""
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -4,7 +4,6 @@ import time
 from pymavlink.dialects.v20 import common as m2
 
 from mavlink_mission.geodesy import enu_to_geodetic, EnuOrigin
-from sitl_bridge.vehicle import open_link
 from loopback import free_port  # noqa: F401 - re-exported for the vehicle tests
 
 HOME = EnuOrigin(47.397742, 8.545594, 488.0)

@@ -9,7 +9,6 @@ import asyncio
 import time
 
 import pytest
-from pymavlink.dialects.v20 import common as m2
 
 from mavlink_mission.autopilots import autopilot_named
 from mavlink_mission.item import item_from_message

@@ -1,5 +1,4 @@
 """sitl-bridge command line: parsing, one-line errors, a short real run."""
-import math
 
 import pytest
 

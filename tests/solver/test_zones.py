@@ -8,7 +8,7 @@ import pytest
 
 from solver import WaypointProblem, solve
 from solver import zone_kernels as zk
-from solver.scenarios import lawnmower_points, random_fenced_problem, scenario2, segment_time_window
+from solver.scenarios import random_fenced_problem, scenario2, segment_time_window
 from solver.warm_start import geometric_warm_start
 from solver.model import rollout
 from solver.zones import CircleZone, PolygonZone, constraint_value, pack_zones

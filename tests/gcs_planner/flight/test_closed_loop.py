@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,7 +228,6 @@ def test_a_mission_with_a_takeoff_is_flown_to_its_schedule(circuit):
 def test_fly_a_vehicle_that_is_already_running():
     """``fly --connect URL``: a vehicle started elsewhere (here: a SimulatedVehicle sending to a loopback port),
     flown optimized, then as drawn by re-uploading to it."""
-    import socket
 
     from gcs_planner.flight import fly_mission
     from gcs_planner.missions import read_mission

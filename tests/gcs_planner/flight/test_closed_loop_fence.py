@@ -4,7 +4,6 @@ leg crosses a no-fly circle, breaches it and the verdict says so. The track is c
 geometry computed here (``tests/fence_truth.py``), not the project's fence module."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from fence_truth import circle_clearances, polygon_clearances

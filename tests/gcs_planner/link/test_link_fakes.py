@@ -18,10 +18,8 @@ from dataclasses import dataclass, field, replace
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from gcs_planner import link  # noqa: E402  (also makes sure the dialect is MAVLink 2 whatever the import order)
 from mavlink_mission.autopilots import autopilot_of_heartbeat
 from mavlink_mission.item import MissionItem, item_from_message
-from loopback import free_port
 from fault_proxy import FaultProxy
 
 mavlink = mavutil.mavlink

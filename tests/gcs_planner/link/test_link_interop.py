@@ -145,7 +145,6 @@ def test_the_fake_vehicle_of_the_link_tests_serves_mavsdk_as_ground_station() ->
 def test_upload_optimized_mission_command_against_mavsdk(tmp_path) -> None:
     """``gcs-planner upload-optimized-mission`` end to end against MAVSDK's MissionRawServer: what MAVSDK
     received, item by item, is the timed mission the command saved."""
-    from pathlib import Path
 
     from gcs_planner.cli import main
     from gcs_planner.missions import read_mission
