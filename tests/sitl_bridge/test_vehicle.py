@@ -228,15 +228,23 @@ def test_synchronous_use_is_deterministic_for_a_seed():
     assert a.sim_time == pytest.approx(40.0)
 
 
-def test_rtl_and_loiter_modes():
-    v = SimulatedVehicle(VehicleConfig(home=HOME))
+def flying(points, autopilot=None) -> SimulatedVehicle:
+    """A synchronous vehicle (of ``autopilot``, default ArduPlane) given waypoints at ``points``, armed and
+    started."""
+    v = SimulatedVehicle(VehicleConfig(home=HOME) if autopilot is None else
+                         VehicleConfig(home=HOME, autopilot=autopilot))
     peer = Peer(255, 190, 0)
-    items = mission_items([(3000.0, 0.0)])
+    items = mission_items(points, home_row=v.config.autopilot.home_at_seq0)
     v.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
     for item in items:
         v.handle_message(item, peer)
     v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
     v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
+    return v
+
+
+def test_rtl_and_loiter_modes():
+    v = flying([(3000.0, 0.0)])
     v.run_for(20.0)
     assert v.state.x == pytest.approx(600.0, abs=5.0)
     assert v.command(m2.MAV_CMD_NAV_RETURN_TO_LAUNCH, [0, 0, 0, 0]) == 0
@@ -251,14 +259,7 @@ def test_a_speed_command_sets_the_airspeed_in_the_modes_the_autopilot_takes_it(n
     """GCS_MAVLINK_Plane::handle_command_DO_CHANGE_SPEED takes it only in AUTO (or guided) and refuses one that
     changes nothing; PX4's navigator takes it in any mode and acknowledges every one ACCEPTED."""
     autopilot = autopilot_named(name)
-    v = SimulatedVehicle(VehicleConfig(home=HOME, autopilot=autopilot))
-    peer = Peer(255, 190, 0)
-    items = mission_items([(5000.0, 0.0)], home_row=autopilot.home_at_seq0)
-    v.handle_message(m2.MAVLink_mission_count_message(1, 1, len(items), 0), peer)
-    for item in items:
-        v.handle_message(item, peer)
-    v.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0, 0, 0])
-    v.command(m2.MAV_CMD_MISSION_START, [0.0, 0, 0, 0])
+    v = flying([(5000.0, 0.0)], autopilot)
     v.run_for(5.0)
     cruise = v.state.airspeed
     assert v.command(m2.MAV_CMD_DO_CHANGE_SPEED, [0.0, cruise - 4.0, -1.0, 0.0]) == m2.MAV_RESULT_ACCEPTED
