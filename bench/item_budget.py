@@ -4,7 +4,7 @@ The survey of ``missions/make_missions.py`` with 50 lines of 400 m, 80 m apart (
 turns, about 17 minutes of flight at 25 m/s), planned for ArduPlane at several item budgets (its default 724,
 then smaller), each flown on the embedded ArduPlane (still air). Prints per budget: the items used, items per
 original waypoint, the tolerance the budget needed, and the flown cross-track (RMS, max), the largest miss and
-the largest arrival error. Also the conversion's cost (timed mission and the budget's search) against the solve.
+the largest arrival error. (The conversion's cost against the solve is ``bench/conversion.py``'s.)
 
     python bench/item_budget.py [--budgets 724,500,350,250,180] [--speedup 500]
 """
@@ -14,7 +14,6 @@ import argparse
 import importlib.util
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,9 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from gcs_planner.flight import fly_mission  # noqa: E402
 from gcs_planner.missions import write_mission  # noqa: E402
-from gcs_planner.planning import PlanningOptions, plan_mission  # noqa: E402
-from gcs_planner.planning.item_budget import fit_item_budget  # noqa: E402
-from gcs_planner.planning.timed_mission import build_timed_mission  # noqa: E402
+from gcs_planner.planning import PlanningOptions  # noqa: E402
 
 
 def survey(lines: int):
@@ -32,19 +29,6 @@ def survey(lines: int):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.survey_lawnmower(lines)
-
-
-def conversion_cost(mission, budget: int) -> None:
-    plan = plan_mission(mission, PlanningOptions(autopilot="ardupilot", max_items=budget))
-    solve_s = sum(s.solve_time_s for s in plan.solutions)
-    started = time.perf_counter()
-    build_timed_mission(plan.route, plan.solutions)
-    once_s = time.perf_counter() - started
-    started = time.perf_counter()
-    fit_item_budget(plan.route, plan.solutions)
-    fit_s = time.perf_counter() - started
-    print(f"solve {solve_s:.3f} s; one timed-mission conversion {once_s:.3f} s ({once_s / solve_s:.2f}x the solve); "
-          f"fitting the {budget}-item budget {fit_s:.3f} s ({fit_s / solve_s:.2f}x)")
 
 
 def main() -> None:
@@ -59,7 +43,6 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / f"survey_{waypoints}.plan"
         write_mission(mission, path)
-        conversion_cost(mission, budgets[0])
         print(f"{waypoints}-waypoint survey on ArduPlane, still air, speedup {args.speedup:g}")
         print(f"{'budget':>6} {'items':>6} {'per wp':>6} {'tol m':>6} {'xtrack RMS':>10} {'xtrack max':>10} "
               f"{'max miss':>8} {'max late s':>10} {'complete':>8}")
