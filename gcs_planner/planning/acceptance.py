@@ -7,26 +7,32 @@ next leg, tracking the line from the waypoint it took to the next one with its L
 
 On the decimated optimized path the inserted waypoints are a polyline close to a smooth curve. Taking each
 one a turn radius ``R = V^2 / a_max`` early makes the vehicle steer along the curve (its L1 law otherwise lags
-the polyline's corners); but a waypoint must never lie inside the radius of the one before it, or the vehicle
-takes several at once. So:
+the polyline's corners). Where the curve is sampled densely (a tight tolerance, a tight turn) the next inserted
+waypoint can lie inside that radius: ArduPlane then takes it too at its next navigation update and steers to
+the one after, a look-ahead of about R along the curve. Taking several at once would steer through a run of
+intermediate aims, so at most one may lie inside. So:
 
-* an inserted waypoint: ``floor(min(R, gap - GAP_MARGIN_M))``, ``gap`` the distance to the next waypoint;
-* a run's own waypoint whose param2 is 0: ``floor(min(OWN_WAYPOINT_RADIUS_M, gap - GAP_MARGIN_M))``: the
-  plan passes through it exactly and the vehicle should too (a waypoint with its own radius keeps it);
+* an inserted waypoint: ``floor(min(R, reach - GAP_MARGIN_M))``, ``reach`` the distance to the waypoint after
+  the next one (at most one waypoint inside its radius);
+* a run's own waypoint whose param2 is 0: ``floor(min(OWN_WAYPOINT_RADIUS_M, gap - GAP_MARGIN_M))``, ``gap``
+  the distance to the next waypoint: the plan passes through it exactly and the vehicle should too, and
+  nothing after it is taken with it (a waypoint with its own radius keeps it);
 * never below 1 m (0 would mean the default) and never above 255 (a byte).
 
-Measured on the embedded ArduPlane vehicle (no wind; worst miss of an original waypoint / worst arrival
-error against the schedule), paper scenario 2, perimeter patrol, survey, circuit: this rule 0.96 m / 0.22 s,
-1.27 m / 0.17 s, 4.27 m / 2.05 s, 0.72 m / 0.02 s, and no waypoint taken in the same step as the one before;
-half the gap at each end instead (so that taking one waypoint can never put the vehicle inside the next one's
-radius) 5.0 m / 0.76 s, 5.3 m / 1.1 s, 9.9 m / 7.0 s, 8.9 m / 0.6 s: the L1 law then lags every corner.
+Measured on the embedded ArduPlane vehicle (no wind; ``bench/closed_loop_missions.py``, worst miss of an original
+waypoint / worst arrival error against the schedule) against the earlier rule that kept every radius short of
+the next waypoint: the fenced survey 6.14 m / 1.09 s -> 4.02 m / 0.57 s, ArduPilot's MainFlight ap1 4.16 m ->
+1.76 m, its LOITER_TO_ALT mission 1.70 m -> 0.19 m, QGroundControl's MissionManager test 5.40 m / 0.83 s -> 4.03 m
+/ 0.29 s, the CMAC foamy mission 2.94 m -> 1.81 m, the ArduPilot circuit 1.38 m / 0.46 s -> 1.49 m / 0.10 s,
+the survey 3.73 m / 1.63 s -> 3.77 m / 1.51 s, 16 others the same; and a finer ``--tolerance`` no longer flies
+worse (the four-line survey at 0.5 m: 7.86 m -> 3.46 m; its radii had shrunk with the spacing). Taking any
+number at once (no reach limit) gains no more (3.42 m).
 
 PX4's fixed wing ignores param2 (``mission_block.cpp``, ``is_mission_item_reached``: it switches at the
 controller's switch distance), so nothing here applies to it.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -50,8 +56,20 @@ def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float
     track turns wider downwind); ``next_xy``: where the vehicle goes after the last one (None: nowhere known).
     """
     points = np.asarray(points, dtype=float)
-    gaps = np.hypot(*np.diff(points, axis=0).T)
-    after = np.append(gaps[1:], math.dist(points[-1], next_xy) if next_xy is not None else np.inf)
-    cap = np.where(np.asarray(own, dtype=bool), OWN_WAYPOINT_RADIUS_M, turn_radius_m)
-    radius = np.minimum(cap, after - GAP_MARGIN_M)
+    own = np.asarray(own, dtype=bool)
+    ahead = points if next_xy is None else np.vstack([points, np.asarray(next_xy, dtype=float)[None, :]])
+    gap = _distance_ahead(ahead, len(points) - 1, 1)
+    reach = np.maximum(gap, _distance_ahead(ahead, len(points) - 1, 2))
+    radius = np.where(own, np.minimum(OWN_WAYPOINT_RADIUS_M, gap - GAP_MARGIN_M),
+                      np.minimum(turn_radius_m, reach - GAP_MARGIN_M))
     return np.clip(np.floor(radius), MIN_RADIUS_M, MAX_RADIUS_M).astype(int)
+
+
+def _distance_ahead(points: np.ndarray, count: int, step: int) -> np.ndarray:
+    """Distance (m) from each of ``points[1:count + 1]`` to the point ``step`` after it, inf past the end; (count,)."""
+    index = np.arange(1, count + 1)
+    distance = np.full(count, np.inf)
+    inside = index + step < len(points)
+    distance[inside] = np.hypot(*(points[index[inside] + step] - points[index[inside]]).T)
+    return distance
+

@@ -159,10 +159,11 @@ def test_inserted_waypoints_have_pass_through_params_and_interpolated_altitude(p
         # ArduPlane keeps no hold time and no yaw on a waypoint: 0, as a download returns them
         assert item.command == m2.MAV_CMD_NAV_WAYPOINT and item.frame == items[b].frame
         assert (item.param1, item.param3, item.param4) == (0.0, 0.0, 0.0)
-        if anticipate_turns:  # a whole metre, 1 .. the turn radius, and short of the next waypoint
-            following = items[a + 2 + k]
-            gap = math.dist(_enu(item, plan.route.origin), _enu(following, plan.route.origin))
-            assert item.param2 == int(item.param2) and 1 <= item.param2 <= turn_radius and item.param2 < gap
+        if anticipate_turns:  # a whole metre, 1 .. the turn radius, and short of the waypoint after the next
+            after_next = items[min(a + 3 + k, b)]
+            reach = math.dist(_enu(item, plan.route.origin), _enu(after_next, plan.route.origin))
+            assert item.param2 == int(item.param2) and 1 <= item.param2 <= turn_radius
+            assert item.param2 < reach or after_next is items[b]
         else:
             assert item.param2 == 0.0
     alts = [item.z for item in inserted]
@@ -174,11 +175,12 @@ def route_param2(plan, index):
     return plan.route.stored[index].param2
 
 
-def test_no_waypoint_is_inside_the_acceptance_radius_of_the_one_before(plans):
-    """ArduPlane takes a waypoint within its param2: the next one must lie beyond it, on every mission (today
-    12 of 101 gaps in the survey were shorter than a fixed 20.8 m radius); an own waypoint that asked for the
-    default gets a few metres (OWN_WAYPOINT_RADIUS_M), not ArduPlane's up-to-90 m turn distance."""
-    checked = 0
+def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(plans):
+    """ArduPlane takes a waypoint within its param2, and the next one at its next update if it is inside too: at
+    most one may be (the waypoint after it lies beyond the radius), and none after an own waypoint, on every
+    mission; an own waypoint that asked for the default gets a few metres (OWN_WAYPOINT_RADIUS_M), not
+    ArduPlane's up-to-90 m turn distance."""
+    checked = reaching_past = 0
     for name, plan in plans.items():
         if plan.route.options.autopilot_model.name != "ardupilot":
             continue
@@ -193,11 +195,17 @@ def test_no_waypoint_is_inside_the_acceptance_radius_of_the_one_before(plans):
             radii = [plan.timed.mission.items[s].param2 for s in seqs]
             for k in range(len(seqs) - 1):
                 gap = float(np.hypot(*(points[k + 1] - points[k])))
-                assert radii[k] < gap, (name, seqs[k], radii[k], gap)
-                if rows[seqs[k]].original_seq is not None and route_param2(plan, rows[seqs[k]].original_seq) == 0:
-                    assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M
+                own = rows[seqs[k]].original_seq is not None
+                if k + 2 < len(seqs):
+                    reach = float(np.hypot(*(points[k + 2] - points[k])))
+                    assert radii[k] < reach, (name, seqs[k], radii[k], reach)
+                if own:
+                    assert radii[k] < gap, (name, seqs[k], radii[k], gap)
+                    if route_param2(plan, rows[seqs[k]].original_seq) == 0:
+                        assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M
+                reaching_past += radii[k] >= gap
                 checked += 1
-    assert checked > 100
+    assert checked > 100 and reaching_past > 0  # densely sampled turns: radii that reach past the next waypoint
 
 
 def _enu(item, origin):
