@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Iterator, Optional
 
 import numpy as np
 
@@ -157,16 +157,25 @@ def _better(a: Solution, b: Solution) -> Solution:
     return a if a.cost <= b.cost else b
 
 
-def _fallback_starts(problem: WaypointProblem, warm) -> list[tuple[np.ndarray, np.ndarray]]:
+def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Starts tried, in order, only when the first attempts did not converge.
 
     Straight flight at the time guess, straight flight at the upper time bounds, and the warm start's controls
     at the upper bounds: the longest segments leave room for the loops that waypoints behind the vehicle or
-    inside its turn circle need, where the first attempts can stall at a locally infeasible point.
+    inside its turn circle need, where the first attempts can stall at a locally infeasible point. Last, the
+    warm start that flies straight at a waypoint its pursuit passes a turn radius off (when it differs): as the
+    first start it brings the 3000-waypoint random family from 112 to 70 iterations but leads one real mission
+    (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against 3099), so it is a fallback.
     """
     zeros = np.zeros(problem.num_steps)
     upper = problem.time_upper_s
-    return [(zeros, problem.time_guess), (zeros, upper), (warm.controls, upper)]
+    yield zeros, problem.time_guess
+    yield zeros, upper
+    yield warm.controls, upper
+    aiming = geometric_warm_start(problem, aim_at_knots=True)  # worked out only when it is reached
+    if not (np.array_equal(aiming.controls, warm.controls) and np.array_equal(aiming.segment_times,
+                                                                            warm.segment_times)):
+        yield aiming.controls, aiming.segment_times
 
 
 def _solve_cpddp(

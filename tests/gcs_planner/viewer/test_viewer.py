@@ -268,8 +268,13 @@ def test_telemetry_hook_on_a_real_flight_of_the_simulated_vehicle(tmp_path):
     origin = plan.runs[0].origin
     port = free_port()
     path = tmp_path / "fly.rrd"
+    from gcs_planner.flight.vehicles import PACING_LEAD_S
+
+    # paced by the ground station's TIMESYNC echoes, as the embedded vehicle of ``fly`` is: on a loaded machine
+    # an unpaced 200x vehicle can run ahead of its reader
     config = VehicleConfig(home=EnuOrigin(origin.lat_deg, origin.lon_deg, origin.alt_m),
-                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=200.0, launch_heading=0.0)
+                           endpoints=(f"udpout:127.0.0.1:{port}",), speedup=200.0, launch_heading=0.0,
+                           consumer_lead_s=PACING_LEAD_S)
     with vw.open_viewer("save", path) as viewer, SimulatedVehicle(config), \
             connect(f"udpin:127.0.0.1:{port}") as link:
         viewer.log_mission_plan(plan)
@@ -288,12 +293,15 @@ def test_telemetry_hook_on_a_real_flight_of_the_simulated_vehicle(tmp_path):
     assert n > 200 and n <= hook.samples <= n + 1
     rec = Recording(path)
     times, translations = rec.rows("/" + entities.VEHICLE, "Transform3D:translation", entities.SIM_TIME)
-    assert len(translations) == n
-    np.testing.assert_allclose(times, log.position_time_s, atol=1e-9)
-    np.testing.assert_allclose(np.asarray(translations)[:, 0], log.position_enu_m, atol=1e-3)
+    assert len(translations) == hook.samples  # every message logged
+    # as the recorder does, keep the last row of each vehicle timestamp
+    last_of_time = np.append(np.diff(np.asarray(times, dtype=float)) > 0, True)
+    assert int(last_of_time.sum()) == n
+    np.testing.assert_allclose(np.asarray(times)[last_of_time], log.position_time_s, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(translations)[:, 0][last_of_time], log.position_enu_m, atol=1e-3)
     blocks = sorted(e for e in rec.entities if e.startswith(f"/{entities.TRACK}/"))
-    assert len(blocks) == math.ceil(n / entities.TRACK_BLOCK)
-    assert sum(len(rec.rows(b, "LineStrips3D:strips", entities.SIM_TIME)[1]) for b in blocks) == n
+    assert len(blocks) == math.ceil(hook.samples / entities.TRACK_BLOCK)
+    assert sum(len(rec.rows(b, "LineStrips3D:strips", entities.SIM_TIME)[1]) for b in blocks) == hook.samples
     # every waypoint reached is marked; the hook's miss (at the report) is a few metres at most
     _, labels = rec.rows("/" + entities.PASSES, "Points3D:labels", entities.SIM_TIME)
     positioned = set(vw.plan_geometry(plan).timed_item_seqs)
@@ -319,7 +327,7 @@ def test_telemetry_hook_on_a_real_flight_of_the_simulated_vehicle(tmp_path):
         miss, _, _ = closest_approach(log.position_enu_m[:, :2], log.position_time_s, np.asarray(point))
         assert miss <= 3.0, (index, miss)
     _, xtrack = rec.rows("/" + entities.CROSS_TRACK, "Scalars:scalars", entities.SIM_TIME)
-    assert len(xtrack) == n
+    assert len(xtrack) == hook.samples  # one a logged sample
     _, solver_cost = rec.rows(f"/{entities.SOLVER}/run_0/cost", "Scalars:scalars", entities.ITERATION)
     assert len(solver_cost) == plan.solutions[0].iterations
 
