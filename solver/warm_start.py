@@ -174,25 +174,34 @@ def _project(path: np.ndarray, arc: np.ndarray, progress: int, last: int, window
 
 
 @njit(**NUMBA_OPTIONS)
-def _pursuit_command(x: float, y: float, psi: float, ax: float, ay: float, speed: float, wind_x: float,
-                     wind_y: float, lookahead: float, accel_limit: float) -> float:
-    """Lateral acceleration (m/s^2) steering the air heading toward the one whose ground track points at
-    (ax, ay) (see the module docstring)."""
+def _heading_error(x: float, y: float, psi: float, ax: float, ay: float, speed: float, wind_x: float,
+                   wind_y: float) -> tuple[bool, float]:
+    """(False, 0) at (ax, ay) itself; else (True, the angle (rad) from the air heading ``psi`` to the air
+    heading whose ground track points at (ax, ay)): the wind triangle, the course itself when impossible."""
     lx = ax - x
     ly = ay - y
     dist = math.hypot(lx, ly)
     if dist < 1e-9:
-        return 0.0
+        return False, 0.0
     ux = lx / dist
     uy = ly / dist
-    # Wind triangle: air heading whose ground velocity points along u (the course itself when impossible).
     cross = wind_x * uy - wind_y * ux
     desired = math.atan2(uy, ux)
     if speed > abs(cross):
         ground = wind_x * ux + wind_y * uy + math.sqrt(speed * speed - cross * cross)
         if ground > 0.0:
             desired = math.atan2(ground * uy - wind_y, ground * ux - wind_x)
-    eta = wrap_angle(desired - psi)
+    return True, wrap_angle(desired - psi)
+
+
+@njit(**NUMBA_OPTIONS)
+def _pursuit_command(x: float, y: float, psi: float, ax: float, ay: float, speed: float, wind_x: float,
+                     wind_y: float, lookahead: float, accel_limit: float) -> float:
+    """Lateral acceleration (m/s^2) steering the air heading toward the one whose ground track points at
+    (ax, ay) (see the module docstring)."""
+    away, eta = _heading_error(x, y, psi, ax, ay, speed, wind_x, wind_y)
+    if not away:
+        return 0.0
     sin_eta = math.sin(eta)
     if math.cos(eta) < 0.0:
         sin_eta = 1.0 if sin_eta >= 0.0 else -1.0
@@ -275,20 +284,9 @@ def _fly_to_point(
     nearest = n
     nearest_d = np.inf
     for k in range(n):
-        lx = kx - x
-        ly = ky - y
-        dist = math.hypot(lx, ly)
+        away, eta = _heading_error(x, y, psi, kx, ky, speed, wind_x, wind_y)
         a = 0.0
-        if dist > 1e-9:
-            ux = lx / dist
-            uy = ly / dist
-            cross = wind_x * uy - wind_y * ux
-            desired = math.atan2(uy, ux)
-            if speed > abs(cross):
-                ground = wind_x * ux + wind_y * uy + math.sqrt(speed * speed - cross * cross)
-                if ground > 0.0:
-                    desired = math.atan2(ground * uy - wind_y, ground * ux - wind_x)
-            eta = wrap_angle(desired - psi)
+        if away:
             if not aligned and abs(eta) <= h * accel_limit / speed:
                 aligned = True
             a = direction * accel_limit if not aligned else min(max(eta * speed / h, -accel_limit), accel_limit)
