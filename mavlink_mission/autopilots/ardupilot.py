@@ -491,7 +491,10 @@ class ArduPlane(Autopilot):
 
     def storable_position(self, item: MissionItem) -> tuple[int, int, float]:
         _check_position(item)  # the frame is the shape's, already stored
-        return item.x, item.y, storable_location_altitude_m(item.z)
+        z = storable_location_altitude_m(item.z)
+        if z != item.z:  # ``storable`` stores that centimetre again, and the limit may refuse it (82999.99 m)
+            _check_position(item.with_fields(z=z))
+        return item.x, item.y, z
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         """``write_home_to_storage``: a NAV_WAYPOINT at home, absolute altitude, in AP_Mission's centimetres."""

@@ -185,7 +185,7 @@ def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_
         shape = shapes[int(rng.integers(len(shapes)))]
         lat = int(rng.choice([-353632610, 900000001, -353632610 + int(rng.integers(1000))]))
         altitude = rng.choice([shape["z"], float(rng.uniform(-50.0, 500.0)), round(float(rng.uniform(0, 300)), 2),
-                               0.004, 0.53, 9e4, math.nan])
+                               0.004, 0.53, 9e4, 82999.99, math.nan])
         items.append(MissionItem(seq=seq, x=lat, y=1491652300 + int(rng.integers(1000)),
                                  **{**shape, "z": float(altitude)}))
     valid = [item for item in items if _outcome(lambda: _one_by_one(autopilot, [replace(item, seq=0)]))[0] !=
@@ -197,3 +197,13 @@ def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_
     for k in range(0, len(items), 7):
         tail = [replace(item, seq=j) for j, item in enumerate(items[k:])]
         assert _outcome(lambda: autopilot.storable_mission(tail)) == _outcome(lambda: _one_by_one(autopilot, tail))
+
+
+def test_a_shape_worked_out_once_still_refuses_an_altitude_its_centimetre_puts_past_the_limit():
+    """82999.99 m is stored, but its centimetre that reads back as itself is 83000 m, which ArduPilot refuses
+    (LOCATION_ALT_MAX_M): the second of two waypoints of one shape is refused as it is on its own."""
+    first = replace(WP, seq=0, current=0, z=80.0)
+    second = replace(first, seq=1, x=first.x + 1000, z=82999.99)
+    alone = _outcome(lambda: _one_by_one(ARDUPLANE, [first, second]))
+    assert alone[:3] == ("refused", 1, m.MAV_MISSION_INVALID_PARAM7)
+    assert _outcome(lambda: ARDUPLANE.storable_mission([first, second])) == alone
