@@ -217,12 +217,16 @@ class Autopilot:
         once: the stored form of the first, with each one's own seq and :meth:`storable_position`.
         """
         offset, count = self._wire_numbering(items)
+
+        def on_its_own(item: MissionItem) -> MissionItem:
+            return renumbered(self.storable(renumbered(item, offset), count), -offset)
+
         known: dict[tuple, MissionItem] = {}
         out = []
         for index, item in enumerate(items):
             try:
                 if not self.keeps_position(item):
-                    out.append(renumbered(self.storable(renumbered(item, offset), count), -offset))
+                    out.append(on_its_own(item))
                     continue
                 key = item.fields_but_position()
                 stored = known.get(key)
@@ -230,7 +234,7 @@ class Autopilot:
                     try:
                         stored = known[key] = self.storable(item.with_fields(seq=0, x=0, y=0), count)
                     except ItemRefused:  # refused for itself, or only at (0, 0): the item on its own
-                        out.append(renumbered(self.storable(renumbered(item, offset), count), -offset))
+                        out.append(on_its_own(item))
                         continue
                 x, y, z = self.storable_position(item)  # its refusals come last in store's order
                 out.append(stored.with_fields(seq=item.seq, x=x, y=y, z=z))
