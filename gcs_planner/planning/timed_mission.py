@@ -155,15 +155,12 @@ def wire_altitude(alt_m: float) -> float:
     return round(float(alt_m), 2)
 
 
-def inserted_waypoint(lat_deg: float, lon_deg: float, alt_m: float, frame: int,
-                      acceptance_radius_m: float = 0.0) -> MissionItem:
-    """A pass-through NAV_WAYPOINT (hold 0, fly through, yaw NaN: no request) at degE7 of the position.
-
-    ``acceptance_radius_m`` is param2 (0: the autopilot's default; ``acceptance`` sets it for ArduPlane)."""
-    return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0,
-                       param2=float(acceptance_radius_m),
-                       param3=0.0, param4=math.nan, x=int(round(lat_deg * 1e7)), y=int(round(lon_deg * 1e7)),
-                       z=wire_altitude(alt_m))
+def inserted_waypoint(x_e7: int, y_e7: int, alt_m: float, frame: int) -> MissionItem:
+    """A pass-through NAV_WAYPOINT (hold 0, fly through, yaw NaN: no request) at latitude/longitude ``x_e7``,
+    ``y_e7`` (degE7), its altitude on the centimetre; param2 0 (the autopilot's default: ``acceptance`` sets it
+    for ArduPlane)."""
+    return MissionItem(seq=0, frame=frame, command=mavlink2.MAV_CMD_NAV_WAYPOINT, param1=0.0, param2=0.0,
+                       param3=0.0, param4=math.nan, x=int(x_e7), y=int(y_e7), z=wire_altitude(alt_m))
 
 
 @dataclass(frozen=True)
@@ -288,7 +285,7 @@ def _leg_paths(route: MissionRoute, decimation: Decimation, tolerance_m: float
     east = np.concatenate([legs.points[rows, 0], targets[:, 0]])
     north = np.concatenate([legs.points[rows, 1], targets[:, 1]])
     lats, lons = xy_to_geodetic(east, north, route.origin)  # the run-out targets too: one conversion in all
-    x_e7 = np.rint(lats * 1e7).astype(np.int64).tolist()  # inserted_waypoint's degE7 and altitude, all at once
+    x_e7 = np.rint(lats * 1e7).astype(np.int64).tolist()  # degE7 and wire altitudes, all at once
     y_e7 = np.rint(lons * 1e7).astype(np.int64).tolist()
     run_out_e7 = dict(zip(run_outs, zip(x_e7[len(rows):], y_e7[len(rows):])))
     xy = [tuple(p) for p in legs.points[rows].tolist()]
@@ -311,7 +308,7 @@ def _leg_items(leg: _Leg, template: MissionItem, first_seq: int) -> list[Mission
 def _run_out_item(target_e7: tuple[int, int], last: MissionItem) -> MissionItem:
     """The run-out waypoint after a run's last waypoint ``last``: at the soft terminal target (degE7), its
     altitude."""
-    return inserted_waypoint(0.0, 0.0, float(last.z), last.frame).with_fields(x=target_e7[0], y=target_e7[1])
+    return inserted_waypoint(target_e7[0], target_e7[1], float(last.z), last.frame)
 
 
 def _speed_item_to_reuse(items: list[MissionItem], timings: list[ItemTiming], route: MissionRoute,
@@ -438,7 +435,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
         leg = legs[(r, j)]
         frame = mission.items[index].frame
         if frame not in templates:
-            templates[frame] = inserted_waypoint(0.0, 0.0, 0.0, frame)
+            templates[frame] = inserted_waypoint(0, 0, 0.0, frame)
         for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items)), leg.times_s, leg.xy):
             run_waypoints.setdefault(r, []).append(len(items))
             emit(waypoint, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
