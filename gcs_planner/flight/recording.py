@@ -336,8 +336,8 @@ def _holding(rec: _Recorder, hold: "ScheduleHold", conn, system_id: int, compone
     latest position in ENU, its ground speed and the item flown to."""
     launch = [math.nan]
 
-    def tick() -> None:
-        if not rec.geo or rec.origin is None:
+    def tick() -> None:  # after every message: nothing is worked out until a command could be due
+        if not rec.geo or rec.origin is None or not hold.due(rec.geo[-1][0]):
             return
         if not math.isfinite(launch[0]):
             if not rec.launched():

@@ -124,12 +124,15 @@ class ScheduleHold:
                     mavlink2.enums["MAV_RESULT"] else str(msg.result)
                 self._stopped = f"the vehicle refused {self._refused} speed commands ({name})"
 
+    def due(self, now_s: float) -> bool:
+        """Whether a command could be sent at vehicle time ``now_s`` (a period after the last; not stopped)."""
+        return self._stopped is None and now_s >= self._next_s
+
     def step(self, conn, target_system: int, target_component: int, now_s: float, launch_s: float,
              seq: int | None, xy: tuple[float, float] | None, ground_speed_m_s: float) -> None:
         """One look at the flight at vehicle time ``now_s`` (launched at ``launch_s``), flying to item ``seq`` of
         the timed mission, at ``xy`` (ENU m) and ``ground_speed_m_s``; sends a command when one is due."""
-        if self._stopped is not None or now_s < self._next_s or seq is None or xy is None \
-                or not math.isfinite(launch_s):
+        if not self.due(now_s) or seq is None or xy is None or not math.isfinite(launch_s):
             return
         target = self.targets.get(seq)
         if target is None:  # not an item the hold steers to: give back the mission's own airspeed, once
@@ -139,9 +142,8 @@ class ScheduleHold:
             return
         ask, _ = airspeed_ask(target, now_s - launch_s, xy, ground_speed_m_s, self.options)
         self._mission_airspeed = target.airspeed_m_s
-        if self._asked is None and abs(ask - target.airspeed_m_s) < self.options.min_step_m_s:
-            return
-        if self._asked is not None and abs(ask - self._asked) < self.options.min_step_m_s:
+        flown = target.airspeed_m_s if self._asked is None else self._asked  # what the vehicle is asked now
+        if abs(ask - flown) < self.options.min_step_m_s:
             return
         self._largest = max(self._largest, ask - target.airspeed_m_s, key=abs)
         self._send(conn, target_system, target_component, ask, now_s)
