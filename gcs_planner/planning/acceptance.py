@@ -13,7 +13,8 @@ the one after, a look-ahead of about R along the curve. Taking several at once w
 intermediate aims, so at most one may lie inside. So:
 
 * an inserted waypoint: ``floor(min(R, reach - GAP_MARGIN_M))``, ``reach`` the distance to the waypoint after
-  the next one (at most one waypoint inside its radius);
+  the next one, or to the next one where that is farther (a polyline folding back on itself): at most one
+  waypoint inside its radius where the path does not fold back, and never less than short of the next;
 * a run's own waypoint whose param2 is 0: ``floor(min(OWN_WAYPOINT_RADIUS_M, gap - GAP_MARGIN_M))``, ``gap``
   the distance to the next waypoint: the plan passes through it exactly and the vehicle should too, and
   nothing after it is taken with it (a waypoint with its own radius keeps it);

@@ -2,8 +2,8 @@
 
 Douglas-Peucker (each kept chord's farthest dense point, measured to the chord *segment*, must lie within the
 tolerance, else the chord is split there) spends points only where the path curves. ``douglas_peucker_many``
-decimates many paths stacked in one array in one compiled call (``decimation_kernel``, numba): a 3000-leg
-mission's 540 000 dense points take about 10 ms, and each point's survival tolerance comes with it. With a fence,
+decimates many paths stacked in one array in one compiled call (``decimation_kernel``, numba): the 3000-waypoint
+survey's 633 000 dense points take about 25 ms, and each point's survival tolerance comes with it. With a fence,
 ``keep_fence`` then splits any chord that would cut closer to a zone than the dense path does.
 
 Units: metres in the planner's ENU plane; points are arrays (M, 2) of (east, north).
