@@ -2,9 +2,11 @@
 
 Three families (solver.scenarios): lawnmower surveys (180-degree turns between lines 80 m apart), hairpin
 zig-zags (every turn 157-172 deg) and harsh random geometry (random_turning_problem: legs 40-400 m, turns up
-to 170 deg). For each size it runs the default method (planning time = the whole ``solve``, warm start and
-any fallback attempts included; best of ``--repeats``), prints iterations, time, time per step-iteration
-(time / (K x iterations)) and the exponent p of time ~ N^p fitted from 100 to 3000 waypoints. Up to
+to 170 deg). For each size it runs the default method (planning time = the whole ``solve``, warm start, windows
+and any fallback attempts included; best of ``--repeats``), prints the whole-mission solve's iterations, the
+work in whole-mission iterations (steps x iterations over every attempt and window, / K: the figure the
+floor of 2x from 100 to 3000 is judged on), time, time per step-iteration and the exponent p of
+time ~ N^p fitted from 100 to 3000 waypoints. Up to
 ``--ipopt-max`` waypoints it also times IPOPT started from the same warm start (build excluded) and prints
 IPOPT time / C-PDDP time.
 
@@ -60,13 +62,15 @@ def main() -> None:
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     warm_up()
-    print("family    | waypoints | converged | iterations | time s  | us per step-iteration | IPOPT time / C-PDDP")
+    print("family    | waypoints | converged | iterations | work | time s  | us per step-iteration | "
+          "IPOPT time / C-PDDP")
     for name in ("lawnmower", "hairpin", "random"):
         rows = []
         for size in sizes:
             p = family(name, size)
             sol, seconds = timed_solve(p, args.repeats if size <= 1000 else 1)
-            per = 1e6 * seconds / (p.num_steps * max(sol.iterations, 1))
+            work = sol.step_iterations / p.num_steps
+            per = 1e6 * seconds / max(sol.step_iterations, 1)
             ratio = ""
             if size <= args.ipopt_max:
                 t_ipopt, ok, cost = ipopt_time(p)
@@ -74,15 +78,15 @@ def main() -> None:
                 if ok:
                     ratio += f" (cost diff {(sol.cost - cost) / cost:+.1e})"
             ok = sol.converged and sol.max_waypoint_error_m < 0.01
-            rows.append((size, seconds, sol.iterations))
-            print(f"{name:9s} | {size:9d} | {ok!s:9} | {sol.iterations:10d} | {seconds:7.3f} | {per:21.3f} | {ratio}",
-                  flush=True)
+            rows.append((size, seconds, work))
+            print(f"{name:9s} | {size:9d} | {ok!s:9} | {sol.iterations:10d} | {work:4.0f} | "
+                  f"{seconds:7.3f} | {per:21.3f} | {ratio}", flush=True)
         fit = [(n, t) for n, t, _ in rows if n >= 100]
         if len(fit) >= 2:
             slope = np.polyfit(np.log([n for n, _ in fit]), np.log([t for _, t in fit]), 1)[0]
             its = {n: i for n, _, i in rows}
             ratio = its.get(3000, np.nan) / its.get(100, np.nan) if 100 in its else np.nan
-            print(f"{name:9s} | time exponent (100..{fit[-1][0]}) {slope:.2f} (floor <= 1.1); iterations at "
+            print(f"{name:9s} | time exponent (100..{fit[-1][0]}) {slope:.2f} (floor <= 1.1); work at "
                   f"{fit[-1][0]} / at 100: {ratio:.2f} (floor <= 2)")
 
 

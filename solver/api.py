@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator, Optional
 
 import numpy as np
@@ -13,7 +13,9 @@ from solver.options import SolverInputError, check_positive, check_positive_int,
 from solver.paper_cpddp import PaperOptions, solve_paper
 from solver.problem import WaypointProblem
 from solver.solution import IterationRecord, Solution, SolverHistory, build_solution
-from solver.warm_start import geometric_warm_start
+from solver.model import rollout, waypoint_errors
+from solver.warm_start import GuidePath, WarmStart, geometric_warm_start, guide_path, pursue
+from solver.windows import WindowedStart, solve_in_windows
 
 ProgressCallback = Callable[[IterationRecord], None]
 
@@ -41,6 +43,11 @@ class CpddpOptions:
             accelerations run into looping local minima (41 % instead of 100 % reach the optimum).
         regularization_growth: factor on rho where a control Hessian is not positive definite or the line
             search fails (it falls by 3 after an accepted step); None: 10, or 3 in long-mission mode.
+        window_segments: segments kept per window when a long mission is first solved window by window
+            (:mod:`solver.windows`); 0 never windows.
+        window_overlap: segments each window looks ahead beyond those it keeps.
+        windowed_from_segments: missions of at least this many segments are solved in windows first (the
+            whole-mission solve then starts from the windows' solution and multipliers).
     """
 
     max_iterations: int = 500
@@ -52,10 +59,18 @@ class CpddpOptions:
     globalize: bool = True
     long_mission_segments: int = 20
     regularization_growth: Optional[float] = None
+    window_segments: int = 50
+    window_overlap: int = 10
+    windowed_from_segments: int = 150
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
         check_positive_int(self, "long_mission_segments")
+        check_positive_int(self, "windowed_from_segments")
+        for name in ("window_segments", "window_overlap"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise SolverInputError(f"{name} must be a non-negative integer, got {value!r}")
         for name in ("tolerance", "constraint_tolerance_m", "initial_penalty"):
             check_positive(self, name)
         if not self.penalty_growth > 1.0:
@@ -83,8 +98,11 @@ def _cpddp_attempt(
     segment_times: np.ndarray,
     opts: CpddpOptions,
     callback: Optional[ProgressCallback],
+    multipliers: Optional[np.ndarray] = None,
+    penalties: Optional[np.ndarray] = None,
 ) -> Solution:
-    """One local C-PDDP solve from (controls, segment_times)."""
+    """One local C-PDDP solve from (controls, segment_times), and from each waypoint's multiplier (S-1, 2) and
+    penalty (S-1,) when given (else 0 and ``opts.initial_penalty``)."""
     n = problem.nodes_per_segment
     num_wp = len(problem.waypoints)
     num_segments = problem.num_segments
@@ -92,8 +110,8 @@ def _cpddp_attempt(
     states = np.empty((problem.num_steps + 1, 3))
     controls = controls.astype(float)  # a copy: the kernel works in place
     times = np.minimum(np.maximum(segment_times, lower), upper)
-    lam = np.zeros((num_wp, 2))
-    mu = np.full(num_wp, float(opts.initial_penalty))
+    lam = np.zeros((num_wp, 2)) if multipliers is None else np.array(multipliers, dtype=float)
+    mu = np.full(num_wp, float(opts.initial_penalty)) if penalties is None else np.array(penalties, dtype=float)
     prev_err = np.full(num_wp, np.inf)
     scalars = np.zeros(cpddp.NUM_SCALARS)
     scalars[cpddp.S_ZMU] = float(opts.initial_penalty)
@@ -147,6 +165,8 @@ def _cpddp_attempt(
         status=text,
         history=SolverHistory.from_arrays(*hist, iterations, hist_zone),
         method="cpddp",
+        waypoint_multipliers=lam,
+        waypoint_penalties=mu,
     )
 
 
@@ -179,35 +199,106 @@ def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarra
 
 
 def _solve_cpddp(
-    problem: WaypointProblem, controls: Optional[np.ndarray], callback: Optional[ProgressCallback], **options
+    problem: WaypointProblem, controls: Optional[np.ndarray], callback: Optional[ProgressCallback],
+    warm: Optional[WarmStart] = None, **options
 ) -> Solution:
     """Globalized C-PDDP.
 
     With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
-    better. Without one: start from the geometric warm start (the default initialization). With exclusion
+    better. Without one: a long mission (``windowed_from_segments``) is first solved window by window and the
+    whole mission from the windows' solution and multipliers (``solver.windows``); otherwise, or if that has
+    not converged, from the geometric warm start (the default initialization). With exclusion
     zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
     each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
-    the fallback starts are tried in turn until one converges; the best attempt is returned. ``globalize=False`` is one local solve from the user's guess (zeros if none).
+    the fallback starts are tried in turn until one converges, and last a long mission's windows with the
+    fallback starts in each window; the best attempt is returned, its
+    ``step_iterations`` the work of every attempt and window. ``globalize=False`` is one local solve from the
+    user's guess (zeros if none). ``warm``: the warm start, if the caller has it (a window's, from the whole
+    mission's guide path); else the geometric warm start of ``problem``.
     """
     opts = options_from(CpddpOptions, options, "cpddp")
     if not opts.globalize:
         start = np.zeros(problem.num_steps) if controls is None else controls
         return _cpddp_attempt(problem, start, problem.time_guess, opts, callback)
-    warm = geometric_warm_start(problem)
-    best = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, callback)
+    work = 0
+
+    def attempt(start_controls: np.ndarray, start_times: np.ndarray, **multipliers) -> Solution:
+        nonlocal work
+        solution = _cpddp_attempt(problem, start_controls, start_times, opts, callback, **multipliers)
+        work += solution.step_iterations
+        return solution
+
+    guide = None
+    if warm is None:
+        guide = guide_path(problem)
+        warm = pursue(problem, guide)
+    best: Optional[Solution] = None
+    windowed = _windowed_start(problem, guide, warm, opts) if controls is None and guide is not None else None
+    if windowed is not None:
+        work += windowed.step_iterations
+    if windowed is not None and windowed.complete:
+        best = attempt(windowed.controls, windowed.segment_times, multipliers=windowed.multipliers,
+                       penalties=windowed.penalties)
+    if best is None or not best.converged:
+        from_warm = attempt(warm.controls, warm.segment_times)
+        best = from_warm if best is None else _better(best, from_warm)
     if controls is not None:
-        best = _better(_cpddp_attempt(problem, controls, problem.time_guess, opts, callback), best)
+        best = _better(attempt(controls, problem.time_guess), best)
     if not best.converged and any(not zone.inclusion for zone in problem.zones):
         # The detours went around the exclusion zones on their shorter sides: try the other sides.
         other = geometric_warm_start(problem, flip=True)
         if not (np.array_equal(other.controls, warm.controls) and np.array_equal(other.segment_times,
                                                                                 warm.segment_times)):
-            best = _better(best, _cpddp_attempt(problem, other.controls, other.segment_times, opts, callback))
+            best = _better(best, attempt(other.controls, other.segment_times))
     for start_controls, start_times in _fallback_starts(problem, warm):
         if best.converged:
             break
-        best = _better(best, _cpddp_attempt(problem, start_controls, start_times, opts, callback))
-    return best
+        best = _better(best, attempt(start_controls, start_times))
+    if not best.converged and guide is not None and controls is None:
+        # Last: windows that may take the fallback starts themselves (a window's optimum can then be a loop
+        # the whole solve would not fly, so this only comes when nothing else converged).
+        windowed = _windowed_start(problem, guide, warm, opts, options)
+        if windowed is not None:
+            work += windowed.step_iterations
+        if windowed is not None and windowed.complete:
+            best = _better(best, attempt(windowed.controls, windowed.segment_times,
+                                         multipliers=windowed.multipliers, penalties=windowed.penalties))
+    return replace(best, step_iterations=work)
+
+
+def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart, opts: CpddpOptions,
+                    fallback_options: Optional[dict] = None) -> Optional[WindowedStart]:
+    """The window-by-window solution of a long mission (``solver.windows``; not ``complete`` if a window did
+    not converge), or None: windows are off, the mission is shorter than ``opts.windowed_from_segments``, or
+    its warm start meets every waypoint within a turn radius.
+
+    Windows pay where the warm start leaves a hard stretch (a waypoint it passes more than a turn radius off:
+    the random family from 150 waypoints on); where it meets every waypoint (surveys, hairpins: 2-5 m at any
+    length) the whole solve converges in as many iterations as a short mission and the windows would only add
+    their overhead. Each window is one local solve from the pursuit of the mission's own ``guide`` from the
+    window's start (its look-ahead end at the warm start's heading there). A window that does not converge
+    from it hands the mission back whole rather than trying the fallback starts: on 30 random missions of
+    150-700 waypoints, windows that took a fallback converged to loops 60 % costlier than the whole solve's
+    path through the same stretch (one mission 9 % costlier in all). With ``fallback_options`` (the last
+    resort, when the whole mission converged from no start) every long mission is windowed, whatever its warm
+    start, and each window is the globalized solve with those options.
+    """
+    if not opts.window_segments or problem.num_segments < opts.windowed_from_segments:
+        return None
+    states = rollout(problem.start_array, warm.controls, warm.segment_times, problem.nodes_per_segment,
+                     float(problem.speed_m_s), problem.wind_x, problem.wind_y)
+    turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
+    errors = waypoint_errors(states, problem.waypoint_array, problem.nodes_per_segment)
+    if fallback_options is None and errors.max() <= turn_radius:
+        return None
+
+    def solve_window(window: WaypointProblem, first_segment: int) -> Solution:
+        start = pursue(window, guide, first_segment)
+        if fallback_options is not None:
+            return _solve_cpddp(window, None, None, start, **{**fallback_options, "window_segments": 0})
+        return _cpddp_attempt(window, start.controls, start.segment_times, opts, None)
+
+    return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
 
 
 def warm_up() -> float:

@@ -110,6 +110,12 @@ class Solution:
         time_weight: the problem's W_t, (m/s^2)^2 per second of flight.
         zone_violation_m: largest fence-zone violation max(0, g_z(p_k)) over nodes k >= 1 and zones, metres
             (0 without zones); margins count, so 0 means every node keeps its zone's margin.
+        waypoint_multipliers: (S-1, 2) each waypoint constraint's Lagrange multiplier lambda_j (the cost's
+            sensitivity to moving waypoint j, (m/s^2)^2 s per metre); empty where the method keeps none.
+        waypoint_penalties: (S-1,) each waypoint's augmented-Lagrangian penalty mu_j at the end; empty where the
+            method keeps none.
+        step_iterations: the work done: steps x iterations summed over every attempt (and window) the solve
+            ran, converged or not; ``step_iterations / K`` is the solve's cost in whole-mission iterations.
     """
 
     states: np.ndarray
@@ -127,6 +133,9 @@ class Solution:
     solve_time_s: float = 0.0
     time_weight: float = 0.0
     zone_violation_m: float = 0.0
+    waypoint_multipliers: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    waypoint_penalties: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    step_iterations: int = 0
 
     @property
     def time_cost(self) -> float:
@@ -161,6 +170,8 @@ def build_solution(
     history: SolverHistory,
     method: str,
     solve_time_s: float = 0.0,
+    waypoint_multipliers: np.ndarray | None = None,
+    waypoint_penalties: np.ndarray | None = None,
 ) -> Solution:
     """A Solution whose states are the rollout of ``controls`` (K,) and ``segment_times`` (S,), never a solver's
     copy, and whose cost is the problem's objective evaluated on that rollout."""
@@ -183,4 +194,7 @@ def build_solution(
         converged=bool(converged and np.isfinite(cost)), status=status, history=history, method=method,
         waypoint_errors_m=errors, solve_time_s=solve_time_s, time_weight=float(problem.time_weight),
         zone_violation_m=zone_violation_m,
+        waypoint_multipliers=np.zeros((0, 2)) if waypoint_multipliers is None else waypoint_multipliers,
+        waypoint_penalties=np.zeros(0) if waypoint_penalties is None else waypoint_penalties,
+        step_iterations=int(iterations) * int(controls.shape[0]),
     )

@@ -557,17 +557,47 @@ def guess_path(problem: WaypointProblem, flip: bool = False, clearance: float = 
     return path, np.ascontiguousarray(ends, dtype=np.int64)
 
 
+@dataclass(frozen=True)
+class GuidePath:
+    """What the pursuit follows: the sampled guess path ``points`` (M, 2) in metres, the index of each
+    segment's end knot in it ``ends`` (S,), and the look-ahead distance L1 in metres."""
+
+    points: np.ndarray
+    ends: np.ndarray
+    lookahead_m: float
+
+
+def guide_path(problem: WaypointProblem, flip: bool = False, lookahead_m: Optional[float] = None) -> GuidePath:
+    """The guess path of ``problem`` (``guess_path``) and its look-ahead: ``lookahead_m``, or by default
+    max(1.5 turn radii, half a second of flight)."""
+    turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
+    lookahead = float(lookahead_m) if lookahead_m else float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s))
+    points, ends = guess_path(problem, flip)
+    return GuidePath(points=points, ends=ends, lookahead_m=lookahead)
+
+
+def pursue(problem: WaypointProblem, guide: GuidePath, first_segment: int = 0, aim_at_knots: bool = False
+           ) -> WarmStart:
+    """``problem``'s warm start by pursuit of ``guide`` from ``problem.start``: its S segments are the guide's
+    segments ``first_segment``.. ``first_segment`` + S - 1 (a window of a longer mission whose guide this is;
+    0 and the whole guide for the problem's own). ``aim_at_knots``: see ``follow_path_closed_loop``."""
+    num_segments = problem.num_segments
+    begin = int(guide.ends[first_segment - 1]) if first_segment > 0 else 0
+    # The pursuit looks up to L1 past a segment's end: keep the guide up to two segments beyond the last.
+    stop = int(guide.ends[min(first_segment + num_segments + 1, guide.ends.shape[0] - 1)]) + 1
+    points = np.ascontiguousarray(guide.points[begin:stop])
+    ends = np.ascontiguousarray(guide.ends[first_segment:first_segment + num_segments] - begin)
+    controls, times = follow_path_closed_loop(
+        problem.start_array, points, ends, problem.nodes_per_segment, float(problem.speed_m_s),
+        float(problem.accel_limit_m_s2), problem.time_lower_s, problem.time_upper_s, guide.lookahead_m,
+        problem.wind_x, problem.wind_y, aim_at_knots,
+    )
+    return WarmStart(controls=controls, segment_times=times)
+
+
 def geometric_warm_start(problem: WaypointProblem, flip: bool = False,
                          lookahead_m: Optional[float] = None, aim_at_knots: bool = False) -> WarmStart:
     """Closed-loop spline-following initial guess for ``problem`` (see the module docstring); ``flip`` takes
     the longer side around each crossed exclusion zone; ``aim_at_knots`` flies straight at a waypoint the
     pursuit passes a turn radius off (``follow_path_closed_loop``)."""
-    turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
-    lookahead = float(lookahead_m) if lookahead_m else float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s))
-    path, ends = guess_path(problem, flip)
-    controls, times = follow_path_closed_loop(
-        problem.start_array, path, ends, problem.nodes_per_segment, float(problem.speed_m_s),
-        float(problem.accel_limit_m_s2), problem.time_lower_s, problem.time_upper_s, lookahead,
-        problem.wind_x, problem.wind_y, aim_at_knots,
-    )
-    return WarmStart(controls=controls, segment_times=times)
+    return pursue(problem, guide_path(problem, flip, lookahead_m), aim_at_knots=aim_at_knots)

@@ -40,17 +40,20 @@ def test_the_warm_start_rollout_does_not_drift_with_length(name):
     assert np.all((warm.segment_times >= p.time_lower_s) & (warm.segment_times <= p.time_upper_s))
 
 
-# Iterations at 3000 waypoints / at 100: the floor is 2; the harsh random family (turns up to 170 deg, waypoints
-# inside the turn circle) does not meet it yet (28 -> 112 on these seeds), so its bound here is what it does.
-ITERATION_RATIO = {"lawnmower": 2.0, "hairpin": 2.0, "random": 5.0}
+def whole_mission_iterations(solution, problem):
+    """The solve's work in whole-mission iterations: steps x iterations over every attempt and window, / K."""
+    return solution.step_iterations / problem.num_steps
 
 
 @pytest.mark.parametrize("name", ["lawnmower", "hairpin", "random"])
 def test_three_thousand_waypoints_converge_in_flat_iterations(name):
-    small = solve(family(name, 100))
-    large = solve(family(name, 3000))
+    """The floor: the work at 3000 waypoints is at most twice that at 100, counted in whole-mission iterations
+    over every attempt (the random family is solved in windows first: 28 -> 34, was 28 -> 112 whole)."""
+    small_problem, large_problem = family(name, 100), family(name, 3000)
+    small, large = solve(small_problem), solve(large_problem)
     for sol in (small, large):
         assert sol.converged, sol.status
         assert sol.max_waypoint_error_m < 0.01
     assert len(large.waypoint_errors_m) == 3000
-    assert large.iterations <= ITERATION_RATIO[name] * small.iterations, (small.iterations, large.iterations)
+    ratio = whole_mission_iterations(large, large_problem) / whole_mission_iterations(small, small_problem)
+    assert ratio <= 2.0, (whole_mission_iterations(small, small_problem), whole_mission_iterations(large, large_problem))

@@ -1,0 +1,137 @@
+"""Long missions solved window by window: the windows splice into one exact rollout, the whole-mission solve
+confirms their optimum, and missions that do not need windows are solved as before."""
+import numpy as np
+import pytest
+
+from solver import WaypointProblem, solve
+from solver.api import CpddpOptions, _cpddp_attempt, _solve_cpddp
+from solver.model import rollout, waypoint_errors
+from solver.scenarios import lawnmower_problem, random_turning_problem
+from solver.warm_start import geometric_warm_start, guide_path, pursue
+from solver.windows import solve_in_windows, window_problem
+
+
+def random_mission(size):
+    return random_turning_problem(np.random.default_rng(size), num_waypoints=size)
+
+
+def test_a_window_is_the_stretch_of_segments_it_names():
+    problem = random_mission(20)
+    start = np.array([*problem.waypoint_array[4], 0.3])
+    window = window_problem(problem, start, 5, 12, 1.25)
+    assert window.num_segments == 7
+    np.testing.assert_array_equal(window.waypoint_array, problem.waypoint_array[5:11])
+    assert window.target == (*problem.waypoint_array[11], 1.25)
+    np.testing.assert_array_equal(window.time_bounds, problem.time_bounds[5:12])
+    np.testing.assert_array_equal(window.start_array, start)
+    last = window_problem(problem, np.array([*problem.waypoint_array[14], 0.0]), 15, problem.num_segments, 0.0)
+    assert last.target == problem.target
+    np.testing.assert_array_equal(last.waypoint_array, problem.waypoint_array[15:])
+
+
+def test_a_window_pursues_the_missions_own_guide():
+    """The first window's pursuit from the mission's start is the mission's own warm start, step for step."""
+    problem = random_mission(40)
+    guide = guide_path(problem)
+    whole = pursue(problem, guide)
+    np.testing.assert_array_equal(whole.controls, geometric_warm_start(problem).controls)
+    first = pursue(window_problem(problem, problem.start_array, 0, problem.num_segments, 0.0), guide, 0)
+    np.testing.assert_array_equal(first.controls, whole.controls)
+
+
+def test_the_windows_splice_into_one_rollout_through_every_waypoint():
+    problem = random_mission(200)
+    warm = geometric_warm_start(problem)
+    headings = rollout(problem.start_array, warm.controls, warm.segment_times, problem.nodes_per_segment,
+                       problem.speed_m_s)[:, 2]
+    guide = guide_path(problem)
+    windowed = solve_in_windows(
+        problem, lambda sub, first: _solve_cpddp(sub, None, None, pursue(sub, guide, first), window_segments=0),
+        headings, 50, 10)
+    assert windowed.complete and windowed.windows == 4
+    states = rollout(problem.start_array, windowed.controls, windowed.segment_times, problem.nodes_per_segment,
+                     problem.speed_m_s)
+    assert waypoint_errors(states, problem.waypoint_array, problem.nodes_per_segment).max() < 1e-2
+    assert np.all(np.abs(windowed.controls) <= problem.accel_limit_m_s2)
+    assert np.all(windowed.penalties >= CpddpOptions().initial_penalty)
+    assert np.any(windowed.multipliers != 0.0)
+
+
+def test_a_window_that_does_not_converge_hands_the_mission_back_whole():
+    problem = random_mission(120)
+    headings = np.zeros(problem.num_steps + 1)
+    calls = []
+
+    def failing(sub, first):
+        calls.append(first)
+        start = geometric_warm_start(sub)
+        return _cpddp_attempt(sub, start.controls, start.segment_times, CpddpOptions(max_iterations=1), None)
+
+    handed_back = solve_in_windows(problem, failing, headings, 50, 10)
+    assert not handed_back.complete and handed_back.windows == 1 and calls == [0]
+    # The work spent still counts: one iteration of the first window's 50 + 10 segments.
+    assert handed_back.step_iterations == 1 * 60 * problem.nodes_per_segment
+
+
+def test_windowed_long_mission_reaches_the_whole_solves_optimum_with_less_work():
+    problem = random_mission(300)
+    windowed = solve(problem)
+    whole = solve(problem, window_segments=0)
+    for sol in (windowed, whole):
+        assert sol.converged, sol.status
+        assert sol.max_waypoint_error_m < 1e-2
+    assert windowed.cost <= whole.cost * 1.005, (windowed.cost, whole.cost)
+    assert windowed.step_iterations < whole.step_iterations
+    # The whole-mission solve that decides convergence starts at the windows' optimum and multipliers.
+    assert windowed.iterations <= 5
+
+
+def test_a_mission_its_warm_start_flies_well_is_solved_whole():
+    """A 200-waypoint survey: every waypoint within metres of the warm start, so no windows: the same
+    solution, bit for bit, as with windows off."""
+    problem = lawnmower_problem(200)
+    default, whole = solve(problem), solve(problem, window_segments=0)
+    np.testing.assert_array_equal(default.controls, whole.controls)
+    assert default.step_iterations == whole.step_iterations == whole.iterations * problem.num_steps
+
+
+def test_waypoint_multipliers_are_the_costs_sensitivity_to_the_waypoints():
+    """lambda_j = -dJ*/dw_j (the Lagrangian J + lambda . (p - w) at the optimum), checked by central
+    differences of re-solved optima."""
+    def problem_with(waypoints):
+        return WaypointProblem(start=(0.0, 0.0, 0.0), target=(600.0, 100.0, 0.0), waypoints=waypoints,
+                               segment_time_guess_s=8.0, segment_time_bounds_s=(4.0, 20.0), nodes_per_segment=60)
+
+    waypoints = [(200.0, 60.0), (400.0, -40.0)]
+    base = solve(problem_with(waypoints), tolerance=1e-13, constraint_tolerance_m=1e-7)
+    assert base.converged
+    step = 0.05
+    for j in range(2):
+        for axis in range(2):
+            moved = [np.array(w, dtype=float) for w in (waypoints, waypoints)]
+            moved[0][j, axis] += step
+            moved[1][j, axis] -= step
+            plus, minus = (solve(problem_with([tuple(w) for w in m]), tolerance=1e-13,
+                                 constraint_tolerance_m=1e-7) for m in moved)
+            slope = (plus.cost - minus.cost) / (2 * step)
+            assert base.waypoint_multipliers[j, axis] == pytest.approx(-slope, rel=2e-3, abs=1e-3)
+
+
+@pytest.mark.parametrize("field, value", [("window_segments", -1), ("window_overlap", 1.5),
+                                          ("windowed_from_segments", 0)])
+def test_window_options_are_checked(field, value):
+    with pytest.raises(Exception, match=field):
+        CpddpOptions(**{field: value})
+
+
+def test_windows_are_the_last_resort_where_no_whole_mission_start_converges():
+    """The ninth of the seeded long missions (491 waypoints): the whole solve converges from none of its
+    starts; windows that may take the fallback starts each do."""
+    rng = np.random.default_rng(5)
+    problems = [random_turning_problem(rng, num_waypoints=int(rng.integers(150, 700))) for _ in range(9)]
+    problem = problems[8]
+    assert len(problem.waypoints) == 491
+    assert not solve(problem, window_segments=0).converged
+    rescued = solve(problem)
+    assert rescued.converged, rescued.status
+    assert rescued.max_waypoint_error_m < 1e-2
