@@ -185,17 +185,24 @@ def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarra
     inside its turn circle need, where the first attempts can stall at a locally infeasible point. Last, the
     warm start that flies straight at a waypoint its pursuit passes a turn radius off (when it differs): as the
     first start it brings the 3000-waypoint random family from 112 to 70 iterations but leads one real mission
-    (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against 3099), so it is a fallback.
+    (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against 3099), so it is a fallback;
+    then the same wherever the pursuit passes a quarter turn radius off: a takeoff climb-out that ends a few
+    metres past the first waypoint, in a tailwind, leaves it behind the vehicle, and the pursuit of a spline
+    hooking back to it misses it by half a turn radius at the segment's shortest time, where every other start
+    stalls (2 of 1000 survey campaign runs); flying the loop back to it converges in 18 iterations.
     """
     zeros = np.zeros(problem.num_steps)
     upper = problem.time_upper_s
     yield zeros, problem.time_guess
     yield zeros, upper
     yield warm.controls, upper
-    aiming = geometric_warm_start(problem, aim_at_knots=True)  # worked out only when it is reached
-    if not (np.array_equal(aiming.controls, warm.controls) and np.array_equal(aiming.segment_times,
-                                                                            warm.segment_times)):
-        yield aiming.controls, aiming.segment_times
+    tried = [warm]
+    for fraction in (1.0, 0.25):  # each worked out only when it is reached
+        aiming = geometric_warm_start(problem, aim_at_knots=True, aim_fraction=fraction)
+        if not any(np.array_equal(aiming.controls, other.controls) and
+                   np.array_equal(aiming.segment_times, other.segment_times) for other in tried):
+            tried.append(aiming)
+            yield aiming.controls, aiming.segment_times
 
 
 def _solve_cpddp(

@@ -315,6 +315,7 @@ def follow_path_closed_loop(
     wind_x: float,
     wind_y: float,
     aim_at_knots: bool = False,
+    aim_fraction: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pursuit of ``path`` (M, 2) on the solver's Euler model; segment j ends at path index
     ``segment_ends[j]``. Returns (controls (S*n,), segment_times (S,)).
@@ -325,7 +326,7 @@ def follow_path_closed_loop(
     ``aim_at_knots``, where even that is a turn radius off (a knot inside the turn circle, whose loop the path
     pursuit cuts), a full-rate turn either way until the track points at the knot, then straight at it
     (``_fly_to_point``), is tried last (on the 3000-waypoint random family the worst waypoint error goes from
-    137 m to 30 m).
+    137 m to 30 m); with ``aim_at_knots`` both are tried beyond ``aim_fraction`` turn radii instead of one.
     """
     num_segments = segment_ends.shape[0]
     controls = np.empty(num_segments * n)
@@ -387,7 +388,8 @@ def follow_path_closed_loop(
                 break
             theta = new_theta
         miss = math.hypot(best[0] - path[knot, 0], best[1] - path[knot, 1])
-        if j < num_segments - 1 and miss > radius:
+        far = aim_fraction * radius if aim_at_knots else radius
+        if j < num_segments - 1 and miss > far:
             # Fly the longest time, then stop at the closest approach (re-flown at that step, twice).
             candidate_theta = hi
             for _ in range(3):
@@ -408,7 +410,7 @@ def follow_path_closed_loop(
         # Still far: turn at the limit either way until the track points at the knot, then fly straight at it;
         # the time is where that passes closest (re-flown at that step, twice), within the segment's bounds;
         # the nearer end is kept.
-        if aim_at_knots and j < num_segments - 1 and miss > radius:
+        if aim_at_knots and j < num_segments - 1 and miss > far:
             for direction in (1.0, -1.0):
                 candidate_theta = hi
                 for _ in range(3):
@@ -576,8 +578,8 @@ def guide_path(problem: WaypointProblem, flip: bool = False, lookahead_m: Option
     return GuidePath(points=points, ends=ends, lookahead_m=lookahead)
 
 
-def pursue(problem: WaypointProblem, guide: GuidePath, first_segment: int = 0, aim_at_knots: bool = False
-           ) -> WarmStart:
+def pursue(problem: WaypointProblem, guide: GuidePath, first_segment: int = 0, aim_at_knots: bool = False,
+           aim_fraction: float = 1.0) -> WarmStart:
     """``problem``'s warm start by pursuit of ``guide`` from ``problem.start``: its S segments are the guide's
     segments ``first_segment``.. ``first_segment`` + S - 1 (a window of a longer mission whose guide this is;
     0 and the whole guide for the problem's own). ``aim_at_knots``: see ``follow_path_closed_loop``."""
@@ -590,14 +592,16 @@ def pursue(problem: WaypointProblem, guide: GuidePath, first_segment: int = 0, a
     controls, times = follow_path_closed_loop(
         problem.start_array, points, ends, problem.nodes_per_segment, float(problem.speed_m_s),
         float(problem.accel_limit_m_s2), problem.time_lower_s, problem.time_upper_s, guide.lookahead_m,
-        problem.wind_x, problem.wind_y, aim_at_knots,
+        problem.wind_x, problem.wind_y, aim_at_knots, aim_fraction,
     )
     return WarmStart(controls=controls, segment_times=times)
 
 
 def geometric_warm_start(problem: WaypointProblem, flip: bool = False,
-                         lookahead_m: Optional[float] = None, aim_at_knots: bool = False) -> WarmStart:
+                         lookahead_m: Optional[float] = None, aim_at_knots: bool = False,
+                         aim_fraction: float = 1.0) -> WarmStart:
     """Closed-loop spline-following initial guess for ``problem`` (see the module docstring); ``flip`` takes
     the longer side around each crossed exclusion zone; ``aim_at_knots`` flies straight at a waypoint the
     pursuit passes a turn radius off (``follow_path_closed_loop``)."""
-    return pursue(problem, guide_path(problem, flip, lookahead_m), aim_at_knots=aim_at_knots)
+    return pursue(problem, guide_path(problem, flip, lookahead_m), aim_at_knots=aim_at_knots,
+                  aim_fraction=aim_fraction)

@@ -125,12 +125,12 @@ def test_window_options_are_checked(field, value):
 
 
 def test_windows_are_the_last_resort_where_no_whole_mission_start_converges():
-    """The ninth of the seeded long missions (491 waypoints): the whole solve converges from none of its
-    starts; windows that may take the fallback starts each do."""
+    """The 25th of bench/solver_robustness.py's seeded long missions (447 waypoints): the whole solve converges
+    from none of its starts; windows that may take the fallback starts each do."""
     rng = np.random.default_rng(5)
-    problems = [random_turning_problem(rng, num_waypoints=int(rng.integers(150, 700))) for _ in range(9)]
-    problem = problems[8]
-    assert len(problem.waypoints) == 491
+    problems = [random_turning_problem(rng, num_waypoints=int(rng.integers(150, 700))) for _ in range(25)]
+    problem = problems[24]
+    assert len(problem.waypoints) == 447
     assert not solve(problem, window_segments=0).converged
     rescued = solve(problem)
     assert rescued.converged, rescued.status
