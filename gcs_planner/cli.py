@@ -505,6 +505,17 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None, w
 # --------------------------------------------------------------------------------------------- report
 
 
+
+def _iterations_text(run, solution) -> str:
+    """The solve's iterations, and its work in whole-run iterations when it ran more than the returned attempt
+    (fallback starts, or a long run's windows: ``Solution.step_iterations``)."""
+    text = f"{solution.iterations} iterations"
+    steps = run.problem.num_steps
+    if solution.step_iterations > solution.iterations * steps:
+        text += f" ({solution.step_iterations / steps:.0f} in all, over every attempt and window)"
+    return text
+
+
 def format_plan_report(plan: MissionPlan) -> str:
     """The per-run tables ``plan`` prints: optimized legs beside the mission as drawn (straight legs); items
     numbered as the mission file numbers them."""
@@ -524,7 +535,7 @@ def format_plan_report(plan: MissionPlan) -> str:
         span = (f"item {number_of(items[0])}" if len(items) == 1
                 else f"items {number_of(items[0])}-{number_of(items[-1])}")
         lines.append(f"run {number}/{len(plan.runs)}: {span} ({len(items)} waypoints) from {run.start_label}, "
-                     f"{run.speed_m_s:g} m/s ({run.speed_source}), {solution.iterations} iterations, "
+                     f"{run.speed_m_s:g} m/s ({run.speed_source}), {_iterations_text(run, solution)}, "
                      f"{solution.status.split(':')[0]}")
         lines.append(header)
         for k, leg in enumerate(legs, start=1):

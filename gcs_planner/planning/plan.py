@@ -127,12 +127,15 @@ def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], No
     PlanningError naming the run's items (numbered as ``mission`` numbers them) unless every waypoint is met and
     every node keeps the ``fence`` margin (the error then names the zone the best attempt breaks)."""
     solution = solver.solve(run.problem, method="cpddp", callback=callback)
+    work = solution.step_iterations
     for options in FALLBACK_OPTIONS:
         if solution.converged:
             break
         again = solver.solve(run.problem, method="cpddp", callback=callback, **options)
+        work += again.step_iterations
         if again.converged:
             solution = again
+    solution = replace(solution, step_iterations=work)
     number = mission.number if mission is not None else (lambda index: index)
     items = ", ".join(str(number(i)) for i in run.waypoint_items)
     refused = _fence_refusal(run, solution, fence, items)

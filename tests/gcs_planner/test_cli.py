@@ -145,6 +145,16 @@ def test_plan_table_numbers(circuit, tmp_path):
     assert "path within 1 m" in stdout
 
 
+def test_a_runs_line_says_the_work_of_every_attempt_and_window():
+    """One attempt: its iterations; a long run solved in windows first (or after fallback starts): the work in
+    whole-run iterations too, so that "1 iterations" never hides the windows' work."""
+    run = types.SimpleNamespace(problem=types.SimpleNamespace(num_steps=1000))
+    alone = types.SimpleNamespace(iterations=12, step_iterations=12_000)
+    windowed = types.SimpleNamespace(iterations=1, step_iterations=34_200)
+    assert cli._iterations_text(run, alone) == "12 iterations"
+    assert cli._iterations_text(run, windowed) == "1 iterations (34 in all, over every attempt and window)"
+
+
 @each_circuit
 def test_speed_option_changes_the_plan(circuit, tmp_path):
     code, stdout, _ = run_cli(["plan", str(circuit), "-o", str(tmp_path / "c.plan"), "--speed", "20"])
