@@ -270,7 +270,7 @@ def _solve_cpddp(
         if windowed is not None and windowed.complete:
             best = _better(best, attempt(windowed.controls, windowed.segment_times,
                                          multipliers=windowed.multipliers, penalties=windowed.penalties))
-    return replace(best, step_iterations=work)
+    return best if work == best.step_iterations else replace(best, step_iterations=work)
 
 
 def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart, opts: CpddpOptions,
