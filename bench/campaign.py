@@ -57,9 +57,14 @@ def scaling(runs: int) -> None:
     print(f"scaling: {runs} runs of paper scenario 2, winds up to {WIND_MAX_M_S:g} m/s, gusts {GUST_RMS_M_S:g} m/s RMS")
     one, _ = timed(campaign, Engine(workers=1))
     two, _ = timed(campaign, Engine(workers=2))
-    same = [run_row(r, r.optimized) for r in one.results] == [run_row(r, r.optimized) for r in two.results]
+    rows_one = [run_row(r, r.optimized) for r in one.results]
+    rows_two = [run_row(r, r.optimized) for r in two.results]
+    same = rows_one == rows_two
     print(f"  2 workers vs 1: {one.flying_s / two.flying_s:.2f}x faster; one core: {one.runs_per_minute:.1f} runs/min;"
           f" rows identical: {'yes' if same else 'NO'}")
+    for a, b in zip(rows_one, rows_two):
+        if a != b:  # what differs, to find out why
+            print(f"    1 worker:  {a}\n    2 workers: {b}")
 
 
 def survey(runs: int, workers: int | None, out: str | None) -> None:
