@@ -212,9 +212,10 @@ def _solve_cpddp(
     """Globalized C-PDDP.
 
     With a user guess: solve from it and, if ``globalize``, also from the geometric warm start; keep the
-    better. Without one: a long mission (``windowed_from_segments``) is first solved window by window and the
-    whole mission from the windows' solution and multipliers (``solver.windows``); otherwise, or if that has
-    not converged, from the geometric warm start (the default initialization). With exclusion
+    better. Without one: a long mission (``windowed_from_segments``) whose warm start passes a waypoint more
+    than a turn radius off is first solved window by window and the whole mission from the windows' solution
+    and multipliers (``_windowed_start``, ``solver.windows``); otherwise, or if that has not converged, from the
+    geometric warm start (the default initialization). With exclusion
     zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
     each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
     the fallback starts are tried in turn until one converges, and last a long mission's windows with the
