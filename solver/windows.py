@@ -2,18 +2,20 @@
 
 A long mission is a chain of local problems coupled only through the state passed from one waypoint to the
 next. Solved whole from the warm start, C-PDDP needs as many iterations as its hardest stretch (a loop around a
-waypoint inside the turn circle, a run of hairpins): on the 3000-waypoint random family 61 iterations against
-28 at 100 waypoints, because 3000 waypoints hold more hard stretches than 100.
+waypoint inside the turn circle): on the 3000-waypoint random family 112 iterations against 28 at 100
+waypoints, because 3000 waypoints hold more hard stretches than 100.
 
 Here the mission is cut into windows of ``window`` segments, solved in order: each window starts at the state
 the previous one reached at its last kept waypoint (so the spliced controls roll out to exactly the windows'
 trajectories) and looks ``overlap`` segments further ahead than it keeps, towards the waypoint there at the
-warm start's heading, so that its kept end is not bent to a truncated future. Each window gets the whole
-globalized solve (every fallback start). The spliced controls, segment times and each waypoint's multiplier
-and penalty then start the whole-mission solve, which is the one that decides convergence: with multipliers
-that already balance every waypoint it confirms the optimum in a few iterations (random 3000: 1-4, hairpin
-3000: 16). The work is the windows' (about one short mission's iterations over the whole length) plus that,
-so it no longer grows with the hardest of many stretches.
+warm start's heading, so that its kept end is not bent to a truncated future. How a window is solved is the
+caller's (``solver.api._windowed_start``: one local solve from the pursuit of the mission's own guide path, or
+the globalized solve as a last resort). The spliced controls, segment times and each waypoint's multiplier and
+penalty then start the whole-mission solve, which is the one that decides convergence: with multipliers that
+already balance every waypoint it confirms the optimum in a few iterations (random 300-3000 waypoints: 1-4;
+hairpins, which are not windowed by default: 9 at 3000). The work is the windows' (about one short mission's
+iterations over the whole length) plus that, so it no longer grows with the hardest of many stretches
+(random: 34 whole-mission iterations of work at 3000).
 """
 from __future__ import annotations
 
