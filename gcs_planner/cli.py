@@ -528,7 +528,7 @@ def format_plan_report(plan: MissionPlan) -> str:
     windy = any(plan.options.wind_m_s)
     wind_head = f" {'gs m/s':>7} {'wind m/s':>8}" if windy else ""
     header = (f"  {'leg':>3} {'to item':>7} {'time s':>8} {'length m':>9}{wind_head} {'wp err m':>9} {'energy':>9}"
-              f"  | {'drawn s':>8} {'drawn m':>9} {'drawn energy':>12}")
+              f" {'off leg m':>9}  | {'drawn s':>8} {'drawn m':>9} {'drawn energy':>12}")
     for number, (run, solution) in enumerate(zip(plan.runs, plan.solutions), start=1):
         legs = leg_summaries(run, solution)
         items = run.waypoint_items
@@ -541,8 +541,8 @@ def format_plan_report(plan: MissionPlan) -> str:
         for k, leg in enumerate(legs, start=1):
             wind_cells = f" {leg.ground_speed_m_s:>7.1f} {leg.wind_along_m_s:>+8.1f}" if windy else ""
             lines.append(f"  {k:>3} {number_of(leg.to_item):>7} {leg.planned_time_s:>8.2f} {leg.path_length_m:>9.1f}"
-                         f"{wind_cells} {leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f}  | {leg.drawn_time_s:>8.2f} "
-                         f"{leg.drawn_length_m:>9.1f} {'n/a':>12}")
+                         f"{wind_cells} {leg.waypoint_error_m:>9.5f} {leg.energy:>9.1f} {leg.off_leg_m:>9.1f}  | "
+                         f"{leg.drawn_time_s:>8.2f} {leg.drawn_length_m:>9.1f} {'n/a':>12}")
         total_t = sum(leg.planned_time_s for leg in legs)
         total_l = sum(leg.path_length_m for leg in legs)
         total_e = sum(leg.energy for leg in legs)
@@ -550,15 +550,18 @@ def format_plan_report(plan: MissionPlan) -> str:
         drawn_t = sum(leg.drawn_time_s for leg in legs)
         drawn_l = sum(leg.drawn_length_m for leg in legs)
         blank = f" {'':>7} {'':>8}" if windy else ""
-        lines.append(f"  {'all':>3} {'':>7} {total_t:>8.2f} {total_l:>9.1f}{blank} {worst:>9.5f} {total_e:>9.1f}  | "
-                     f"{drawn_t:>8.2f} {drawn_l:>9.1f} {'n/a':>12}")
+        widest = max(leg.off_leg_m for leg in legs)
+        lines.append(f"  {'all':>3} {'':>7} {total_t:>8.2f} {total_l:>9.1f}{blank} {worst:>9.5f} {total_e:>9.1f} "
+                     f"{widest:>9.1f}  | {drawn_t:>8.2f} {drawn_l:>9.1f} {'n/a':>12}")
     if plan.runs:
         wind = Wind.from_east_north(*plan.options.wind_m_s)
         planned_for = f"planned for {wind.describe()}; times are ground time" if windy else "planned for still air"
         lines.append(f"{planned_for}. gs: the leg's mean ground speed; wind: its tailwind component.")
         lines.append("time s / length m: optimized (left) and straight legs at the same airspeed (right; no "
                      "vehicle flies the corners of those). energy: sum 1/2 a^2 dt of the lateral acceleration, m^2/s^3; "
-                     "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a).")
+                     "as drawn it depends on how the autopilot turns at each corner, unknown at plan time (n/a). "
+                     "off leg m: how far the optimized path strays from the straight leg (only the waypoints are "
+                     "held; a survey line may need more).")
     lines += format_fence_report(plan)
     timed = plan.timed
     end_s = timed.planned_end_s

@@ -22,6 +22,7 @@ from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.fencing import PlannedFence, worst_zone
 from gcs_planner.planning.options import PlanningOptions
 from gcs_planner.planning.runs import MissionRoute, PlannedRun, VehicleStart, route_mission
+from gcs_planner.planning.decimation import point_segment_distances
 from gcs_planner.planning.item_budget import fit_item_budget
 from gcs_planner.planning.timed_mission import TimedMission
 from mavlink_mission.fence import FenceZone, polyline_clearance
@@ -83,6 +84,9 @@ class LegSummary:
         drawn_length_m: the straight leg's length (m).
         ground_speed_m_s: the optimized leg's mean ground speed, length / time (m/s).
         wind_along_m_s: the planning wind's component along the straight leg (m/s, + tailwind).
+        off_leg_m: the optimized path's largest distance from the straight leg (m). Only the waypoints are
+            constraints: between them the optimum spreads each turn over the leg (the survey lawnmower's
+            400 m lines bow 30-45 m), which a survey's swaths may not allow.
     """
 
     to_item: int
@@ -94,6 +98,7 @@ class LegSummary:
     drawn_length_m: float
     ground_speed_m_s: float = math.nan
     wind_along_m_s: float = 0.0
+    off_leg_m: float = 0.0
 
 
 def _fence_refusal(run: PlannedRun, solution: Solution, fence: PlannedFence, items: str) -> PlanningError | None:
@@ -272,5 +277,8 @@ def leg_summaries(run: PlannedRun, solution: Solution) -> list[LegSummary]:
             drawn_length_m=drawn,
             ground_speed_m_s=length / float(solution.segment_times[leg]),
             wind_along_m_s=float(wind[0] * math.cos(course) + wind[1] * math.sin(course)),
+            off_leg_m=float(point_segment_distances(solution.states[first:last + 1, :2],
+                                                    np.asarray(points[leg], dtype=float),
+                                                    np.asarray(points[leg + 1], dtype=float)).max()),
         ))
     return legs

@@ -137,11 +137,12 @@ def test_plan_table_numbers(circuit, tmp_path):
                  if line.strip() and int(line.split()[3]) == m2.MAV_CMD_NAV_WAYPOINT and int(line.split()[0]) > 0]
     assert [int(r[1]) for r in rows] == file_seqs[:5]
     for r in rows:
-        planned_s, length_m, error_m, drawn_s, drawn_m = map(float, (r[2], r[3], r[4], r[7], r[8]))
+        planned_s, length_m, error_m, off_m, drawn_s, drawn_m = map(float, (r[2], r[3], r[4], r[6], r[8], r[9]))
         assert length_m == pytest.approx(planned_s * 30.0, abs=0.2)  # constant 30 m/s (printed rounded)
         assert error_m < 0.01
         assert planned_s >= drawn_s - 1e-6 and length_m >= drawn_m - 1e-3  # nothing beats the straight line
-        assert r[9] == "n/a"
+        assert r[10] == "n/a"
+        assert off_m >= 0.0
     assert "path within 1 m" in stdout
 
 
