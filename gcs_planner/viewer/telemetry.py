@@ -40,6 +40,10 @@ class TelemetryLogger:
 
     STATUSTEXT (what the vehicle says, a fence breach among it) goes to the event log at its MAV_SEVERITY.
 
+    A GLOBAL_POSITION_INT no later than the last one logged is dropped: a vehicle answers a request for the
+    message (MAV_CMD_REQUEST_MESSAGE) at once, beside its periodic one of the same instant, and a UDP link may
+    deliver one twice or late; a time series takes one sample an instant, in order.
+
     MISSION_ITEM_REACHED marks a pass whose miss distance is the horizontal distance from the vehicle to the
     item's planned position at the report (``item_positions_enu`` (T, 2|3) by seq; reports of unknown seqs are
     logged as events). That is the autopilot's view (a fly-through autopilot reports an acceptance radius
@@ -91,6 +95,8 @@ class TelemetryLogger:
         if msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != self.component_id:
             return
         if kind == "GLOBAL_POSITION_INT":
+            if self._last_raw is not None and msg.time_boot_ms * 1e-3 <= self._last_raw[0]:
+                return  # a repeat (answered request, duplicated datagram) or a late one
             self._t = msg.time_boot_ms * 1e-3
             self._last_raw = (self._t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, msg.vy * 1e-2, msg.vx * 1e-2,
                               self._roll, self._seq)

@@ -606,3 +606,26 @@ def test_the_vehicle_s_statustext_goes_to_the_event_log_at_its_severity():
         hook(None, msg)
     assert viewer.events == [(12.5, "vehicle: Polygon fence breached", "INFO"),
                              (12.5, "vehicle: Geofence violation", "CRITICAL")]
+
+
+def test_a_position_no_later_than_the_last_one_is_not_logged_again():
+    """The vehicle answers MAV_CMD_REQUEST_MESSAGE with a GLOBAL_POSITION_INT of the instant its periodic one
+    has (fly_and_record's recording had two samples at one time in 2 of 6 runs), and UDP may repeat or reorder
+    a datagram: the time series keeps one sample an instant, in order."""
+    from pymavlink.dialects.v20 import ardupilotmega as m2
+
+    from gcs_planner.viewer.telemetry import TelemetryLogger
+
+    class Enabled(vw.Viewer):
+        enabled = True
+
+        def add_feeder(self, feeder):
+            pass
+
+    hook = TelemetryLogger(Enabled(), CMAC, np.zeros((2, 2)), system_id=1, component_id=1)
+    for time_boot_ms in (1000, 1000, 1100, 900, 1200):
+        msg = m2.MAVLink_global_position_int_message(time_boot_ms, 0, 0, 0, 0, 0, 0, 0, 0)
+        msg._header = types.SimpleNamespace(srcSystem=1, srcComponent=1)
+        hook(None, msg)
+    assert hook.samples == 3
+    assert [row[0] for row in hook._raw] == [1.0, 1.1, 1.2]
