@@ -505,7 +505,6 @@ def _plan(mission: Mission, args: argparse.Namespace, err: TextIO, start=None, w
 # --------------------------------------------------------------------------------------------- report
 
 
-
 def _iterations_text(run, solution) -> str:
     """The solve's iterations, and its work in whole-run iterations when it ran more than the returned attempt
     (fallback starts, or a long run's windows: ``Solution.step_iterations``)."""

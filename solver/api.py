@@ -177,6 +177,11 @@ def _better(a: Solution, b: Solution) -> Solution:
     return a if a.cost <= b.cost else b
 
 
+def _same_start(a: WarmStart, b: WarmStart) -> bool:
+    """Whether two warm starts are the same controls and segment times (one attempt would repeat the other)."""
+    return np.array_equal(a.controls, b.controls) and np.array_equal(a.segment_times, b.segment_times)
+
+
 def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Starts tried, in order, only when the first attempts did not converge.
 
@@ -199,8 +204,7 @@ def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarra
     tried = [warm]
     for fraction in (1.0, 0.25):  # each worked out only when it is reached
         aiming = geometric_warm_start(problem, aim_at_knots=True, aim_fraction=fraction)
-        if not any(np.array_equal(aiming.controls, other.controls) and
-                   np.array_equal(aiming.segment_times, other.segment_times) for other in tried):
+        if not any(_same_start(aiming, other) for other in tried):
             tried.append(aiming)
             yield aiming.controls, aiming.segment_times
 
@@ -236,17 +240,23 @@ def _solve_cpddp(
         work += solution.step_iterations
         return solution
 
+    def from_windows(windowed: Optional[WindowedStart]) -> Optional[Solution]:
+        """The whole-mission attempt from complete windows (their work counted either way); None without."""
+        nonlocal work
+        if windowed is None:
+            return None
+        work += windowed.step_iterations
+        if not windowed.complete:
+            return None
+        return attempt(windowed.controls, windowed.segment_times, multipliers=windowed.multipliers,
+                       penalties=windowed.penalties)
+
     guide = None
     if warm is None:
         guide = guide_path(problem)
         warm = pursue(problem, guide)
-    best: Optional[Solution] = None
-    windowed = _windowed_start(problem, guide, warm, opts) if controls is None and guide is not None else None
-    if windowed is not None:
-        work += windowed.step_iterations
-    if windowed is not None and windowed.complete:
-        best = attempt(windowed.controls, windowed.segment_times, multipliers=windowed.multipliers,
-                       penalties=windowed.penalties)
+    windows_allowed = controls is None and guide is not None
+    best = from_windows(_windowed_start(problem, guide, warm, opts)) if windows_allowed else None
     if best is None or not best.converged:
         from_warm = attempt(warm.controls, warm.segment_times)
         best = from_warm if best is None else _better(best, from_warm)
@@ -255,22 +265,18 @@ def _solve_cpddp(
     if not best.converged and any(not zone.inclusion for zone in problem.zones):
         # The detours went around the exclusion zones on their shorter sides: try the other sides.
         other = geometric_warm_start(problem, flip=True)
-        if not (np.array_equal(other.controls, warm.controls) and np.array_equal(other.segment_times,
-                                                                                warm.segment_times)):
+        if not _same_start(other, warm):
             best = _better(best, attempt(other.controls, other.segment_times))
     for start_controls, start_times in _fallback_starts(problem, warm):
         if best.converged:
             break
         best = _better(best, attempt(start_controls, start_times))
-    if not best.converged and guide is not None and controls is None:
+    if not best.converged and windows_allowed:
         # Last: windows that may take the fallback starts themselves (a window's optimum can then be a loop
         # the whole solve would not fly, so this only comes when nothing else converged).
-        windowed = _windowed_start(problem, guide, warm, opts, options)
-        if windowed is not None:
-            work += windowed.step_iterations
-        if windowed is not None and windowed.complete:
-            best = _better(best, attempt(windowed.controls, windowed.segment_times,
-                                         multipliers=windowed.multipliers, penalties=windowed.penalties))
+        last_resort = from_windows(_windowed_start(problem, guide, warm, opts, options))
+        if last_resort is not None:
+            best = _better(best, last_resort)
     return best if work == best.step_iterations else replace(best, step_iterations=work)
 
 
@@ -295,9 +301,8 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         return None
     states = rollout(problem.start_array, warm.controls, warm.segment_times, problem.nodes_per_segment,
                      float(problem.speed_m_s), problem.wind_x, problem.wind_y)
-    turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
-    errors = waypoint_errors(states, problem.waypoint_array, problem.nodes_per_segment)
-    if fallback_options is None and errors.max() <= turn_radius:
+    if fallback_options is None and \
+            waypoint_errors(states, problem.waypoint_array, problem.nodes_per_segment).max() <= problem.turn_radius_m:
         return None
 
     def solve_window(window: WaypointProblem, first_segment: int) -> Solution:

@@ -102,6 +102,11 @@ class WaypointProblem:
         """K = S * n, the number of Euler steps (controls)."""
         return self.num_segments * self.nodes_per_segment
 
+    @property
+    def turn_radius_m(self) -> float:
+        """V^2 / a_max: the tightest turn in the air mass, metres."""
+        return self.speed_m_s**2 / self.accel_limit_m_s2
+
     @cached_property
     def start_array(self) -> np.ndarray:
         """Start state, shape (3,)."""

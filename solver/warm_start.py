@@ -572,8 +572,8 @@ class GuidePath:
 def guide_path(problem: WaypointProblem, flip: bool = False, lookahead_m: Optional[float] = None) -> GuidePath:
     """The guess path of ``problem`` (``guess_path``) and its look-ahead: ``lookahead_m``, or by default
     max(1.5 turn radii, half a second of flight)."""
-    turn_radius = problem.speed_m_s**2 / problem.accel_limit_m_s2
-    lookahead = float(lookahead_m) if lookahead_m else float(max(1.5 * turn_radius, 0.5 * problem.speed_m_s))
+    lookahead = float(lookahead_m) if lookahead_m else float(max(1.5 * problem.turn_radius_m,
+                                                                 0.5 * problem.speed_m_s))
     points, ends = guess_path(problem, flip)
     return GuidePath(points=points, ends=ends, lookahead_m=lookahead)
 

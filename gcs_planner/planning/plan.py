@@ -140,7 +140,8 @@ def solve_run(run: PlannedRun, callback: Optional[Callable[[IterationRecord], No
         work += again.step_iterations
         if again.converged:
             solution = again
-    solution = replace(solution, step_iterations=work)
+    if work != solution.step_iterations:
+        solution = replace(solution, step_iterations=work)
     number = mission.number if mission is not None else (lambda index: index)
     items = ", ".join(str(number(i)) for i in run.waypoint_items)
     refused = _fence_refusal(run, solution, fence, items)
