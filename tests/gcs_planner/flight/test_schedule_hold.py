@@ -91,14 +91,15 @@ def test_commands_are_paced_restored_off_target_and_stopped_after_refusals():
 @pytest.mark.slow
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
 def test_the_survey_holds_its_schedule_in_flight(autopilot):
-    """The survey drifts late (ArduPlane) or early (PX4) by about 0.15 s a hairpin against its schedule when the
-    timed mission flies alone; with the hold every waypoint is within 0.4 s of it, and no further off the path."""
+    """The survey drifts off its schedule when the timed mission flies alone (ArduPlane 0.66 s late by the end,
+    PX4 2.2 s early); with the hold every waypoint is within 0.4 s of it and a third of the drift at most, and
+    no further off the path."""
     options = PlanningOptions(autopilot=autopilot)
     alone = fly_mission(SURVEY, options, speedup=100.0).optimized
     held = fly_mission(SURVEY, options, speedup=100.0, hold=HoldOptions()).optimized
     assert alone.hold is None and held.hold.commands > 10 and held.hold.refused == 0 and held.hold.stopped is None
-    assert alone.report.max_arrival_error_s > 0.8
-    assert held.report.max_arrival_error_s < 0.4
+    assert alone.report.max_arrival_error_s > 0.5
+    assert held.report.max_arrival_error_s < min(0.4, alone.report.max_arrival_error_s / 3.0)
     assert held.report.max_miss_m < alone.report.max_miss_m + 0.5
     assert held.report.mission_complete
 

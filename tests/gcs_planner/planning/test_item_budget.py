@@ -3,13 +3,16 @@ must and saying so; a mission whose fewest items do not fit is refused in one li
 from __future__ import annotations
 
 import importlib.util
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gcs_planner.flight.metrics import distances_to_polyline
-from gcs_planner.missions import read_mission
+from gcs_planner.flight import fly_mission
+from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, plan_mission
 from gcs_planner.planning.item_budget import TOLERANCE_RESOLUTION, fit_item_budget
 from gcs_planner.planning.timed_mission import build_timed_mission
@@ -93,6 +96,21 @@ def test_the_100_waypoint_survey_fits_arduplanes_default_capacity():
     assert sum(1 for i in plan.route.mission.items if i.command == 16) == 100
     assert timed.wire_items <= ARDUPLANE.mission_capacity
     assert within_tolerance(plan) <= timed.tolerance_m <= 3.0
+
+
+@pytest.mark.slow
+def test_the_100_waypoint_survey_flies_within_3_m_of_every_waypoint_on_arduplane():
+    """Issue 15's floor, closed loop on the embedded ArduPlane in still air, within its default capacity: every
+    waypoint within 3 m (3.77 m when each own waypoint was taken 5 m early: the line starts, in the survey's long
+    turns, lagged outside by 3.6 m; ``planning.acceptance``)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "survey_100.plan"
+        write_mission(survey(50), path)
+        result = fly_mission(path, PlanningOptions(autopilot="ardupilot"), speedup=500.0)
+    report = result.optimized.report
+    assert report.mission_complete and len(report.waypoints) == 100
+    assert len(result.optimized.items) + 1 <= ARDUPLANE.mission_capacity  # and its home row
+    assert report.max_miss_m <= 3.0, sorted(w.miss_m for w in report.waypoints)[-5:]
 
 
 def test_fitting_is_the_identity_when_the_budget_holds_the_plan():

@@ -177,10 +177,11 @@ def route_param2(plan, index):
 
 def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(plans):
     """ArduPlane takes a waypoint within its param2, and the next one at its next update if it is inside too: at
-    most one may be (the waypoint after it lies beyond the radius), and none after an own waypoint, on every
-    mission; an own waypoint that asked for the default gets a few metres (OWN_WAYPOINT_RADIUS_M), not
-    ArduPlane's up-to-90 m turn distance."""
-    checked = reaching_past = 0
+    most one may be (the waypoint after it lies beyond the radius), on every mission. A run's first and last own
+    waypoint that asked for the default get a few metres (OWN_WAYPOINT_RADIUS_M), not ArduPlane's up-to-90 m
+    turn distance, and nothing after them is inside; its own waypoints between them are taken like the inserted
+    ones (up to a turn radius early)."""
+    checked = reaching_past = own_inside = 0
     for name, plan in plans.items():
         if plan.route.options.autopilot_model.name != "ardupilot":
             continue
@@ -188,6 +189,7 @@ def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(
             items, rows = plan.timed.mission.items, plan.timed.schedule
             first = plan.timed.new_seq[run.waypoint_items[0]]
             last = plan.timed.new_seq[run.target_item]
+            ends = {run.waypoint_items[0], run.target_item}
             while first > 0 and rows[first - 1].original_seq is None and items[first - 1].command == m2.MAV_CMD_NAV_WAYPOINT:
                 first -= 1  # the leg's inserted waypoints come before the run's first waypoint
             seqs = [s for s in range(first, last + 1) if items[s].command == m2.MAV_CMD_NAV_WAYPOINT]
@@ -195,17 +197,20 @@ def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(
             radii = [plan.timed.mission.items[s].param2 for s in seqs]
             for k in range(len(seqs) - 1):
                 gap = float(np.hypot(*(points[k + 1] - points[k])))
-                own = rows[seqs[k]].original_seq is not None
+                original = rows[seqs[k]].original_seq
                 if k + 2 < len(seqs):
                     reach = float(np.hypot(*(points[k + 2] - points[k])))
                     assert radii[k] < reach, (name, seqs[k], radii[k], reach)
-                if own:
-                    assert radii[k] < gap, (name, seqs[k], radii[k], gap)
-                    if route_param2(plan, rows[seqs[k]].original_seq) == 0:
-                        assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M
+                if original is not None and route_param2(plan, original) == 0:
+                    if original in ends:
+                        assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M and radii[k] < gap, (name, seqs[k], radii[k])
+                    else:
+                        assert 1 <= radii[k] <= run.turn_radius_m, (name, seqs[k], radii[k])
+                        own_inside += radii[k] > OWN_WAYPOINT_RADIUS_M
                 reaching_past += radii[k] >= gap
                 checked += 1
     assert checked > 100 and reaching_past > 0  # densely sampled turns: radii that reach past the next waypoint
+    assert own_inside > 5  # own waypoints inside runs taken as early as the curve around them
 
 
 def _enu(item, origin):
