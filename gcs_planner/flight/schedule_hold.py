@@ -3,7 +3,7 @@
 The timed mission tells the autopilot where to fly and at what airspeed; nothing on board knows the schedule.
 The autopilot's own turns (its L1 guidance, its acceptance radii) take a little longer or shorter than the
 plan's, and the wind is not the forecast, so the vehicle drifts off the schedule: on the 100-waypoint survey
-ArduPlane's hairpins each take about 0.15 s longer than planned, 14 s over 17 minutes. A ground station that
+ArduPlane arrives 5.6 s late at the end of 17 minutes, PX4 14.9 s early. A ground station that
 sees the vehicle can take that back, as a time-on-target controller does:
 
 * from the vehicle's position and ground speed (GLOBAL_POSITION_INT) and the item it flies to (MISSION_CURRENT)

@@ -15,11 +15,14 @@ intermediate aims, so at most one may lie inside. So:
 * an inserted waypoint: ``floor(min(R, reach - GAP_MARGIN_M))``, ``reach`` the distance to the waypoint after
   the next one, or to the next one where that is farther (a polyline folding back on itself): at most one
   waypoint inside its radius where the path does not fold back, and never less than short of the next;
-* a run's own waypoint between its first and its last whose param2 is 0: the same as an inserted waypoint. On
-  the optimized path it is one more point of the curve; a smaller radius than its neighbours' keeps the vehicle
-  on the chord into it for longer, it turns onto the next one late and lags outside the curve after it (on the
-  100-waypoint survey's line starts, which lie in its long turns: 3.6-3.8 m with 5 m against the 2 m the path
-  is flown to elsewhere);
+* a run's own waypoint between its first and its last whose param2 is 0: ``floor(min(R, gap - GAP_MARGIN_M))``,
+  ``gap`` the distance to the next waypoint: taken as early as the inserted waypoints around it, but never with
+  the next one. On the optimized path it is one more point of the curve; a smaller radius than its neighbours'
+  keeps the vehicle on the chord into it for longer, it turns onto the next one late and lags outside the curve
+  after it (the 100-waypoint survey's line starts, which lie in its long turns: 3.6-3.8 m with 5 m against the
+  2 m the path is flown to elsewhere). Reaching past the next waypoint as an inserted one may, it cuts it instead
+  where the wind makes the turn radius large (paper scenario 2 in 15 m/s, R = 60-65 m against 33 m between
+  waypoints: its second waypoint 4.0 m off, 2.3 m without);
 * the run's first and last own waypoint whose param2 is 0: ``floor(min(OWN_WAYPOINT_RADIUS_M, gap -
   GAP_MARGIN_M))``, ``gap`` the distance to the next waypoint: the vehicle comes to the first from what the plan
   does not fly (a climb-out, a loiter, a DO_JUMP back) and leaves the last for it, so neither is a point of a
@@ -37,11 +40,11 @@ the next waypoint: the fenced survey 6.14 m / 1.09 s -> 4.02 m / 0.57 s, ArduPil
 the survey 3.73 m / 1.63 s -> 3.77 m / 1.51 s, 16 others the same; and a finer ``--tolerance`` no longer flies
 worse (the four-line survey at 0.5 m: 7.86 m -> 3.46 m; its radii had shrunk with the spacing). Taking any
 number at once (no reach limit) gains no more (3.42 m). Then every own waypoint's 5 m against the inserted
-waypoints' rule for those inside a run: the fenced survey 4.02 m / 0.57 s -> 1.36 m / 0.06 s, the survey 3.77 m
-/ 1.51 s -> 1.98 m / 0.66 s (the 100-waypoint survey 3.77 m -> 2.0 m), QGroundControl's MissionManager test
-4.03 m -> 2.67 m, the CMAC foamy mission 1.81 m -> 0.78 m, MainFlight ap1 1.76 m -> 1.59 m, the fenced circuit
-0.99 m -> 0.78 m, the takeoff-loiter-land mission 0.81 m -> 0.67 m, the paper's scenario 2 0.76 m -> 1.14 m,
-the perimeter patrol 0.80 m -> 0.83 m, 14 others the same.
+waypoints' radius short of the next one for those inside a run: the fenced survey 4.02 m / 0.57 s -> 1.30 m / 0.10 s,
+the survey 3.77 m / 1.51 s -> 2.32 m / 0.69 s (the 100-waypoint survey 3.77 m -> 2.3 m), QGroundControl's
+MissionManager test 4.03 m -> 2.67 m, the CMAC foamy mission 1.81 m -> 0.76 m, MainFlight ap1 1.76 m -> 1.59 m,
+the fenced circuit 0.99 m -> 0.75 m, the takeoff-loiter-land mission 0.81 m -> 0.67 m, the paper's scenario 2
+0.76 m -> 1.14 m, the perimeter patrol 0.80 m -> 0.83 m, 14 others the same.
 
 PX4's fixed wing ignores param2 (``mission_block.cpp``, ``is_mission_item_reached``: it switches at the
 controller's switch distance), so nothing here applies to it.
@@ -67,7 +70,7 @@ def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float
 
     ``points``: (P, 2) the run's start and then every waypoint the timed mission flies, ENU metres;
     ``own``: (P - 1,) True where the waypoint is the mission's own (not inserted): the first and last of them
-    get the own waypoints' radius, those between the inserted waypoints'; ``turn_radius_m``: the
+    get the own waypoints' radius, those between a turn radius short of the next waypoint; ``turn_radius_m``: the
     turn radius there, one for all or (P - 1,) (in wind, g^2 / a_max with g the planned ground speed there: the
     track turns wider downwind); ``next_xy``: where the vehicle goes after the last one (None: nowhere known).
     """
@@ -79,7 +82,7 @@ def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float
     ends = np.zeros_like(own)
     ends[np.flatnonzero(own)[[0, -1]] if own.any() else []] = True
     radius = np.where(ends, np.minimum(OWN_WAYPOINT_RADIUS_M, gap - GAP_MARGIN_M),
-                      np.minimum(turn_radius_m, reach - GAP_MARGIN_M))
+                      np.minimum(turn_radius_m, np.where(own, gap, reach) - GAP_MARGIN_M))
     return np.clip(np.floor(radius), MIN_RADIUS_M, MAX_RADIUS_M).astype(int)
 
 

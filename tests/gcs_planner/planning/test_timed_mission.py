@@ -179,8 +179,8 @@ def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(
     """ArduPlane takes a waypoint within its param2, and the next one at its next update if it is inside too: at
     most one may be (the waypoint after it lies beyond the radius), on every mission. A run's first and last own
     waypoint that asked for the default get a few metres (OWN_WAYPOINT_RADIUS_M), not ArduPlane's up-to-90 m
-    turn distance, and nothing after them is inside; its own waypoints between them are taken like the inserted
-    ones (up to a turn radius early)."""
+    turn distance; its own waypoints between them are taken up to a turn radius early, as the inserted ones,
+    and nothing after any own waypoint is inside its radius."""
     checked = reaching_past = own_inside = 0
     for name, plan in plans.items():
         if plan.route.options.autopilot_model.name != "ardupilot":
@@ -205,7 +205,7 @@ def test_at_most_one_waypoint_is_inside_the_acceptance_radius_of_the_one_before(
                     if original in ends:
                         assert 1 <= radii[k] <= OWN_WAYPOINT_RADIUS_M and radii[k] < gap, (name, seqs[k], radii[k])
                     else:
-                        assert 1 <= radii[k] <= run.turn_radius_m, (name, seqs[k], radii[k])
+                        assert 1 <= radii[k] <= run.turn_radius_m and radii[k] < gap, (name, seqs[k], radii[k])
                         own_inside += radii[k] > OWN_WAYPOINT_RADIUS_M
                 reaching_past += radii[k] >= gap
                 checked += 1
