@@ -98,6 +98,19 @@ class EnuOrigin:
                                              self.alt_m, ell=WGS84, deg=True)
         return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float), np.asarray(alt, dtype=float)
 
+    def surface_drop_m(self, east_m: ArrayLike, north_m: ArrayLike) -> FloatArray:
+        """How far (m) the surface at the origin's height lies below the tangent plane at (east, north) metres.
+
+        ``(e^2 / (N + h) + n^2 / (M + h)) / 2``: Euler's normal curvature of the surface from the prime-vertical
+        and meridian radii N and M at the origin, h its height; the next term is of order e^2 d^3 / R^2 (0.2 mm
+        at 10 km).
+        """
+        sin_lat = math.sin(math.radians(self.lat_deg))
+        w = math.sqrt(1.0 - _E2 * sin_lat * sin_lat)
+        prime_vertical, meridian = _A / w + self.alt_m, _A * (1.0 - _E2) / w ** 3 + self.alt_m
+        east, north = np.asarray(east_m, dtype=float), np.asarray(north_m, dtype=float)
+        return 0.5 * (east * east / prime_vertical + north * north / meridian)
+
     def point_to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
         """One geodetic point (degrees, degrees, metres) -> (east, north, up) metres, as floats."""
         x, y, z = _geodetic_to_ecef(math.radians(lat_deg), math.radians(lon_deg), alt_m)

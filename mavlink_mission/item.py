@@ -304,16 +304,33 @@ def position_problem(item: MissionItem, *, location: bool | None = None,
     return None
 
 
-def item_problem(item: MissionItem, *, altitude_required: bool = True) -> ItemProblem | None:
+def item_problem(item: MissionItem, *, altitude_required: bool = True,
+                 shape_checked: bool = False) -> ItemProblem | None:
     """The first field of ``item`` that no vehicle stores, None if none: the one table of item validity that the
     ground station's files and uploader and the simulated vehicle's receipt all check.
 
     In order: seq (uint16), current/autocontinue (0 or 1), mission_type (a defined plan), params 1-4 (not
     infinite: NaN is MAVLink's "unset"; AP_Mission's ``sanity_check_params`` runs before the command), command
-    and frame (defined by the MAVLink dialect), x/y (int32), then ``position_problem``.
+    and frame (defined by the MAVLink dialect), x/y (int32), then ``position_problem``. ``shape_checked``: the
+    fields between seq and x/y (``MissionItem.fields_but_position``) are known good (an item of the same
+    fields passed), so only seq and the position are checked.
     """
     if not 0 <= item.seq <= UINT16_MAX:
         return ItemProblem("seq", mavlink2.MAV_MISSION_INVALID_SEQUENCE, f"{item.seq} is outside 0..{UINT16_MAX}")
+    if not shape_checked:
+        problem = _shape_problem(item)
+        if problem is not None:
+            return problem
+    if math.isinf(item.z):
+        return ItemProblem("z", mavlink2.MAV_MISSION_INVALID_PARAM7, f"{item.z} is not finite")
+    for name, result in (("x", mavlink2.MAV_MISSION_INVALID_PARAM5_X), ("y", mavlink2.MAV_MISSION_INVALID_PARAM6_Y)):
+        if not INT32_MIN <= getattr(item, name) <= INT32_MAX:
+            return ItemProblem(name, result, f"{getattr(item, name)} does not fit int32")
+    return position_problem(item, altitude_required=altitude_required)
+
+
+def _shape_problem(item: MissionItem) -> ItemProblem | None:
+    """``item_problem``'s checks of the fields an item's stored form depends on apart from seq and position."""
     for name in ("current", "autocontinue"):
         if getattr(item, name) not in (0, 1):
             return ItemProblem(name, mavlink2.MAV_MISSION_ERROR, f"{getattr(item, name)} is not 0 or 1")
@@ -327,19 +344,15 @@ def item_problem(item: MissionItem, *, altitude_required: bool = True) -> ItemPr
         return ItemProblem("command", mavlink2.MAV_MISSION_UNSUPPORTED, f"unknown MAV_CMD {item.command}")
     if not is_known_frame(item.frame):
         return ItemProblem("frame", mavlink2.MAV_MISSION_UNSUPPORTED_FRAME, f"unknown MAV_FRAME {item.frame}")
-    if math.isinf(item.z):
-        return ItemProblem("z", mavlink2.MAV_MISSION_INVALID_PARAM7, f"{item.z} is not finite")
-    for name, result in (("x", mavlink2.MAV_MISSION_INVALID_PARAM5_X), ("y", mavlink2.MAV_MISSION_INVALID_PARAM6_Y)):
-        if not INT32_MIN <= getattr(item, name) <= INT32_MAX:
-            return ItemProblem(name, result, f"{getattr(item, name)} does not fit int32")
-    return position_problem(item, altitude_required=altitude_required)
+    return None
 
 
-def validate_item(item: MissionItem, *, altitude_required: bool = True) -> None:
+def validate_item(item: MissionItem, *, altitude_required: bool = True, shape_checked: bool = False) -> None:
     """Check every field of ``item`` against :func:`item_problem`; raise InvalidItemError naming the first bad field.
 
-    ``altitude_required`` False: a home position, whose altitude may be unknown (NaN)."""
-    problem = item_problem(item, altitude_required=altitude_required)
+    ``altitude_required`` False: a home position, whose altitude may be unknown (NaN). ``shape_checked``: as
+    :func:`item_problem`'s."""
+    problem = item_problem(item, altitude_required=altitude_required, shape_checked=shape_checked)
     if problem is not None:
         raise InvalidItemError(problem.field, problem.reason)
 

@@ -57,23 +57,28 @@ class Mission:
         """Check the whole mission; raise ValueError (InvalidItemError for a bad field) naming list, index and field.
 
         Checks: every item valid; each list numbered 0..N-1 with the right mission_type; DO_JUMP targets exist.
+        The fields besides seq and position are checked once for items that share them (a timed mission's
+        inserted waypoints): the same checks, in the same order.
         """
         lists = (
             ("items", self.items, mavlink2.MAV_MISSION_TYPE_MISSION),
             ("fence", self.fence, mavlink2.MAV_MISSION_TYPE_FENCE),
             ("rally", self.rally, mavlink2.MAV_MISSION_TYPE_RALLY),
         )
+        shapes_checked: set[tuple] = set()
         for list_name, items, mission_type in lists:
             for index, item in enumerate(items):
-                where = f"{list_name}[{index}]"
+                shape = item.fields_but_position()
                 try:
-                    validate_item(item)
+                    validate_item(item, shape_checked=shape in shapes_checked)
                 except InvalidItemError as exc:
-                    raise InvalidItemError(exc.field, f"{where}: {exc.reason}") from None
+                    raise InvalidItemError(exc.field, f"{list_name}[{index}]: {exc.reason}") from None
+                shapes_checked.add(shape)
                 if item.seq != index:
-                    raise InvalidItemError("seq", f"{where}: seq {item.seq}, expected {index}")
+                    raise InvalidItemError("seq", f"{list_name}[{index}]: seq {item.seq}, expected {index}")
                 if item.mission_type != mission_type:
-                    raise InvalidItemError("mission_type", f"{where}: {item.mission_type}, expected {mission_type}")
+                    raise InvalidItemError("mission_type", f"{list_name}[{index}]: {item.mission_type}, "
+                                                           f"expected {mission_type}")
         for index, item in enumerate(self.items):
             if item.command == mavlink2.MAV_CMD_DO_JUMP:
                 try:

@@ -39,12 +39,12 @@ def items_xy(items: Sequence[MissionItem], origin: EnuOrigin) -> np.ndarray:
 def xy_to_geodetic(east_m: np.ndarray, north_m: np.ndarray, origin: EnuOrigin) -> tuple[np.ndarray, np.ndarray]:
     """Local (east, north) metres, shape (M,) -> (lat_deg, lon_deg) (M,) at the origin's height.
 
-    The exact inverse of ``geodetic_to_xy``: the tangent plane's drop below the origin height is found by one
-    refinement (forward-convert the first guess, reuse its up component), good to micrometres at 10 km.
+    The inverse of ``geodetic_to_xy``: the tangent plane's point lowered by the origin's height surface's drop
+    below it (``EnuOrigin.surface_drop_m``), converted in one call: back through ``geodetic_to_xy`` within
+    0.2 um at 10 km and 0.2 mm at 50 km (tests), against the degE7 rounding's centimetre. (Finding the drop by
+    converting forward and back cost 2.2x as much for a 10-waypoint mission's 80 points.)
     """
     east = np.asarray(east_m, dtype=float)
     north = np.asarray(north_m, dtype=float)
-    lat, lon, _ = origin.to_geodetic(east, north, np.zeros_like(east))
-    _, _, up = origin.to_enu(lat, lon, np.full_like(lat, origin.alt_m))
-    lat, lon, _ = origin.to_geodetic(east, north, up)
+    lat, lon, _ = origin.to_geodetic(east, north, -origin.surface_drop_m(east, north))
     return lat, lon

@@ -162,8 +162,11 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
             else:
                 t = run_base + timing.run_time_s
             previous, xy = xy, timing.xy
-            course = timing.leave_course_rad if timing.leave_course_rad is not None else (
-                _course(previous, xy) if _course(previous, xy) is not None else course)
+            if timing.leave_course_rad is not None:
+                course = timing.leave_course_rad
+            else:
+                chord = _course(previous, xy)
+                course = chord if chord is not None else course
             record(pc, t)
             pc += 1
             continue

@@ -28,9 +28,9 @@ read back 0 and the loop would not run).
 Inserted waypoints: the frame of the waypoint they lead to, altitude interpolated by path length between the
 leg's original altitudes (held at the leg end's altitude when the start's altitude is not known in that frame),
 hold 0, pass-by 0, no yaw request. Acceptance (ArduPlane only; ``acceptance``): with ``anticipate_turns`` (the
-default) each inserted waypoint gets a turn radius of look-ahead, short of the next waypoint, and each of the
-run's own waypoints whose param2 is 0 (the autopilot's default: up to 90 m early) a few metres; a waypoint's
-own radius is kept. PX4's fixed wing ignores param2; it is 0 there.
+default) each inserted waypoint gets a turn radius of look-ahead, short of the waypoint after the next, the
+run's own waypoints whose param2 is 0 (the autopilot's default: up to 90 m early) a turn radius short of the
+next waypoint, its first and last a few metres; a waypoint's own radius is kept. PX4's fixed wing ignores param2; it is 0 there.
 
 Every other item is kept, in order; DO_JUMP targets (param1) are renumbered to the new sequence numbers of the
 items they pointed at (a jump to a run's waypoint lands on that waypoint, not on the items inserted before it,
@@ -166,9 +166,11 @@ def inserted_waypoint(x_e7: int, y_e7: int, alt_m: float, frame: int) -> Mission
 @dataclass(frozen=True)
 class _Leg:
     """The waypoints a leg inserts before its end waypoint, as lists of K: positions (east, north) m, degE7
-    latitudes and longitudes, wire altitudes m, node times from the run start s; and the end waypoint's time."""
+    latitudes and longitudes, wire altitudes m, node times from the run start s; and the end waypoint's time.
+    ``points_m``: the positions as an array (K, 2)."""
 
     xy: list[tuple[float, float]]
+    points_m: np.ndarray
     x_e7: list[int]
     y_e7: list[int]
     z_m: list[float]
@@ -292,17 +294,23 @@ def _leg_paths(route: MissionRoute, decimation: Decimation, tolerance_m: float
     z_m = [wire_altitude(z) for z in alts.tolist()]
     times = legs.times_s[rows].tolist()
     bounds = np.searchsorted(leg_of, np.arange(len(legs.keys) + 1)).tolist()
-    paths = {key: _Leg(xy=xy[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b], times_s=times[a:b],
+    points = legs.points[rows]
+    paths = {key: _Leg(xy=xy[a:b], points_m=points[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b], times_s=times[a:b],
                        end_time_s=float(legs.times_s[end]))
              for key, a, b, end in zip(legs.keys, bounds[:-1], bounds[1:], legs.ends)}
     return paths, run_out_e7
 
 
-def _leg_items(leg: _Leg, template: MissionItem, first_seq: int) -> list[MissionItem]:
+def _leg_items(leg: _Leg, template: MissionItem, first_seq: int, radii_m: Sequence[float] | None
+               ) -> list[MissionItem]:
     """The inserted waypoints of ``leg``: ``template`` (an ``inserted_waypoint``) at each one's position,
-    numbered from ``first_seq``."""
-    return [template.with_fields(seq=seq, x=x, y=y, z=z)
-            for seq, x, y, z in zip(range(first_seq, first_seq + len(leg.z_m)), leg.x_e7, leg.y_e7, leg.z_m)]
+    numbered from ``first_seq``, with acceptance radius ``radii_m`` (param2; None: the template's)."""
+    seqs = range(first_seq, first_seq + len(leg.z_m))
+    if radii_m is None:
+        return [template.with_fields(seq=seq, x=x, y=y, z=z)
+                for seq, x, y, z in zip(seqs, leg.x_e7, leg.y_e7, leg.z_m)]
+    return [template.with_fields(seq=seq, x=x, y=y, z=z, param2=radius)
+            for seq, x, y, z, radius in zip(seqs, leg.x_e7, leg.y_e7, leg.z_m, radii_m)]
 
 
 def _run_out_item(target_e7: tuple[int, int], last: MissionItem) -> MissionItem:
@@ -347,23 +355,29 @@ def _next_position_after(route: MissionRoute, index: int) -> tuple[float, float]
     return None
 
 
-def _set_acceptance(items: list[MissionItem], timings: list[ItemTiming], run: PlannedRun, route: MissionRoute,
-                    waypoint_seqs: list[int]) -> None:
-    """Give the run's waypoints (inserted, and its own whose param2 is 0) their acceptance radius, in place."""
-    points = np.array([run.problem.start[:2]] + [timings[seq].xy for seq in waypoint_seqs], dtype=float)
-    own = np.array([timings[seq].original is not None for seq in waypoint_seqs])
+def _run_acceptance(run: PlannedRun, r: int, route: MissionRoute, legs: dict[tuple[int, int], _Leg]
+                    ) -> list[tuple[list[float], float]]:
+    """Per leg of run ``r``: the acceptance radii (m, whole) of its inserted waypoints and of its own waypoint
+    (``acceptance.acceptance_radii_m``; the own one is used where its param2 is 0)."""
+    pieces, own, times = [np.asarray(run.problem.start[:2], dtype=float)[None, :]], [], [0.0]
+    for j, index in enumerate(run.waypoint_items):
+        leg = legs[(r, j)]
+        pieces += [leg.points_m, np.asarray(route.items[index].position_xy, dtype=float)[None, :]]
+        own += [False] * len(leg.z_m) + [True]
+        times += leg.times_s + [leg.end_time_s]
+    points = np.concatenate(pieces)
     turn_radius = run.turn_radius_m
     if any(run.problem.wind_m_s):  # the ground track turns at g^2 / a: wider downwind, tighter upwind
-        times = np.array([0.0] + [timings[seq].run_time_s for seq in waypoint_seqs])
-        ground = _ground_speeds(points, times)
+        ground = _ground_speeds(points, np.asarray(times))
         turn_radius = ground[1:] ** 2 / run.problem.accel_limit_m_s2
-    radii = acceptance_radii_m(points, own, turn_radius, _next_position_after(route, run.target_item))
-    for seq, radius in zip(waypoint_seqs, radii):
-        item = items[seq]
-        inserted = timings[seq].original is None
-        own = route.stored[timings[seq].original] if not inserted else None
-        if inserted or (own is not None and own.param2 == 0.0):
-            items[seq] = item.with_fields(param2=float(radius))
+    radii = acceptance_radii_m(points, np.asarray(own), turn_radius,
+                               _next_position_after(route, run.target_item)).astype(float).tolist()
+    out, k = [], 0
+    for j in range(len(run.waypoint_items)):
+        n = len(legs[(r, j)].z_m)
+        out.append((radii[k:k + n], radii[k + n]))
+        k += n + 1
+    return out
 
 
 def _ground_speeds(points: np.ndarray, times_s: np.ndarray) -> np.ndarray:
@@ -414,6 +428,8 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
         decimation = decimate(route, solutions, tolerance_m)
     legs, run_out_e7 = _leg_paths(route, decimation, tolerance_m)
     templates: dict[int, MissionItem] = {}
+    anticipate = options.anticipate_turns and autopilot.uses_item_acceptance
+    radii = {r: _run_acceptance(run, r, route, legs) for r, run in enumerate(runs)} if anticipate else {}
 
     for routed, item in zip(route.items, route.stored):
         index = routed.index
@@ -436,11 +452,15 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
         frame = mission.items[index].frame
         if frame not in templates:
             templates[frame] = inserted_waypoint(0, 0, 0.0, frame)
-        for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items)), leg.times_s, leg.xy):
+        inserted_radii, own_radius = radii[r][j] if anticipate else (None, None)
+        for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items), inserted_radii),
+                                        leg.times_s, leg.xy):
             run_waypoints.setdefault(r, []).append(len(items))
             emit(waypoint, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
         last = j == run.num_legs - 1
         run_waypoints.setdefault(r, []).append(len(items))
+        if anticipate and item.param2 == 0.0:  # an own waypoint with its own radius keeps it
+            item = item.with_fields(param2=own_radius)
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
                               leave_course_rad=run.final_course_rad if last else None))
         if last and run.run_out:
@@ -449,11 +469,6 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
                  ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
                             xy=(float(run.problem.target[0]), float(run.problem.target[1])),
                             leave_course_rad=run.final_course_rad))
-
-    if options.anticipate_turns and autopilot.uses_item_acceptance:
-        for r, seqs in run_waypoints.items():
-            if r >= 0:
-                _set_acceptance(items, timings, runs[r], route, seqs)
 
     originals = [timing.original for timing in timings]
     renumbered = []

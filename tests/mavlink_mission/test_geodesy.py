@@ -143,3 +143,18 @@ def test_single_point_conversions_match_pymap3d():
                                    pytest.approx(float(ref[2]), abs=1e-5))
         back = origin.point_to_enu(lat, lon, alt)
         assert back == (pytest.approx(e, abs=1e-5), pytest.approx(n, abs=1e-5), pytest.approx(u, abs=1e-5))
+
+
+@pytest.mark.parametrize("origin", ORIGINS)
+def test_the_height_surfaces_drop_below_the_tangent_plane_matches_pymap3d(origin: EnuOrigin) -> None:
+    """``surface_drop_m``: the up component (negated) of the point at the origin's height straight below each
+    tangent-plane point, which pymap3d finds by converting there and back; to 0.2 mm at 10 km, 0.1 m at 50 km
+    (the drop is 7.8 m and 196 m there)."""
+    rng = np.random.default_rng(2)
+    for reach_m, tolerance_m in ((10_000.0, 2e-4), (50_000.0, 0.1)):
+        east, north = rng.uniform(-reach_m, reach_m, (2, 300))
+        lat, lon, _ = pymap3d.enu2geodetic(east, north, 0.0, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        for _ in range(3):  # down to the origin's height along the local vertical, until it stays put
+            _, _, up = pymap3d.geodetic2enu(lat, lon, origin.alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
+            lat, lon, _ = pymap3d.enu2geodetic(east, north, up, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        assert np.max(np.abs(origin.surface_drop_m(east, north) + up)) < tolerance_m

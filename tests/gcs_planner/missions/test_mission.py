@@ -82,3 +82,20 @@ def test_mission_validate_checks_numbering_and_jumps() -> None:
 
 def test_source_is_not_compared() -> None:
     assert Mission(source="a.plan") == Mission(source="b.txt")
+
+
+def test_items_of_one_shape_still_have_each_position_checked() -> None:
+    """``validate`` checks the fields besides seq and position once for items that share them: each item's seq
+    and position are still checked, and the first bad one is named."""
+    first = MissionItem(seq=0, frame=3, command=16, x=10, y=10, z=50.0)
+    twins = [first.with_fields(seq=k, x=10 + k) for k in range(5)]
+    Mission(items=twins).validate()
+    for field, bad in (("x", {"x": 910_000_000}), ("y", {"y": -1_810_000_000}), ("z", {"z": math.inf}),
+                       ("z", {"z": math.nan})):
+        items = list(twins)
+        items[3] = items[3].with_fields(**bad)
+        with pytest.raises(InvalidItemError, match=r"items\[3\]") as info:
+            Mission(items=items).validate()
+        assert info.value.field == field
+    with pytest.raises(InvalidItemError, match=r"items\[2\]: seq 7, expected 2"):
+        Mission(items=twins[:2] + [twins[2].with_fields(seq=7)]).validate()

@@ -47,6 +47,10 @@ def test_enu_round_trip_is_exact_to_micrometres():
     lat, lon = xy_to_geodetic(east, north, HOME)
     back = np.array([geodetic_to_xy(a, b, HOME) for a, b in zip(lat, lon)])
     assert np.max(np.abs(back - np.column_stack([east, north]))) < 1e-5
+    far = np.array([50_000.0, -35_000.0]), np.array([-20_000.0, 50_000.0])
+    lat, lon = xy_to_geodetic(*far, HOME)
+    back = np.array([geodetic_to_xy(a, b, HOME) for a, b in zip(lat, lon)])
+    assert np.max(np.abs(back - np.column_stack(far))) < 1e-3  # 50 km: a millimetre, the degE7 rounding a centimetre
 
 
 @over_shape("circuit")
