@@ -105,6 +105,10 @@ class FenceRules:
     cleared_text: str | None = None
 
 
+SHAPE_MEMO_SIZE = 4096
+"""Stored forms of item shapes (``Autopilot.storable_mission``) a personality keeps between missions."""
+
+
 class Autopilot:
     """A firmware's mission storage and flight rules. Subclasses fill the class attributes and the methods.
 
@@ -214,14 +218,18 @@ class Autopilot:
 
         Items whose position the autopilot stores apart from their other fields (:meth:`keeps_position`) and
         that differ only in it (a timed mission's inserted waypoints: same frame and params) are worked out
-        once: the stored form of the first, with each one's own seq and :meth:`storable_position`.
+        once: the stored form of the first, with each one's own seq and :meth:`storable_position`. Those stored
+        forms are kept for the next missions too (up to SHAPE_MEMO_SIZE of them a personality: the item budget
+        builds a mission at two tolerances, a campaign the same mission for every run).
         """
         offset, count = self._wire_numbering(items)
 
         def on_its_own(item: MissionItem) -> MissionItem:
             return renumbered(self.storable(renumbered(item, offset), count), -offset)
 
-        known: dict[tuple, MissionItem] = {}
+        known = self.__dict__.setdefault("_stored_shapes", {})
+        if len(known) > SHAPE_MEMO_SIZE:
+            known.clear()
         out = []
         for index, item in enumerate(items):
             try:

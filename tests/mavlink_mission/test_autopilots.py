@@ -199,6 +199,25 @@ def test_storable_mission_works_out_a_shape_once_and_gives_what_each_item_gives_
         assert _outcome(lambda: autopilot.storable_mission(tail)) == _outcome(lambda: _one_by_one(autopilot, tail))
 
 
+@pytest.mark.parametrize("autopilot", [ARDUPLANE, PX4_FIXED_WING], ids=lambda a: a.name)
+def test_stored_shapes_kept_from_earlier_missions_give_what_each_item_gives_alone(autopilot):
+    """The memo of stored shapes outlives a mission: missions of the same shapes at other positions, altitudes
+    and counts, stored one after another, each give what their items give one by one, refusals included."""
+    autopilot.__dict__.pop("_stored_shapes", None)
+    rng = np.random.default_rng(7)
+    shapes = [dict(frame=m.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m.MAV_CMD_NAV_WAYPOINT, param2=float(r))
+              for r in (0.0, 5.0, 20.0)] + [dict(frame=m.MAV_FRAME_GLOBAL, command=m.MAV_CMD_NAV_LOITER_TIME,
+                                                 param1=10.0, param3=1.0)]
+    for mission in range(8):
+        count = int(rng.integers(1, 40))
+        altitudes = [0.0, 42.23, 120.0, 0.004, 82999.99] if mission % 2 else [80.0, 42.23, 0.53]
+        items = [MissionItem(seq=k, x=-353632610 + int(rng.integers(10**5)), y=1491652300 + int(rng.integers(10**5)),
+                             z=float(rng.choice(altitudes)), **shapes[int(rng.integers(len(shapes)))])
+                 for k in range(count)]
+        assert _outcome(lambda: autopilot.storable_mission(items)) == _outcome(lambda: _one_by_one(autopilot, items))
+    assert autopilot.__dict__["_stored_shapes"]
+
+
 def test_a_shape_worked_out_once_still_refuses_an_altitude_its_centimetre_puts_past_the_limit():
     """82999.99 m is stored, but its centimetre that reads back as itself is 83000 m, which ArduPilot refuses
     (LOCATION_ALT_MAX_M): the second of two waypoints of one shape is refused as it is on its own."""
