@@ -211,12 +211,12 @@ class MissionItem:
     def with_fields(self, **changes) -> "MissionItem":
         """``dataclasses.replace(self, **changes)`` without its per-call field introspection (a tenth of the
         cost): the autopilots' storage tables and the timed mission copy tens of thousands of items."""
-        unknown = changes.keys() - _FIELD_NAMES
-        if unknown:
-            raise TypeError(f"MissionItem has no field {', '.join(sorted(unknown))}")
+        if not _FIELD_NAMES.issuperset(changes):
+            raise TypeError(f"MissionItem has no field {', '.join(sorted(changes.keys() - _FIELD_NAMES))}")
         copy = object.__new__(type(self))
-        copy.__dict__.update(self.__dict__)
-        copy.__dict__.update(changes)
+        fields = copy.__dict__
+        fields.update(self.__dict__)
+        fields.update(changes)
         return copy
 
     def __eq__(self, other: object) -> bool:

@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Sequence
 
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.runs import MissionRoute
-from gcs_planner.planning.timed_mission import Decimation, TimedMission, build_timed_mission, decimate
+from gcs_planner.planning.timed_mission import (Decimation, TimedMission, build_timed_mission, decimate,
+                                               timed_item_count)
 
 if TYPE_CHECKING:
     from solver import Solution
@@ -49,7 +50,8 @@ def fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> Tim
     The legs are decimated once (``timed_mission.decimate``). Without a fence the inserted waypoints'
     thresholds then say how many items each tolerance gives: a mission is not built at a tolerance that cannot
     fit (its own items and the waypoints inserted there already exceed the budget), and the tolerance that fits
-    is read off them and built once, beside the fewest items (which say how many items are not inserted)."""
+    is read off them and built once, beside the count of the fewest items (``timed_item_count``: how many
+    items are not inserted, laid out without being built)."""
     budget = item_budget(route)
     requested = route.options.tolerance_m
     decimation = decimate(route, solutions, requested)
@@ -59,18 +61,18 @@ def fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> Tim
         timed = build_timed_mission(route, solutions, requested, decimation)
         if timed.wire_items <= budget:
             return replace(timed, item_budget=budget)
-    fewest = build_timed_mission(route, solutions, LOOSEST_TOLERANCE_M, decimation)
-    at_requested = timed.wire_items if timed is not None else fewest.wire_items + len(thresholds)
-    if fewest.wire_items > budget:
+    fewest = timed_item_count(route, solutions, LOOSEST_TOLERANCE_M, decimation)
+    at_requested = timed.wire_items if timed is not None else fewest + len(thresholds)
+    if fewest > budget:
         label = route.options.autopilot_model.label
         source = "--max-items" if route.options.max_items is not None else f"{label}'s mission capacity"
         raise PlanningError(
-            f"the timed mission needs at least {fewest.wire_items} items (at {requested:g} m tolerance: "
+            f"the timed mission needs at least {fewest} items (at {requested:g} m tolerance: "
             f"{at_requested}), more than the {budget} the vehicle holds ({source}); split the mission")
     fits = None
     if thresholds is not None:
-        fits = build_timed_mission(route, solutions, _loosest_needed(thresholds, budget - fewest.wire_items,
-                                                                     requested), decimation)
+        fits = build_timed_mission(route, solutions, _loosest_needed(thresholds, budget - fewest, requested),
+                                   decimation)
     if fits is None or fits.wire_items > budget:  # a fence's splits: search by building
         fits, fails = _first_fitting(route, solutions, budget, requested, decimation)
         while fits.tolerance_m - fails > max(TOLERANCE_RESOLUTION * fits.tolerance_m, 0.01):

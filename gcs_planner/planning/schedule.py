@@ -128,8 +128,7 @@ def walk_schedule(items: Sequence[MissionItem], timings: Sequence[ItemTiming], r
     def record(seq: int, time_s: float | None) -> None:
         visits_of[seq] += 1
         lat, lon, alt = _position_of(items[seq])
-        visits.append(ScheduleRow(seq=seq, planned_time_s=time_s, lat_deg=lat, lon_deg=lon, alt_m=alt,
-                                  original_seq=timings[seq].original, visit=visits_of[seq]))
+        visits.append(ScheduleRow(seq, time_s, lat, lon, alt, timings[seq].original, visits_of[seq]))
 
     while pc < len(items):
         if len(visits) >= MAX_VISITS:

@@ -30,7 +30,8 @@ leg's original altitudes (held at the leg end's altitude when the start's altitu
 hold 0, pass-by 0, no yaw request. Acceptance (ArduPlane only; ``acceptance``): with ``anticipate_turns`` (the
 default) each inserted waypoint gets a turn radius of look-ahead, short of the waypoint after the next, the
 run's own waypoints whose param2 is 0 (the autopilot's default: up to 90 m early) a turn radius short of the
-next waypoint, its first and last a few metres; a waypoint's own radius is kept. PX4's fixed wing ignores param2; it is 0 there.
+next waypoint, its first and last a few metres; a waypoint's own radius is kept. PX4's fixed wing ignores
+param2; it is 0 there.
 
 Every other item is kept, in order; DO_JUMP targets (param1) are renumbered to the new sequence numbers of the
 items they pointed at (a jump to a run's waypoint lands on that waypoint, not on the items inserted before it,
@@ -295,8 +296,8 @@ def _leg_paths(route: MissionRoute, decimation: Decimation, tolerance_m: float
     times = legs.times_s[rows].tolist()
     bounds = np.searchsorted(leg_of, np.arange(len(legs.keys) + 1)).tolist()
     points = legs.points[rows]
-    paths = {key: _Leg(xy=xy[a:b], points_m=points[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b], times_s=times[a:b],
-                       end_time_s=float(legs.times_s[end]))
+    paths = {key: _Leg(xy=xy[a:b], points_m=points[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b],
+                       times_s=times[a:b], end_time_s=float(legs.times_s[end]))
              for key, a, b, end in zip(legs.keys, bounds[:-1], bounds[1:], legs.ends)}
     return paths, run_out_e7
 
@@ -399,36 +400,32 @@ def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRo
                          [original] if original is not None else [])
 
 
-def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
-                        tolerance_m: float | None = None, decimation: Decimation | None = None) -> TimedMission:
-    """The timed mission of ``route.mission`` given the solutions of its runs (see the module docstring).
+@dataclass
+class _Emitted:
+    """The timed mission's items in order before renumbering and storage, what the schedule walk needs of each,
+    original item index -> seq, and per run the seqs of its waypoints (-1 - r: its run-out)."""
 
-    Reads only its inputs: the route says what every item is (as the autopilot stores it), where the vehicle
-    flies for it, at what speed and how; the solutions give the runs' paths and times; ``route.options`` the
-    tolerance (unless ``tolerance_m`` is given: ``fit_item_budget``), the autopilot and whether waypoints
-    anticipate turns. ``decimation``: the legs already decimated from a tolerance at most ``tolerance_m``
-    (``decimate``), to build at several tolerances without decimating each time.
-    """
-    _check_inputs(route, solutions)
-    mission, runs, options = route.mission, route.runs, route.options
-    autopilot = options.autopilot_model
-    tolerance_m = options.tolerance_m if tolerance_m is None else float(tolerance_m)
-    items: list[MissionItem] = []
-    timings: list[ItemTiming] = []
-    new_seq: dict[int, int] = {}
-    run_waypoints: dict[int, list[int]] = {}
+    items: list[MissionItem] = field(default_factory=list)
+    timings: list[ItemTiming] = field(default_factory=list)
+    new_seq: dict[int, int] = field(default_factory=dict)
+    run_waypoints: dict[int, list[int]] = field(default_factory=dict)
 
-    def emit(item: MissionItem, timing: ItemTiming) -> None:
+    def emit(self, item: MissionItem, timing: ItemTiming) -> None:
         if timing.original is not None:
-            new_seq[timing.original] = len(items)
-        items.append(item)
-        timings.append(timing)
+            self.new_seq[timing.original] = len(self.items)
+        self.items.append(item)
+        self.timings.append(timing)
 
-    if decimation is None:
-        decimation = decimate(route, solutions, tolerance_m)
-    legs, run_out_e7 = _leg_paths(route, decimation, tolerance_m)
+
+def _emit_items(route: MissionRoute, solutions: Sequence[Solution], legs: dict[tuple[int, int], _Leg],
+                run_out_e7: dict[int, tuple[int, int]], anticipate: bool) -> _Emitted:
+    """Every item of the timed mission, in order (see the module docstring), the runs' waypoints given
+    acceptance radii when ``anticipate``."""
+    mission, runs = route.mission, route.runs
+    autopilot = route.options.autopilot_model
+    out = _Emitted()
+    items, timings, emit = out.items, out.timings, out.emit
     templates: dict[int, MissionItem] = {}
-    anticipate = options.anticipate_turns and autopilot.uses_item_acceptance
     radii = {r: _run_acceptance(run, r, route, legs) for r, run in enumerate(runs)} if anticipate else {}
 
     for routed, item in zip(route.items, route.stored):
@@ -455,20 +452,53 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
         inserted_radii, own_radius = radii[r][j] if anticipate else (None, None)
         for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items), inserted_radii),
                                         leg.times_s, leg.xy):
-            run_waypoints.setdefault(r, []).append(len(items))
+            out.run_waypoints.setdefault(r, []).append(len(items))
             emit(waypoint, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
         last = j == run.num_legs - 1
-        run_waypoints.setdefault(r, []).append(len(items))
+        out.run_waypoints.setdefault(r, []).append(len(items))
         if anticipate and item.param2 == 0.0:  # an own waypoint with its own radius keeps it
             item = item.with_fields(param2=own_radius)
         emit(item, ItemTiming(original=index, run=r, run_time_s=leg.end_time_s, xy=tuple(routed.position_xy),
                               leave_course_rad=run.final_course_rad if last else None))
         if last and run.run_out:
-            run_waypoints.setdefault(-1 - r, []).append(len(items))  # the run-out: flown, but no acceptance radius
+            out.run_waypoints.setdefault(-1 - r, []).append(len(items))  # the run-out: flown, no acceptance
             emit(_run_out_item(run_out_e7[r], mission.items[index]),
                  ItemTiming(original=None, run=r, run_time_s=float(solution.times[-1]),
                             xy=(float(run.problem.target[0]), float(run.problem.target[1])),
                             leave_course_rad=run.final_course_rad))
+
+    return out
+
+
+def timed_item_count(route: MissionRoute, solutions: Sequence[Solution], tolerance_m: float,
+                     decimation: Decimation) -> int:
+    """The wire items (``TimedMission.wire_items``) of the timed mission at ``tolerance_m`` without building it:
+    the items are laid out, not stored, checked or scheduled (the item budget's count of the fewest items)."""
+    legs, run_out_e7 = _leg_paths(route, decimation, tolerance_m)
+    count = len(_emit_items(route, solutions, legs, run_out_e7, anticipate=False).items)
+    return count + (1 if route.options.autopilot_model.home_at_seq0 else 0)
+
+
+def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
+                        tolerance_m: float | None = None, decimation: Decimation | None = None) -> TimedMission:
+    """The timed mission of ``route.mission`` given the solutions of its runs (see the module docstring).
+
+    Reads only its inputs: the route says what every item is (as the autopilot stores it), where the vehicle
+    flies for it, at what speed and how; the solutions give the runs' paths and times; ``route.options`` the
+    tolerance (unless ``tolerance_m`` is given: ``fit_item_budget``), the autopilot and whether waypoints
+    anticipate turns. ``decimation``: the legs already decimated from a tolerance at most ``tolerance_m``
+    (``decimate``), to build at several tolerances without decimating each time.
+    """
+    _check_inputs(route, solutions)
+    mission, runs, options = route.mission, route.runs, route.options
+    autopilot = options.autopilot_model
+    tolerance_m = options.tolerance_m if tolerance_m is None else float(tolerance_m)
+    if decimation is None:
+        decimation = decimate(route, solutions, tolerance_m)
+    legs, run_out_e7 = _leg_paths(route, decimation, tolerance_m)
+    emitted = _emit_items(route, solutions, legs, run_out_e7,
+                          anticipate=options.anticipate_turns and autopilot.uses_item_acceptance)
+    items, timings, new_seq, run_waypoints = emitted.items, emitted.timings, emitted.new_seq, emitted.run_waypoints
 
     originals = [timing.original for timing in timings]
     renumbered = []

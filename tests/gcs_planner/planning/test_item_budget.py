@@ -14,8 +14,10 @@ from gcs_planner.flight.metrics import distances_to_polyline
 from gcs_planner.flight import fly_mission
 from gcs_planner.missions import read_mission, write_mission
 from gcs_planner.planning import PlanningError, PlanningOptions, plan_mission
-from gcs_planner.planning.item_budget import TOLERANCE_RESOLUTION, fit_item_budget
-from gcs_planner.planning.timed_mission import build_timed_mission
+from gcs_planner.planning.item_budget import LOOSEST_TOLERANCE_M, TOLERANCE_RESOLUTION, fit_item_budget
+from gcs_planner.planning.plan import solve_run
+from gcs_planner.planning.runs import route_mission
+from gcs_planner.planning.timed_mission import build_timed_mission, decimate, timed_item_count
 from locations import MISSIONS
 from mavlink_mission.autopilots import ARDUPLANE, PX4_FIXED_WING as PX4
 
@@ -119,3 +121,23 @@ def test_fitting_is_the_identity_when_the_budget_holds_the_plan():
     assert [i for i in again.mission.items] == [i for i in plan.timed.mission.items]
     route = replace(plan.route, options=replace(plan.route.options, max_items=plan.timed.wire_items))
     assert not fit_item_budget(route, plan.solutions).tolerance_loosened  # exactly full: still fits
+
+
+@pytest.mark.parametrize("name", ["survey_lawnmower.plan", "fenced_circuit.plan", "do_jump_loop.waypoints",
+                                  "speed_changes.txt", "loiter_to_alt.plan"])
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_the_item_count_laid_out_is_what_the_built_mission_holds(name, autopilot):
+    """``timed_item_count`` (the budget's count of the fewest items, laid out and not built) against the built
+    timed mission, at the tolerance asked for and at looser ones; fences, jumps, speed items and run-outs in."""
+    route = route_mission(read_mission(MISSIONS / name), PlanningOptions(autopilot=autopilot))
+    solutions = [solve_run(run) for run in route.runs]
+    decimation = decimate(route, solutions, route.options.tolerance_m)
+    counts = set()
+    for tolerance in (route.options.tolerance_m, 5.0, 40.0, LOOSEST_TOLERANCE_M):
+        try:
+            built = build_timed_mission(route, solutions, tolerance, decimation).wire_items
+        except PlanningError:
+            continue
+        assert timed_item_count(route, solutions, tolerance, decimation) == built, tolerance
+        counts.add(built)
+    assert len(counts) >= 2  # the tolerances lay out different missions
