@@ -201,6 +201,29 @@ def _per_segment_bounds(bounds: TimeBounds, num_segments: int) -> np.ndarray:
     return arr
 
 
+def _segments_to_check(ends: np.ndarray, guess: np.ndarray, bounds: np.ndarray, wind: np.ndarray,
+                       speed: float) -> np.ndarray:
+    """Indices of the segments that may fail a check of :func:`validate`, in order: the same checks on
+    whole arrays, with a margin, so that a segment left out certainly passes and the scalar checks (and their
+    messages) run only where one may fail. ``ends`` (S+1, 2) m, ``guess`` (S,) s, ``bounds`` (S, 2) s."""
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    chord = np.diff(ends, axis=0)
+    distance = np.hypot(chord[:, 0], chord[:, 1])
+    ground = np.full(distance.shape, speed)
+    if np.any(wind != 0.0):
+        course = np.arctan2(chord[:, 1], chord[:, 0])
+        ux, uy = np.cos(course), np.sin(course)
+        cross = wind[0] * uy - wind[1] * ux
+        along = wind[0] * ux + wind[1] * uy + np.sqrt(np.maximum(speed * speed - cross * cross, 0.0))
+        held = np.abs(cross) < speed * (1.0 - 1e-9)
+        ground = np.where((distance > 0.0) & ~held, 0.0, np.where(distance > 0.0, along, ground))
+    margin = 1e-9
+    suspect = (lo <= 0.0) | (hi <= 0.0) | (lo > hi) | ~((lo <= guess) & (guess <= hi))
+    suspect |= ground <= MIN_PROGRESS_FRACTION * speed * (1.0 + margin) + margin
+    suspect |= ground * hi < distance * (1.0 + margin) + margin
+    return np.flatnonzero(suspect)
+
+
 def validate(p: WaypointProblem) -> None:
     """Raise ValueError naming the field and value of the first thing wrong with ``p``."""
     start = np.asarray(p.start, dtype=float)
@@ -242,7 +265,7 @@ def validate(p: WaypointProblem) -> None:
     _finite("segment_time_guess_s", guess)
     _finite("segment_time_bounds_s", bounds)
     ends = np.vstack([start[:2], wps.reshape(-1, 2), target[:2]])
-    for j in range(num_segments):
+    for j in _segments_to_check(ends, guess, bounds, wind, float(p.speed_m_s)):
         lo, hi = bounds[j]
         if lo <= 0.0 or hi <= 0.0:
             raise ValueError(f"segment_time_bounds_s[{j}] must be positive, got ({lo}, {hi})")

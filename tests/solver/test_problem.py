@@ -51,3 +51,41 @@ def test_bad_fields_raise_naming_field_and_value(changes, field, value):
 def test_no_waypoints_is_one_segment():
     p = make(waypoints=[], segment_time_bounds_s=(5.0, 40.0), segment_time_guess_s=22.0)
     assert p.num_segments == 1 and p.waypoint_nodes.size == 0
+
+
+def _outcome(kwargs):
+    try:
+        WaypointProblem(**kwargs)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def test_the_array_screen_leaves_out_only_segments_that_pass(monkeypatch):
+    """validate runs its per-segment checks only where the array screen says one may fail: on random
+    problems whose bounds, guesses and winds sit at the edge of each check, the first error (or none) is the
+    one the checks give when run on every segment."""
+    import solver.problem as problem_module
+
+    rng = np.random.default_rng(7)
+    cases = []
+    for _ in range(300):
+        count = int(rng.integers(1, 6))
+        points = rng.uniform(-600.0, 600.0, size=(count + 1, 2))
+        ends = np.vstack([[0.0, 0.0], points])
+        distance = np.hypot(*np.diff(ends, axis=0).T)
+        wind = (0.0, 0.0) if rng.random() < 0.3 else tuple(rng.uniform(-18.0, 18.0, 2) * (rng.random() < 0.9))
+        hi = distance / 30.0 * rng.uniform(0.9, 3.0, count + 1) + rng.choice([0.0, 1e-12], count + 1)
+        lo = hi * rng.uniform(0.2, 1.01, count + 1)
+        guess = np.where(rng.random(count + 1) < 0.03, hi * 1.5, (lo + hi) / 2)
+        cases.append(dict(start=(0.0, 0.0, 0.0), target=(*points[-1], 0.0),
+                          waypoints=[tuple(p) for p in points[:-1]], segment_time_guess_s=guess.tolist(),
+                          segment_time_bounds_s=list(zip(lo.tolist(), hi.tolist())), nodes_per_segment=4,
+                          wind_m_s=wind))
+    screened = [_outcome(c) for c in cases]
+    monkeypatch.setattr(problem_module, "_segments_to_check",
+                        lambda ends, *args: np.arange(ends.shape[0] - 1))
+    every = [_outcome(c) for c in cases]
+    assert screened == every
+    assert sum(o is None for o in every) > 20 and sum(o is not None for o in every) > 100
+    assert any(o and "cannot be flown" in o for o in every) or any(o and "covers" in o for o in every)
