@@ -17,11 +17,13 @@ is refused.
 """
 from __future__ import annotations
 
+import gc
 import math
+from contextlib import contextmanager
+from dataclasses import replace
+from typing import TYPE_CHECKING, Iterator, Sequence
 
 import numpy as np
-from dataclasses import replace
-from typing import TYPE_CHECKING, Sequence
 
 from gcs_planner.planning.errors import PlanningError
 from gcs_planner.planning.runs import MissionRoute
@@ -51,7 +53,35 @@ def fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> Tim
     thresholds then say how many items each tolerance gives: a mission is not built at a tolerance that cannot
     fit (its own items and the waypoints inserted there already exceed the budget), and the tolerance that fits
     is read off them and built once, beside the count of the fewest items (``timed_item_count``: how many
-    items are not inserted, laid out without being built)."""
+    items are not inserted, laid out without being built).
+
+    Python's cycle collector is paused meanwhile (``_cycle_collection_paused``)."""
+    with _cycle_collection_paused():
+        return _fit_item_budget(route, solutions)
+
+
+@contextmanager
+def _cycle_collection_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector (``gc.disable``) inside the block, if it was running; resumed after.
+
+    A conversion makes several objects per item (items, their stored forms, timings, schedule rows). None of them
+    form cycles, and reference counting frees them. But their allocations set off the collector's full passes
+    over the heap (numba's, pymavlink's and the mission's objects), about 130,000 objects here. Measured on
+    ArduPlane without a budget, best of 3 or more: 17,552 items (3000 random waypoints) 474 -> 369 ms, 11,254 (1500
+    survey waypoints) 257 -> 199 ms, 580 (100 random) 15.3 -> 14.2 ms, 79 (10 survey) unchanged. ``timeit``
+    pauses it the same way. Cycles made inside the block are collected once it resumes."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+
+
+def _fit_item_budget(route: MissionRoute, solutions: Sequence["Solution"]) -> TimedMission:
+    """``fit_item_budget``'s work."""
     budget = item_budget(route)
     requested = route.options.tolerance_m
     decimation = decimate(route, solutions, requested)

@@ -91,6 +91,35 @@ def test_a_budget_below_the_fewest_items_is_refused_naming_both_counts():
         plan_mission(read_mission(SURVEY), PlanningOptions(max_items=10))
 
 
+
+def test_the_cycle_collector_is_paused_while_converting_and_resumed_after_success_or_refusal(monkeypatch):
+    import gc
+
+    import gcs_planner.planning.item_budget as item_budget_module
+
+    route = route_mission(read_mission(SURVEY), PlanningOptions(max_items=10))
+    solutions = [solve_run(run) for run in route.runs]
+    seen = []
+    real = item_budget_module.build_timed_mission
+
+    def watched(*args, **kwargs):
+        seen.append(gc.isenabled())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(item_budget_module, "build_timed_mission", watched)
+    assert gc.isenabled()
+    with pytest.raises(PlanningError):
+        fit_item_budget(route, solutions)  # refused: needs more than 10 items
+    assert gc.isenabled()
+    fit_item_budget(replace(route, options=replace(route.options, max_items=None)), solutions)
+    assert gc.isenabled() and seen and not any(seen)
+    gc.disable()
+    try:  # a caller that paused it keeps it paused
+        fit_item_budget(replace(route, options=replace(route.options, max_items=None)), solutions)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
 def test_the_100_waypoint_survey_fits_arduplanes_default_capacity():
     """Issue 15's survey: 754 items at the default 2 m for ArduPlane, more than its 724; planned into them."""
     plan = plan_mission(survey(50), PlanningOptions(autopilot="ardupilot"))
