@@ -256,7 +256,7 @@ def _solve_cpddp(
         guide = guide_path(problem)
         warm = pursue(problem, guide)
     windows_allowed = controls is None and guide is not None
-    best = from_windows(_windowed_start(problem, guide, warm, opts)) if windows_allowed else None
+    best = from_windows(_windowed_start(problem, guide, warm, opts, callback)) if windows_allowed else None
     if best is None or not best.converged:
         from_warm = attempt(warm.controls, warm.segment_times)
         best = from_warm if best is None else _better(best, from_warm)
@@ -274,14 +274,15 @@ def _solve_cpddp(
     if not best.converged and windows_allowed:
         # Last: windows that may take the fallback starts themselves (a window's optimum can then be a loop
         # the whole solve would not fly, so this only comes when nothing else converged).
-        last_resort = from_windows(_windowed_start(problem, guide, warm, opts, options))
+        last_resort = from_windows(_windowed_start(problem, guide, warm, opts, callback, options))
         if last_resort is not None:
             best = _better(best, last_resort)
     return best if work == best.step_iterations else replace(best, step_iterations=work)
 
 
 def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart, opts: CpddpOptions,
-                    fallback_options: Optional[dict] = None) -> Optional[WindowedStart]:
+                    callback: Optional[ProgressCallback], fallback_options: Optional[dict] = None
+                    ) -> Optional[WindowedStart]:
     """The window-by-window solution of a long mission (``solver.windows``; not ``complete`` if a window did
     not converge), or None: windows are off, the mission is shorter than ``opts.windowed_from_segments``, or
     its warm start meets every waypoint within a turn radius.
@@ -295,7 +296,8 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     150-700 waypoints, windows that took a fallback converged to loops 60 % costlier than the whole solve's
     path through the same stretch (one mission 9 % costlier in all). With ``fallback_options`` (the last
     resort, when the whole mission converged from no start) every long mission is windowed, whatever its warm
-    start, and each window is the globalized solve with those options.
+    start, and each window is the globalized solve with those options. ``callback`` receives every window's
+    iterations as they are made (their records are the window's own: its cost and its waypoints' miss).
     """
     if not opts.window_segments or problem.num_segments < opts.windowed_from_segments:
         return None
@@ -308,8 +310,8 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     def solve_window(window: WaypointProblem, first_segment: int) -> Solution:
         start = pursue(window, guide, first_segment)
         if fallback_options is not None:
-            return _solve_cpddp(window, None, None, start, **{**fallback_options, "window_segments": 0})
-        return _cpddp_attempt(window, start.controls, start.segment_times, opts, None)
+            return _solve_cpddp(window, None, callback, start, **{**fallback_options, "window_segments": 0})
+        return _cpddp_attempt(window, start.controls, start.segment_times, opts, callback)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
 

@@ -86,6 +86,24 @@ def test_windowed_long_mission_reaches_the_whole_solves_optimum_with_less_work()
     assert windowed.iterations <= 5
 
 
+
+def test_the_progress_callback_hears_every_windows_iterations_and_changes_nothing():
+    """A windowed solve reports as it goes: a record for each iteration of each window, then of the whole-mission
+    solve, as many as the work counts (each window's steps x its iterations), and the same solution as without."""
+    problem = random_mission(300)
+    records = []
+    heard = solve(problem, callback=records.append)
+    quiet = solve(problem)
+    np.testing.assert_array_equal(heard.controls, quiet.controls)
+    assert heard.step_iterations == quiet.step_iterations
+    assert heard.iterations < 5 < len(records)  # the windows' iterations came first
+    assert records[-heard.iterations].iteration == 0 and records[-1].iteration == heard.iterations - 1
+    window_records = records[:-heard.iterations]
+    starts = [i for i, r in enumerate(window_records) if r.iteration == 0]
+    assert len(starts) >= 6  # 300 waypoints in windows of 50 segments
+    steps = [len(r.segment_times_s) * problem.nodes_per_segment for r in window_records]
+    assert sum(steps) + heard.iterations * problem.num_steps == heard.step_iterations
+
 def test_a_mission_its_warm_start_flies_well_is_solved_whole():
     """A 200-waypoint survey: every waypoint within metres of the warm start, so no windows: the same
     solution, bit for bit, as with windows off."""
