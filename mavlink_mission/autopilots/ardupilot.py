@@ -367,8 +367,13 @@ def _check_position(item: MissionItem) -> None:
     problem = position_problem(item, location=True)  # the shared table: latitude, longitude, NaN altitude
     if problem is not None:
         raise ItemRefused(problem.result, problem.reason)
-    if abs(f32(item.z)) >= LOCATION_ALT_MAX_M:
-        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM7, f"altitude {item.z!r} m is not one ArduPilot stores")
+    _check_altitude_limit(item.z)
+
+
+def _check_altitude_limit(z: float) -> None:
+    """ItemRefused for an altitude (m) at or beyond LOCATION_ALT_MAX_M, as a float32."""
+    if abs(f32(z)) >= LOCATION_ALT_MAX_M:
+        raise ItemRefused(R.MAV_MISSION_INVALID_PARAM7, f"altitude {z!r} m is not one ArduPilot stores")
 
 
 def _stored_location(item: MissionItem) -> tuple[int, int, float, int]:
@@ -493,7 +498,7 @@ class ArduPlane(Autopilot):
         _check_position(item)  # the frame is the shape's, already stored
         z = storable_location_altitude_m(item.z)
         if z != item.z:  # ``storable`` stores that centimetre again, and the limit may refuse it (82999.99 m)
-            _check_position(item.with_fields(z=z))
+            _check_altitude_limit(z)  # all _check_position adds for the same x, y and a z that is a number
         return item.x, item.y, z
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
