@@ -26,7 +26,7 @@ from typing import Sequence, Union
 
 import numpy as np
 
-from solver.wind import ground_speed_along
+from solver.wind import ground_speed_along, ground_speeds_along
 from solver.zones import Zone, check_zones, pack_zones
 
 # Wind at or above this fraction of the airspeed is refused; a chord whose best-case ground speed is at or
@@ -209,15 +209,11 @@ def _segments_to_check(ends: np.ndarray, guess: np.ndarray, bounds: np.ndarray, 
     lo, hi = bounds[:, 0], bounds[:, 1]
     chord = np.diff(ends, axis=0)
     distance = np.hypot(chord[:, 0], chord[:, 1])
-    ground = np.full(distance.shape, speed)
-    if np.any(wind != 0.0):
-        course = np.arctan2(chord[:, 1], chord[:, 0])
-        ux, uy = np.cos(course), np.sin(course)
-        cross = wind[0] * uy - wind[1] * ux
-        along = wind[0] * ux + wind[1] * uy + np.sqrt(np.maximum(speed * speed - cross * cross, 0.0))
-        held = np.abs(cross) < speed * (1.0 - 1e-9)
-        ground = np.where((distance > 0.0) & ~held, 0.0, np.where(distance > 0.0, along, ground))
     margin = 1e-9
+    ground = np.full(distance.shape, speed)
+    if np.any(wind != 0.0):  # as validate: the best-case ground speed along each chord, 0 where none holds it
+        along = ground_speeds_along(np.arctan2(chord[:, 1], chord[:, 0]), speed * (1.0 - margin), tuple(wind))
+        ground = np.where(distance > 0.0, along, speed)
     suspect = (lo <= 0.0) | (hi <= 0.0) | (lo > hi) | ~((lo <= guess) & (guess <= hi))
     suspect |= ground <= MIN_PROGRESS_FRACTION * speed * (1.0 + margin) + margin
     suspect |= ground * hi < distance * (1.0 + margin) + margin

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 
 def ground_speed_along(course_rad: float, airspeed_m_s: float, wind_m_s: tuple[float, float]) -> float:
     """Ground speed (m/s) along ``course_rad`` (rad, from +x counter-clockwise) when the air heading is chosen
@@ -37,6 +39,17 @@ def ground_speed_along(course_rad: float, airspeed_m_s: float, wind_m_s: tuple[f
             f"ground speed {ground:.3f} m/s"
         )
     return ground
+
+
+def ground_speeds_along(course_rad: np.ndarray, airspeed_m_s: float, wind_m_s: tuple[float, float]) -> np.ndarray:
+    """:func:`ground_speed_along` of every course in ``course_rad`` (S,) rad at once, (S,) m/s: the same formula,
+    with 0 where that raises (no air heading holds the course, or the headwind leaves no progress)."""
+    ux, uy = np.cos(course_rad), np.sin(course_rad)
+    wx, wy = float(wind_m_s[0]), float(wind_m_s[1])
+    speed = float(airspeed_m_s)
+    cross = wx * uy - wy * ux
+    ground = wx * ux + wy * uy + np.sqrt(np.maximum(speed * speed - cross * cross, 0.0))
+    return np.where((np.abs(cross) < speed) & (ground > 0.0), ground, 0.0)
 
 
 def air_heading_for_course(course_rad: float, airspeed_m_s: float, wind_m_s: tuple[float, float]) -> float:

@@ -233,3 +233,20 @@ def test_the_paper_methods_fly_the_wind():
                                     p.speed_m_s, p.wind_x, p.wind_y))
     still = solve(scenario2(), method="cddp")
     assert fixed.cost != pytest.approx(still.cost, rel=1e-3)
+
+
+def test_ground_speeds_along_is_the_scalar_formula_for_every_course():
+    from solver.wind import ground_speed_along, ground_speeds_along
+
+    rng = np.random.default_rng(3)
+    courses = rng.uniform(-np.pi, np.pi, 400)
+    for wind in ((0.0, 0.0), (8.0, -5.0), (29.0, 12.0)):  # the last one cannot hold some courses at 30 m/s
+        speeds = ground_speeds_along(courses, 30.0, wind)
+        unheld = 0
+        for course, speed in zip(courses, speeds):
+            try:
+                expected = ground_speed_along(float(course), 30.0, wind)
+            except ValueError:
+                expected, unheld = 0.0, unheld + 1
+            assert speed == pytest.approx(max(expected, 0.0), abs=1e-12)
+        assert (unheld > 0) == (wind == (29.0, 12.0))
