@@ -7,12 +7,14 @@ angle ``psi`` is measured from +x (east) counter-clockwise, in radians, wrapped 
 heading is measured from north clockwise, in degrees, in [0, 360).
 
 The conversions are exact and ellipsoidal (geodetic -> ECEF -> rotation into the tangent plane), not a
-flat-earth approximation. Arrays go through pymap3d. A single point (the vehicle converts one per telemetry
-message) goes through the same formulas written with ``math`` on the origin's precomputed ECEF position and
-rotation: pymap3d costs about 90 us a scalar call, this about 2 us, and the two agree to 1e-9 degrees and
-a micrometre (tests). Altitudes are used as heights above the WGS-84 ellipsoid: a mission's AMSL altitudes
-differ from those by the geoid separation, a constant offset over a mission area whose effect on horizontal
-positions is a scale error of about (separation / earth radius) ~ 1e-5.
+flat-earth approximation. Geodetic arrays go to the plane through pymap3d. A single point (the vehicle
+converts one per telemetry message) goes through the same formulas written with ``math`` on the origin's
+precomputed ECEF position and rotation: pymap3d costs about 90 us a scalar call, this about 2 us, and the two
+agree to 1e-9 degrees and a micrometre (tests). Arrays from the plane go through those formulas written with
+numpy (pymap3d's ``ecef2geodetic`` is the same closed form, three times slower on a mission's points).
+Altitudes are used as heights above the WGS-84 ellipsoid: a mission's AMSL altitudes differ from those by the
+geoid separation, a constant offset over a mission area whose effect on horizontal positions is a scale error
+of about (separation / earth radius) ~ 1e-5.
 """
 from __future__ import annotations
 
@@ -62,6 +64,32 @@ def _ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float
     return lat, lon, alt
 
 
+def _ecef_to_geodetic_arrays(x: FloatArray, y: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``_ecef_to_geodetic`` on arrays (M,) of ECEF metres: (lat rad, lon rad, alt m), each (M,).
+
+    The same closed form as pymap3d's ``ecef2geodetic``, without its masked assignments: 46 us against pymap3d's
+    153 us for the 70 points of a 10-waypoint survey's timed mission (``to_geodetic``: 67 us against
+    ``pymap3d.enu2geodetic``'s 175 us, a fourteenth of that conversion), equal to it within 1e-11 degrees and a
+    micrometre (tests)."""
+    r2 = x * x + y * y + z * z
+    e2 = _E_LINEAR * _E_LINEAR
+    u = np.sqrt(0.5 * (r2 - e2) + 0.5 * np.hypot(r2 - e2, 2.0 * _E_LINEAR * z))
+    hxy = np.hypot(x, y)
+    hue = np.hypot(u, _E_LINEAR)
+    regular = (u > 0.0) & (hxy > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.arctan(hue / u * z / hxy)
+        beta = beta + (_B * u - _A * hue + e2) * np.sin(beta) / (_A * hue / np.cos(beta) - e2 * np.cos(beta))
+    if not regular.all():  # on the axis or at the centre
+        beta = np.where(regular, beta, np.where(z == 0.0, 0.0, np.copysign(math.pi / 2.0, z)))
+    lat = np.arctan(_A / _B * np.tan(beta))
+    lon = np.arctan2(y, x)
+    cos_beta, sin_beta = np.cos(beta), np.sin(beta)
+    alt = np.hypot(z - _B * sin_beta, hxy - _A * cos_beta)
+    alt = np.where(r2 < (_A * cos_beta) ** 2 + (_B * sin_beta) ** 2, -alt, alt)
+    return lat, lon, alt
+
+
 @dataclass(frozen=True)
 class EnuOrigin:
     """Origin of a local ENU frame: geodetic latitude/longitude (degrees) and height (metres).
@@ -92,11 +120,16 @@ class EnuOrigin:
 
     def to_geodetic(self, east_m: ArrayLike, north_m: ArrayLike, up_m: ArrayLike
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(east, north, up) metres -> geodetic (lat degrees, lon degrees, alt metres); arrays broadcast."""
-        lat, lon, alt = pymap3d.enu2geodetic(np.asarray(east_m, dtype=float), np.asarray(north_m, dtype=float),
-                                             np.asarray(up_m, dtype=float), self.lat_deg, self.lon_deg,
-                                             self.alt_m, ell=WGS84, deg=True)
-        return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float), np.asarray(alt, dtype=float)
+        """(east, north, up) metres -> geodetic (lat degrees, lon degrees, alt metres); arrays broadcast.
+
+        ``point_to_geodetic`` on arrays: the origin's ECEF position and rotation, then ``_ecef_to_geodetic_arrays``."""
+        e, n, u = np.broadcast_arrays(np.asarray(east_m, dtype=float), np.asarray(north_m, dtype=float),
+                                      np.asarray(up_m, dtype=float))
+        r = self._rotation
+        lat, lon, alt = _ecef_to_geodetic_arrays(self._ecef[0] + r[0] * e + r[3] * n + r[6] * u,
+                                                 self._ecef[1] + r[1] * e + r[4] * n + r[7] * u,
+                                                 self._ecef[2] + r[2] * e + r[5] * n + r[8] * u)
+        return np.asarray(np.degrees(lat)), np.asarray(np.degrees(lon)), alt
 
     def surface_drop_m(self, east_m: ArrayLike, north_m: ArrayLike) -> FloatArray:
         """How far (m) the surface at the origin's height lies below the tangent plane at (east, north) metres.

@@ -158,3 +158,29 @@ def test_the_height_surfaces_drop_below_the_tangent_plane_matches_pymap3d(origin
             _, _, up = pymap3d.geodetic2enu(lat, lon, origin.alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
             lat, lon, _ = pymap3d.enu2geodetic(east, north, up, origin.lat_deg, origin.lon_deg, origin.alt_m)
         assert np.max(np.abs(origin.surface_drop_m(east, north) + up)) < tolerance_m
+
+
+def test_array_conversions_to_geodetic_match_pymap3d_and_the_single_point_path():
+    """``EnuOrigin.to_geodetic`` (the closed form on arrays) against pymap3d's ``enu2geodetic`` and against
+    ``point_to_geodetic`` point by point, over origins from pole to pole and 50 km around; then points on the
+    polar axis, where the closed form divides by zero, as pymap3d gives them."""
+    rng = np.random.default_rng(8)
+    for _ in range(40):
+        origin = EnuOrigin(rng.uniform(-90, 90), rng.uniform(-180, 180), rng.uniform(-100, 3000))
+        e, n, u = rng.uniform(-50_000, 50_000, 50), rng.uniform(-50_000, 50_000, 50), rng.uniform(-200, 5000, 50)
+        lat, lon, alt = origin.to_geodetic(e, n, u)
+        ref = pymap3d.enu2geodetic(e, n, u, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        assert np.max(np.abs(lat - ref[0])) < 1e-11 and np.max(np.abs(alt - ref[2])) < 1e-6
+        assert np.max(np.abs((lon - ref[1] + 180.0) % 360.0 - 180.0)) < 1e-11
+        one = np.array([origin.point_to_geodetic(*p) for p in zip(e, n, u)])
+        assert np.max(np.abs(one[:, 0] - lat)) < 1e-12 and np.max(np.abs(one[:, 2] - alt)) < 1e-6
+        assert np.max(np.abs((one[:, 1] - lon + 180.0) % 360.0 - 180.0)) < 1e-12
+    north_pole = EnuOrigin(90.0, 0.0, 0.0)
+    up = np.array([100.0, 0.0, -1000.0])
+    lat, lon, alt = north_pole.to_geodetic(np.zeros(3), np.zeros(3), up)
+    ref = pymap3d.enu2geodetic(np.zeros(3), np.zeros(3), up, 90.0, 0.0, 0.0)
+    np.testing.assert_allclose(lat, ref[0], atol=1e-9)
+    np.testing.assert_allclose(alt, ref[2], atol=1e-6)
+    assert lat[0] == 90.0 and alt[0] == pytest.approx(100.0, abs=1e-6)
+    scalar = EnuOrigin(-35.36, 149.16, 584.0).to_geodetic(1.0, 2.0, 3.0)
+    assert all(np.ndim(value) == 0 for value in scalar)
