@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from mavlink_mission.item import InvalidItemError, MissionItem, jump_target, validate_item
+from mavlink_mission.item import InvalidItemError, MissionItem, item_problem, jump_target, validate_item
 
 
 @dataclass(frozen=True)
@@ -69,10 +69,9 @@ class Mission:
         for list_name, items, mission_type in lists:
             for index, item in enumerate(items):
                 shape = item.fields_but_position()
-                try:
-                    validate_item(item, shape_checked=shape in shapes_checked)
-                except InvalidItemError as exc:
-                    raise InvalidItemError(exc.field, f"{list_name}[{index}]: {exc.reason}") from None
+                problem = item_problem(item, shape_checked=shape in shapes_checked)
+                if problem is not None:
+                    raise InvalidItemError(problem.field, f"{list_name}[{index}]: {problem.reason}")
                 shapes_checked.add(shape)
                 if item.seq != index:
                     raise InvalidItemError("seq", f"{list_name}[{index}]: seq {item.seq}, expected {index}")
