@@ -489,3 +489,28 @@ def test_the_timed_mission_keeps_the_fence_the_dense_path_keeps():
     # the timed path: start, the run's waypoints in order, its own waypoints exactly
     assert np.allclose(path[0], run.problem.start[:2]) and len(path) == 1 + plan.timed.inserted_waypoints + 2
     assert np.allclose(path[-1], run.problem.waypoints[-1], atol=0.02)
+
+
+def test_a_stretch_of_run_items_is_left_on_the_course_set_item_by_item():
+    """``_course_leaving`` reads the course back from a stretch's last item; setting it item by item (its fixed
+    leave course, else the chord into it unless of zero length, else the course before) gives the same, over
+    stretches with repeated positions and leave courses anywhere."""
+    from gcs_planner.planning.schedule import ItemTiming, _course, _course_leaving
+
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        count = int(rng.integers(1, 7))
+        spots = [(float(x), float(y)) for x, y in rng.integers(0, 3, (count, 2))]
+        timings = [ItemTiming(None, 0, float(k), spot, float(rng.uniform(-3, 3)) if rng.random() < 0.2 else None)
+                   for k, spot in enumerate(spots)]
+        before = None if rng.random() < 0.2 else (float(rng.integers(0, 3)), float(rng.integers(0, 3)))
+        course = None if rng.random() < 0.3 else float(rng.uniform(-3, 3))
+        expected, xy = course, before
+        for timing in timings:
+            previous, xy = xy, timing.xy
+            if timing.leave_course_rad is not None:
+                expected = timing.leave_course_rad
+            else:
+                chord = _course(previous, xy)
+                expected = chord if chord is not None else expected
+        assert _course_leaving(timings, 0, count, before, course) == expected
