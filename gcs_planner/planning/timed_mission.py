@@ -55,7 +55,7 @@ from gcs_planner.planning.geodesy import items_xy, xy_to_geodetic
 from gcs_planner.planning.options import DEFAULT_TOLERANCE_M
 from gcs_planner.planning.runs import DO_JUMP, MissionRoute, PlannedRun, is_navigation
 from gcs_planner.planning.schedule import ItemTiming, ScheduleRow, walk_schedule, write_schedule_csv
-from mavlink_mission.autopilots import ItemRefused
+from mavlink_mission.autopilots import Autopilot, ItemRefused
 
 if TYPE_CHECKING:
     from solver import Solution
@@ -168,7 +168,8 @@ def inserted_waypoint(x_e7: int, y_e7: int, alt_m: float, frame: int) -> Mission
 class _Leg:
     """The waypoints a leg inserts before its end waypoint, as lists of K: positions (east, north) m, degE7
     latitudes and longitudes, wire altitudes m, node times from the run start s; and the end waypoint's time.
-    ``points_m``: the positions as an array (K, 2)."""
+    ``points_m``: the positions as an array (K, 2); ``stored_z_m``: the altitudes as the autopilot stores them
+    (``Autopilot.storable_positions``), None where it has no array form or refuses one of the mission's."""
 
     xy: list[tuple[float, float]]
     points_m: np.ndarray
@@ -177,6 +178,7 @@ class _Leg:
     z_m: list[float]
     times_s: list[float]
     end_time_s: float
+    stored_z_m: list[float] | None = None
 
 
 @dataclass(frozen=True)
@@ -288,30 +290,58 @@ def _leg_paths(route: MissionRoute, decimation: Decimation, tolerance_m: float
     east = np.concatenate([legs.points[rows, 0], targets[:, 0]])
     north = np.concatenate([legs.points[rows, 1], targets[:, 1]])
     lats, lons = xy_to_geodetic(east, north, route.origin)  # the run-out targets too: one conversion in all
-    x_e7 = np.rint(lats * 1e7).astype(np.int64).tolist()  # degE7 and wire altitudes, all at once
-    y_e7 = np.rint(lons * 1e7).astype(np.int64).tolist()
+    x_array, y_array = np.rint(lats * 1e7).astype(np.int64), np.rint(lons * 1e7).astype(np.int64)
+    x_e7, y_e7 = x_array.tolist(), y_array.tolist()  # degE7 and wire altitudes, all at once
     run_out_e7 = dict(zip(run_outs, zip(x_e7[len(rows):], y_e7[len(rows):])))
     xy = [tuple(p) for p in legs.points[rows].tolist()]
     z_m = [wire_altitude(z) for z in alts.tolist()]
+    stored_z = route.options.autopilot_model.storable_positions(x_array[:len(rows)], y_array[:len(rows)],
+                                                                np.array(z_m, dtype=float))
+    stored_z_m = stored_z.tolist() if stored_z is not None else None
     times = legs.times_s[rows].tolist()
     bounds = np.searchsorted(leg_of, np.arange(len(legs.keys) + 1)).tolist()
     points = legs.points[rows]
     paths = {key: _Leg(xy=xy[a:b], points_m=points[a:b], x_e7=x_e7[a:b], y_e7=y_e7[a:b], z_m=z_m[a:b],
-                       times_s=times[a:b], end_time_s=float(legs.times_s[end]))
+                       times_s=times[a:b], end_time_s=float(legs.times_s[end]),
+                       stored_z_m=None if stored_z_m is None else stored_z_m[a:b])
              for key, a, b, end in zip(legs.keys, bounds[:-1], bounds[1:], legs.ends)}
     return paths, run_out_e7
 
 
-def _leg_items(leg: _Leg, template: MissionItem, first_seq: int, radii_m: Sequence[float] | None
-               ) -> list[MissionItem]:
+def _leg_items(leg: _Leg, template: MissionItem, first_seq: int, radii_m: Sequence[float] | None,
+               autopilot: Autopilot, shapes: dict[tuple[int, float], MissionItem | None]
+               ) -> tuple[list[MissionItem], bool]:
     """The inserted waypoints of ``leg``: ``template`` (an ``inserted_waypoint``) at each one's position,
-    numbered from ``first_seq``, with acceptance radius ``radii_m`` (param2; None: the template's)."""
+    numbered from ``first_seq``, with acceptance radius ``radii_m`` (param2; None: the template's); and whether
+    they are already in the form ``autopilot`` stores them.
+
+    They are, where it keeps their positions apart and refuses none of the mission's inserted positions
+    (``_Leg.stored_z_m``): each is its shape's stored form (``_stored_shape``: kept in ``shapes`` for the
+    mission) at its position. Else they are as built, and ``Autopilot.storable_mission`` stores them with the
+    rest, naming the first item refused."""
     seqs = range(first_seq, first_seq + len(leg.z_m))
-    if radii_m is None:
-        return [template.with_fields(seq=seq, x=x, y=y, z=z)
-                for seq, x, y, z in zip(seqs, leg.x_e7, leg.y_e7, leg.z_m)]
+    radii = [template.param2] * len(leg.z_m) if radii_m is None else radii_m
+    if leg.stored_z_m is not None:
+        stored = {radius: _stored_shape(template, radius, autopilot, shapes) for radius in set(radii)}
+        if None not in stored.values():
+            return [stored[radius].with_fields(seq=seq, x=x, y=y, z=z)
+                    for seq, x, y, z, radius in zip(seqs, leg.x_e7, leg.y_e7, leg.stored_z_m, radii)], True
     return [template.with_fields(seq=seq, x=x, y=y, z=z, param2=radius)
-            for seq, x, y, z, radius in zip(seqs, leg.x_e7, leg.y_e7, leg.z_m, radii_m)]
+            for seq, x, y, z, radius in zip(seqs, leg.x_e7, leg.y_e7, leg.z_m, radii)], False
+
+
+def _stored_shape(template: MissionItem, radius_m: float, autopilot: Autopilot,
+                  shapes: dict[tuple[int, float], MissionItem | None]) -> MissionItem | None:
+    """The stored form of ``template`` at acceptance radius ``radius_m`` (``Autopilot.stored_shape``), None where
+    ``autopilot`` does not keep its position apart or refuses it; remembered in ``shapes`` by frame and radius."""
+    key = (template.frame, radius_m)
+    if key not in shapes:
+        item = template.with_fields(param2=radius_m)
+        try:
+            shapes[key] = autopilot.stored_shape(item) if autopilot.keeps_position(item) else None
+        except ItemRefused:
+            shapes[key] = None
+    return shapes[key]
 
 
 def _run_out_item(target_e7: tuple[int, int], last: MissionItem) -> MissionItem:
@@ -403,18 +433,28 @@ def _refused(exc: ItemRefused, originals: Sequence[int | None], route: MissionRo
 @dataclass
 class _Emitted:
     """The timed mission's items in order before renumbering and storage, what the schedule walk needs of each,
-    original item index -> seq, and per run the seqs of its waypoints (-1 - r: its run-out)."""
+    original item index -> seq, per run the seqs of its waypoints (-1 - r: its run-out), and whether each item
+    is already in its stored form (``_leg_items``)."""
 
     items: list[MissionItem] = field(default_factory=list)
     timings: list[ItemTiming] = field(default_factory=list)
     new_seq: dict[int, int] = field(default_factory=dict)
     run_waypoints: dict[int, list[int]] = field(default_factory=dict)
+    stored: list[bool] = field(default_factory=list)
 
-    def emit(self, item: MissionItem, timing: ItemTiming) -> None:
+    def emit(self, item: MissionItem, timing: ItemTiming, stored: bool = False) -> None:
         if timing.original is not None:
             self.new_seq[timing.original] = len(self.items)
         self.items.append(item)
         self.timings.append(timing)
+        self.stored.append(stored)
+
+    def emit_inserted(self, run: int, waypoints: list[MissionItem], leg: _Leg, stored: bool) -> None:
+        """A leg's inserted ``waypoints`` (``_leg_items``) of run ``run``, at once."""
+        self.run_waypoints.setdefault(run, []).extend(range(len(self.items), len(self.items) + len(waypoints)))
+        self.items += waypoints
+        self.timings += [ItemTiming(None, run, time_s, xy) for time_s, xy in zip(leg.times_s, leg.xy)]
+        self.stored += [stored] * len(waypoints)
 
 
 def _emit_items(route: MissionRoute, solutions: Sequence[Solution], legs: dict[tuple[int, int], _Leg],
@@ -426,6 +466,7 @@ def _emit_items(route: MissionRoute, solutions: Sequence[Solution], legs: dict[t
     out = _Emitted()
     items, timings, emit = out.items, out.timings, out.emit
     templates: dict[int, MissionItem] = {}
+    shapes: dict[tuple[int, float], MissionItem | None] = {}
     radii = {r: _run_acceptance(run, r, route, legs) for r, run in enumerate(runs)} if anticipate else {}
 
     for routed, item in zip(route.items, route.stored):
@@ -450,10 +491,8 @@ def _emit_items(route: MissionRoute, solutions: Sequence[Solution], legs: dict[t
         if frame not in templates:
             templates[frame] = inserted_waypoint(0, 0, 0.0, frame)
         inserted_radii, own_radius = radii[r][j] if anticipate else (None, None)
-        for waypoint, time_s, xy in zip(_leg_items(leg, templates[frame], len(items), inserted_radii),
-                                        leg.times_s, leg.xy):
-            out.run_waypoints.setdefault(r, []).append(len(items))
-            emit(waypoint, ItemTiming(original=None, run=r, run_time_s=time_s, xy=xy))
+        waypoints, stored = _leg_items(leg, templates[frame], len(items), inserted_radii, autopilot, shapes)
+        out.emit_inserted(r, waypoints, leg, stored)
         last = j == run.num_legs - 1
         out.run_waypoints.setdefault(r, []).append(len(items))
         if anticipate and item.param2 == 0.0:  # an own waypoint with its own radius keeps it
@@ -513,7 +552,7 @@ def build_timed_mission(route: MissionRoute, solutions: Sequence[Solution],
             item = replace(item, param1=float(new_seq[target]))
         renumbered.append(item)
     try:
-        stored = autopilot.storable_mission(renumbered)
+        stored = autopilot.storable_mission(renumbered, storable=emitted.stored)
     except ItemRefused as exc:
         raise _refused(exc, originals, route, mission.first_number) from None
     info = mission.plan_info or PlanInfo(ground_station="wayfinder", vehicle_type=mavlink2.MAV_TYPE_FIXED_WING)

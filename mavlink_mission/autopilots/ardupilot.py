@@ -65,6 +65,8 @@ import math
 import struct
 from typing import Callable
 
+import numpy as np
+
 from mavlink_mission.autopilots.model import (
     Autopilot,
     FenceRules,
@@ -500,6 +502,21 @@ class ArduPlane(Autopilot):
         if z != item.z:  # ``storable`` stores that centimetre again, and the limit may refuse it (82999.99 m)
             _check_altitude_limit(z)  # all _check_position adds for the same x, y and a z that is a number
         return item.x, item.y, z
+
+    def storable_positions(self, x_e7: np.ndarray, y_e7: np.ndarray, z_m: np.ndarray) -> np.ndarray | None:
+        """``storable_position``'s checks as arrays (``_check_position``: check_lat, check_lng, an altitude that is
+        a number and, as a float32, within LOCATION_ALT_MAX_M), then each altitude moved to its centimetre
+        (``storable_location_altitude_m``), whose limit is checked where it moved."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            refused = ((x_e7 > 90 * 10**7) | (x_e7 < -90 * 10**7) | (y_e7 > 180 * 10**7) | (y_e7 < -180 * 10**7)
+                       | np.isnan(z_m) | (np.abs(z_m.astype(np.float32)) >= LOCATION_ALT_MAX_M))
+            if refused.any():
+                return None
+            stored = np.array([storable_location_altitude_m(z) for z in z_m.tolist()], dtype=float)
+            moved = stored != z_m
+            if (np.abs(stored[moved].astype(np.float32)) >= LOCATION_ALT_MAX_M).any():
+                return None
+        return stored
 
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         """``write_home_to_storage``: a NAV_WAYPOINT at home, absolute altitude, in AP_Mission's centimetres."""

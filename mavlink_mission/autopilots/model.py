@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_mission.item import MissionItem, renumbered
@@ -213,43 +214,73 @@ class Autopilot:
         """
         return self._each(items, self.store)
 
-    def storable_mission(self, items: Sequence[MissionItem]) -> list[MissionItem]:
+    def storable_mission(self, items: Sequence[MissionItem], storable: Sequence[bool] | None = None
+                         ) -> list[MissionItem]:
         """As :meth:`stored_mission` with :meth:`storable`: what to send so that a download returns it unchanged.
 
         Items whose position the autopilot stores apart from their other fields (:meth:`keeps_position`) and
         that differ only in it (a timed mission's inserted waypoints: same frame and params) are worked out
         once: the stored form of the first, with each one's own seq and :meth:`storable_position`. Those stored
         forms are kept for the next missions too (up to SHAPE_MEMO_SIZE of them a personality: the item budget
-        builds a mission at two tolerances, a campaign the same mission for every run).
+        builds a mission at two tolerances, a campaign the same mission for every run), and so are those of the
+        other items, each stored on its own, by every field (a DO_CHANGE_SPEED: 2 us against 15 us to store it
+        again).
+
+        ``storable``: True where an item is already in the form this gives it (:meth:`stored_shape` with the
+        item's seq, x, y and the z of :meth:`storable_positions`): kept as it is.
         """
         offset, count = self._wire_numbering(items)
+        alone = self.__dict__.setdefault("_stored_items", {})
+        if len(alone) >= SHAPE_MEMO_SIZE:
+            alone.clear()
 
         def on_its_own(item: MissionItem) -> MissionItem:
-            return renumbered(self.storable(renumbered(item, offset), count), -offset)
+            key = (repr(item), offset, count)  # every field exactly (a sign of zero, a NaN), and the numbering
+            stored = alone.get(key)
+            if stored is None:
+                stored = alone[key] = renumbered(self.storable(renumbered(item, offset), count), -offset)
+            return stored
 
-        known = self.__dict__.setdefault("_stored_shapes", {})
-        if len(known) > SHAPE_MEMO_SIZE:
-            known.clear()
         out = []
         for index, item in enumerate(items):
             try:
+                if storable is not None and storable[index]:
+                    out.append(item)
+                    continue
                 if not self.keeps_position(item):
                     out.append(on_its_own(item))
                     continue
-                key = item.fields_but_position()
-                stored = known.get(key)
-                if stored is None:
-                    try:
-                        stored = known[key] = self.storable(item.with_fields(seq=0, x=0, y=0), count)
-                    except ItemRefused:  # refused for itself, or only at (0, 0): the item on its own
-                        out.append(on_its_own(item))
-                        continue
+                try:
+                    stored = self.stored_shape(item, count)
+                except ItemRefused:  # refused for itself, or only at (0, 0): the item on its own
+                    out.append(on_its_own(item))
+                    continue
                 x, y, z = self.storable_position(item)  # its refusals come last in store's order
                 out.append(stored.with_fields(seq=item.seq, x=x, y=y, z=z))
             except ItemRefused as exc:
                 exc.seq = index
                 raise
         return out
+
+    def stored_shape(self, item: MissionItem, count: int = 1) -> MissionItem:
+        """The storable form of ``item`` (one that :meth:`keeps_position`) at seq 0 and position (0, 0), with its
+        z: what every item of its other fields is stored as, but for seq and position. Worked out once a shape
+        (kept for SHAPE_MEMO_SIZE shapes); ItemRefused as :meth:`storable` refuses it there. ``count``: the
+        mission's, on which no such item depends."""
+        known = self.__dict__.setdefault("_stored_shapes", {})
+        key = item.fields_but_position()
+        stored = known.get(key)
+        if stored is None:
+            if len(known) >= SHAPE_MEMO_SIZE:
+                known.clear()
+            stored = known[key] = self.storable(item.with_fields(seq=0, x=0, y=0), count)
+        return stored
+
+    def storable_positions(self, x_e7: np.ndarray, y_e7: np.ndarray, z_m: np.ndarray) -> np.ndarray | None:
+        """The stored z (K,) of :meth:`storable_position` for K items that :meth:`keeps_position`, at ``x_e7``,
+        ``y_e7`` (K,) int64 and ``z_m`` (K,), when it keeps x and y as they come and none is refused; None if
+        any is (default: None, no array form)."""
+        return None
 
     def keeps_position(self, item: MissionItem) -> bool:
         """Whether :meth:`store` keeps ``item``'s position (x, y, z) apart: stored as :meth:`storable_position`

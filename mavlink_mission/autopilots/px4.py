@@ -187,6 +187,10 @@ class Px4FixedWing(Autopilot):
     def storable_position(self, item: MissionItem) -> tuple[int, int, float]:
         return item.x, item.y, f32(item.z)  # lat/lon as sent, altitude the float32 it came as
 
+    def storable_positions(self, x_e7: np.ndarray, y_e7: np.ndarray, z_m: np.ndarray) -> np.ndarray:
+        with np.errstate(over="ignore"):  # beyond float32: the infinity ``f32`` gives
+            return z_m.astype(np.float32).astype(float)
+
     def home_row(self, lat_e7: int, lon_e7: int, alt_m: float) -> MissionItem:
         raise ValueError("PX4 keeps no home row in the mission")
 

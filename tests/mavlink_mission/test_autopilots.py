@@ -226,3 +226,50 @@ def test_a_shape_worked_out_once_still_refuses_an_altitude_its_centimetre_puts_p
     alone = _outcome(lambda: _one_by_one(ARDUPLANE, [first, second]))
     assert alone[:3] == ("refused", 1, m.MAV_MISSION_INVALID_PARAM7)
     assert _outcome(lambda: ARDUPLANE.storable_mission([first, second])) == alone
+
+
+@pytest.mark.parametrize("autopilot", [ARDUPLANE, PX4_FIXED_WING], ids=lambda a: a.name)
+def test_positions_stored_as_arrays_are_those_stored_one_by_one(autopilot):
+    """``storable_positions`` gives each altitude ``storable_position`` gives, and None exactly when
+    ``storable_position`` refuses one of them: latitudes and longitudes at and past their limits, altitudes that
+    are not numbers, past float32, and ArduPilot's 83 km limit before and after the centimetre."""
+    waypoint = MissionItem(seq=0, frame=m.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=m.MAV_CMD_NAV_WAYPOINT)
+    lats = [-353632610, 900000000, -900000000, 900000001, -900000001, 2**40]
+    lons = [1491652300, 1800000000, -1800000000, 1800000001, -1800000001]
+    altitudes = [80.0, 42.23, 0.004, -0.0, 82999.99, 82999.999, 83000.0, -83000.0, 1e39, math.inf, math.nan]
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        size = int(rng.integers(1, 5))
+        items = [waypoint.with_fields(x=int(rng.choice(lats[:3] if rng.random() < 0.7 else lats)),
+                                      y=int(rng.choice(lons[:3] if rng.random() < 0.7 else lons)),
+                                      z=float(rng.choice(altitudes[:5] if rng.random() < 0.6 else altitudes)))
+                 for _ in range(size)]
+        one_by_one = []
+        for item in items:
+            try:
+                one_by_one.append(autopilot.storable_position(item)[2])
+            except ItemRefused:
+                one_by_one = None
+                break
+        at_once = autopilot.storable_positions(np.array([i.x for i in items], dtype=np.int64),
+                                               np.array([i.y for i in items], dtype=np.int64),
+                                               np.array([i.z for i in items], dtype=float))
+        if one_by_one is None:
+            assert at_once is None, items
+        else:
+            assert at_once is not None and repr(at_once.tolist()) == repr(one_by_one), items
+
+
+@pytest.mark.parametrize("autopilot", [ARDUPLANE, PX4_FIXED_WING], ids=lambda a: a.name)
+def test_items_stored_on_their_own_are_remembered_field_for_field(autopilot):
+    """``storable_mission`` remembers an item stored on its own by every field: a speed item with a throttle of
+    -0.0 after one of 0.0 (equal items), and the same DO_JUMP in missions of other counts, each give what they
+    give one by one."""
+    speed = MissionItem(seq=0, frame=m.MAV_FRAME_MISSION, command=m.MAV_CMD_DO_CHANGE_SPEED, param2=20.0)
+    jump = MissionItem(seq=2, frame=m.MAV_FRAME_MISSION, command=m.MAV_CMD_DO_JUMP, param1=1.0, param2=3.0)
+    for throttle in (0.0, -0.0, 0.0):
+        items = [speed.with_fields(param3=throttle), replace(WP, seq=1, current=0), jump]
+        assert repr(autopilot.storable_mission(items)) == repr(_one_by_one(autopilot, items))
+    for count in (3, 5, 4):
+        items = [speed, replace(WP, seq=1, current=0), jump] + [replace(WP, seq=k, current=0) for k in range(3, count)]
+        assert _outcome(lambda: autopilot.storable_mission(items)) == _outcome(lambda: _one_by_one(autopilot, items))

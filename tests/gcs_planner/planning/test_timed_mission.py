@@ -491,6 +491,40 @@ def test_the_timed_mission_keeps_the_fence_the_dense_path_keeps():
     assert np.allclose(path[-1], run.problem.waypoints[-1], atol=0.02)
 
 
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_inserted_waypoints_built_in_their_stored_form_are_those_stored_one_by_one(autopilot, monkeypatch):
+    """The inserted waypoints are made in their stored form (``Autopilot.stored_shape`` at each position, the
+    altitudes by ``storable_positions``). Without the array form they are built as they are and stored one by
+    one by ``storable_mission``: every mission gives the same items either way, at two tolerances."""
+    from gcs_planner.planning.plan import solve_run
+    from gcs_planner.planning.runs import route_mission
+    from mavlink_mission.autopilots import autopilot_named
+
+    model = type(autopilot_named(autopilot))
+    built_missions = 0
+    for path in ALL_FILES:
+        try:
+            route = route_mission(read_mission(path), PlanningOptions(autopilot=autopilot))
+        except PlanningError:  # a mission this autopilot refuses (the other autopilot's files)
+            continue
+        solutions = [solve_run(run) for run in route.runs]
+        built_missions += 1
+        for tolerance in (2.0, 6.0):
+            try:
+                built = build_timed_mission(route, solutions, tolerance)
+            except PlanningError:  # PX4: a DO_JUMP forever
+                with monkeypatch.context() as patch, pytest.raises(PlanningError):
+                    patch.setattr(model, "storable_positions", lambda self, x, y, z: None)
+                    build_timed_mission(route, solutions, tolerance)
+                continue
+            with monkeypatch.context() as patch:
+                patch.setattr(model, "storable_positions", lambda self, x, y, z: None)
+                one_by_one = build_timed_mission(route, solutions, tolerance)
+            assert repr(built.mission.items) == repr(one_by_one.mission.items), path.name
+            assert built.schedule == one_by_one.schedule
+    assert built_missions >= len(ALL_FILES) - 3
+
+
 def test_a_stretch_of_run_items_is_left_on_the_course_set_item_by_item():
     """``_course_leaving`` reads the course back from a stretch's last item; setting it item by item (its fixed
     leave course, else the chord into it unless of zero length, else the course before) gives the same, over
