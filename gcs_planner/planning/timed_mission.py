@@ -39,6 +39,7 @@ which belong to the approach from the run's start). The schedule is ``gcs_planne
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -201,22 +202,37 @@ class _StackedLegs:
 
 
 def _stacked_legs(route: MissionRoute, solutions: Sequence[Solution]) -> _StackedLegs:
-    """The legs of ``route``'s runs (their solutions ``solutions``), stacked (see _StackedLegs)."""
+    """The legs of ``route``'s runs (their solutions ``solutions``), stacked (see _StackedLegs).
+
+    A run's legs (its items' legs 0..L-1, in order) are its solution's nodes j n..(j + 1) n (n nodes a segment),
+    taken at once as an (L, n + 1) block, with each leg's ends then set on its start and waypoint."""
     keys = [(routed.run, routed.leg) for routed in route.items if routed.run is not None]
-    dense, times, z_start, z_end = [], [], [], []
-    for r, j in keys:
-        run, solution = route.runs[r], solutions[r]
-        first, last = run.leg_nodes(j)
-        path = solution.states[first:last + 1, :2].copy()
-        path[0] = run.problem.start[:2] if j == 0 else run.problem.waypoints[j - 1]
-        path[-1] = run.problem.waypoints[j]
-        dense.append(path)
-        times.append(solution.times[first:last + 1])
-        start_alt = run.leg_start_alts_m[j]
-        z_start.append(math.nan if start_alt is None else start_alt)
-        z_end.append(float(route.mission.items[run.waypoint_items[j]].z))
-    ends = np.cumsum([len(d) for d in dense], dtype=np.int64) - 1
-    starts = ends - np.array([len(d) - 1 for d in dense], dtype=np.int64)
+    dense, times, sizes, z_start, z_end = [], [], [], [], []
+    for r, group in itertools.groupby(keys, key=lambda key: key[0]):
+        run, solution, legs = route.runs[r], solutions[r], [j for _, j in group]
+        count = len(legs)
+        if legs != list(range(count)):
+            raise ValueError(f"run {r}'s items are its legs {legs}, not 0..{count - 1} in order")
+        n = run.problem.nodes_per_segment
+        nodes, node_times = solution.states[:count * n + 1, :2], solution.times[:count * n + 1]
+        path = np.empty((count, n + 1, 2))
+        path[:, 1:n] = nodes[:-1].reshape(count, n, 2)[:, 1:]
+        path[0, 0] = run.problem.start_array[:2]
+        path[1:, 0] = path[:-1, n] = run.problem.waypoint_array[:count - 1]
+        path[-1, n] = run.problem.waypoint_array[count - 1]
+        leg_times = np.empty((count, n + 1))
+        leg_times[:, :n] = node_times[:-1].reshape(count, n)
+        leg_times[:, n] = node_times[n::n]
+        dense.append(path.reshape(-1, 2))
+        times.append(leg_times.ravel())
+        sizes += [n + 1] * count
+        for j in range(count):
+            start_alt = run.leg_start_alts_m[j]
+            z_start.append(math.nan if start_alt is None else start_alt)
+            z_end.append(float(route.mission.items[run.waypoint_items[j]].z))
+    sizes = np.array(sizes, dtype=np.int64)
+    ends = np.cumsum(sizes) - 1
+    starts = ends - (sizes - 1)
     points = np.vstack(dense) if dense else np.zeros((0, 2))
     steps = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
     steps[ends[:-1]] = 0.0  # no step from one leg's end to the next leg's start
