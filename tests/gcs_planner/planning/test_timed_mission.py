@@ -548,3 +548,17 @@ def test_a_stretch_of_run_items_is_left_on_the_course_set_item_by_item():
                 chord = _course(previous, xy)
                 expected = chord if chord is not None else expected
         assert _course_leaving(timings, 0, count, before, course) == expected
+
+
+def test_altitudes_rounded_at_once_are_those_rounded_one_by_one():
+    """``wire_altitudes`` against ``wire_altitude`` (Python's round to the centimetre) on random altitudes, on
+    half centimetres and their neighbouring doubles, negative ones, -0.0, huge ones and those not finite."""
+    from gcs_planner.planning.timed_mission import wire_altitude, wire_altitudes
+
+    rng = np.random.default_rng(11)
+    ties = np.round(rng.uniform(-500.0, 9000.0, 2000), 2) + 0.005
+    values = np.concatenate([rng.uniform(-100.0, 9000.0, 20000), ties, np.nextafter(ties, np.inf),
+                             np.nextafter(ties, -np.inf), [-0.0, 0.0, -0.004, 0.005, 1e17, -3e16, 2.0**60,
+                                                           math.inf, -math.inf, math.nan]])
+    at_once, one_by_one = wire_altitudes(values), [wire_altitude(v) for v in values.tolist()]
+    assert repr(at_once) == repr(one_by_one)
