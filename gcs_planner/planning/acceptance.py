@@ -88,9 +88,8 @@ def acceptance_radii_m(points: np.ndarray, own: np.ndarray, turn_radius_m: float
 
 def _distance_ahead(points: np.ndarray, count: int, step: int) -> np.ndarray:
     """Distance (m) from each of ``points[1:count + 1]`` to the point ``step`` after it, inf past the end; (count,)."""
-    index = np.arange(1, count + 1)
     distance = np.full(count, np.inf)
-    inside = index + step < len(points)
-    distance[inside] = np.hypot(*(points[index[inside] + step] - points[index[inside]]).T)
+    inside = max(0, min(count, len(points) - 1 - step))  # points 1..inside have one ``step`` after them
+    distance[:inside] = np.hypot(*(points[1 + step:1 + step + inside] - points[1:1 + inside]).T)
     return distance
 
