@@ -4,7 +4,8 @@ Two mission families: the field survey of ``missions/make_missions.py`` (lines o
 every two waypoints) and random legs (``bench/plan_speed.generated_mission``: 150-400 m, turns up to 110 deg,
 a speed change halfway). Each is planned for ArduPlane and PX4, at the autopilot's own item budget (724 and
 2000: past it the tolerance is loosened, or the mission refused) and with no budget (``--max-items`` 10^6,
-every item at the 2 m tolerance). Per case, in one process and warm, best of ``--repeats``:
+every item at the 2 m tolerance). Per case, in one process and warm, best of ``--repeats`` (more below 500
+waypoints: ``repeats_for``):
 
 * solve: C-PDDP on every run of the mission (``solve_run``, fallbacks included);
 * conversion: everything after the solve that ``plan_mission`` does, ``fit_item_budget`` (decimation, the
@@ -57,13 +58,22 @@ def best_of(repeats: int, call) -> tuple[float, object]:
     return best, result
 
 
+def repeats_for(size: int, repeats: int) -> int:
+    """Timings per side of a case of ``size`` waypoints: ``repeats``, half that past 1500 waypoints, and below
+    500 at least 1500 / ``size`` (150 at 10 waypoints, 15 at 100): the best of 5 of a 1.5 ms conversion and a
+    3 ms solve moved the ratio by 0.07 between runs."""
+    if size > 1500:
+        return max(1, repeats // 2)
+    return max(repeats, 1500 // size) if size < 500 else repeats
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="10,100,500,1500,3000")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     warm_up()
-    print(f"{'family':7s} {'waypoints':>9s} {'autopilot':9s} {'budget':>7s} {'solve s':>8s} {'convert s':>9s} "
+    print(f"{'family':7s} {'waypoints':>9s} {'autopilot':9s} {'budget':>7s} {'solve ms':>9s} {'convert ms':>10s} "
           f"{'ratio':>6s}  result")
     worst = 0.0
     for family in ("survey", "random"):
@@ -72,7 +82,7 @@ def main() -> None:
             for autopilot in ("ardupilot", "px4"):
                 for budget in (None, NO_BUDGET):
                     route = route_mission(mission, PlanningOptions(autopilot=autopilot, max_items=budget))
-                    repeats = args.repeats if size <= 1500 else max(1, args.repeats // 2)
+                    repeats = repeats_for(size, args.repeats)
                     solve_s, solutions = best_of(repeats, lambda: [solve_run(run) for run in route.runs])
                     convert_s, timed = best_of(repeats, lambda: fit_item_budget(route, solutions))
                     if isinstance(timed, PlanningError):
@@ -84,8 +94,8 @@ def main() -> None:
                     ratio = convert_s / solve_s
                     worst = max(worst, ratio)
                     label = "own" if budget is None else "none"
-                    print(f"{family:7s} {size:9d} {autopilot:9s} {label:>7s} {solve_s:8.3f} {convert_s:9.3f} "
-                          f"{ratio:6.2f}  {result}", flush=True)
+                    print(f"{family:7s} {size:9d} {autopilot:9s} {label:>7s} {solve_s * 1e3:9.2f} "
+                          f"{convert_s * 1e3:10.2f} {ratio:6.2f}  {result}", flush=True)
     print(f"largest conversion / solve: {worst:.2f} (floor <= 0.5)")
 
 
