@@ -346,12 +346,11 @@ def _shape_problem(item: MissionItem) -> ItemProblem | None:
     return None
 
 
-def validate_item(item: MissionItem, *, altitude_required: bool = True, shape_checked: bool = False) -> None:
+def validate_item(item: MissionItem, *, altitude_required: bool = True) -> None:
     """Check every field of ``item`` against :func:`item_problem`; raise InvalidItemError naming the first bad field.
 
-    ``altitude_required`` False: a home position, whose altitude may be unknown (NaN). ``shape_checked``: as
-    :func:`item_problem`'s."""
-    problem = item_problem(item, altitude_required=altitude_required, shape_checked=shape_checked)
+    ``altitude_required`` False: a home position, whose altitude may be unknown (NaN)."""
+    problem = item_problem(item, altitude_required=altitude_required)
     if problem is not None:
         raise InvalidItemError(problem.field, problem.reason)
 
