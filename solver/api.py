@@ -48,6 +48,9 @@ class CpddpOptions:
         window_overlap: segments each window looks ahead beyond those it keeps.
         windowed_from_segments: missions of at least this many segments are solved in windows first (the
             whole-mission solve then starts from the windows' solution and multipliers).
+        window_after_iterations: a mission of at least ``windowed_from_segments`` segments solved whole whose
+            solve has not converged after this many iterations is finished window by window from that iterate
+            (``_stalled_windows``); 0 never does.
     """
 
     max_iterations: int = 500
@@ -62,12 +65,13 @@ class CpddpOptions:
     window_segments: int = 50
     window_overlap: int = 10
     windowed_from_segments: int = 150
+    window_after_iterations: int = 20
 
     def __post_init__(self) -> None:
         check_positive_int(self, "max_iterations")
         check_positive_int(self, "long_mission_segments")
         check_positive_int(self, "windowed_from_segments")
-        for name in ("window_segments", "window_overlap"):
+        for name in ("window_segments", "window_overlap", "window_after_iterations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise SolverInputError(f"{name} must be a non-negative integer, got {value!r}")
@@ -219,7 +223,9 @@ def _solve_cpddp(
     better. Without one: a long mission (``windowed_from_segments``) whose warm start passes a waypoint more
     than a turn radius off is first solved window by window and the whole mission from the windows' solution
     and multipliers (``_windowed_start``, ``solver.windows``); otherwise, or if that has not converged, from the
-    geometric warm start (the default initialization). With exclusion
+    geometric warm start (the default initialization), a long mission's whole solve that has not converged after
+    ``window_after_iterations`` being finished window by window from its iterate (``_stalled_windows``). With
+    exclusion
     zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
     each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
     the fallback starts are tried in turn until one converges, and last a long mission's windows with the
@@ -234,9 +240,10 @@ def _solve_cpddp(
         return _cpddp_attempt(problem, start, problem.time_guess, opts, callback)
     work = 0
 
-    def attempt(start_controls: np.ndarray, start_times: np.ndarray, **multipliers) -> Solution:
+    def attempt(start_controls: np.ndarray, start_times: np.ndarray, attempt_opts: CpddpOptions = opts,
+                **multipliers) -> Solution:
         nonlocal work
-        solution = _cpddp_attempt(problem, start_controls, start_times, opts, callback, **multipliers)
+        solution = _cpddp_attempt(problem, start_controls, start_times, attempt_opts, callback, **multipliers)
         work += solution.step_iterations
         return solution
 
@@ -256,9 +263,31 @@ def _solve_cpddp(
         guide = guide_path(problem)
         warm = pursue(problem, guide)
     windows_allowed = controls is None and guide is not None
-    best = from_windows(_windowed_start(problem, guide, warm, opts, callback)) if windows_allowed else None
+
+    def whole_from_warm_start(windows_tried: bool) -> Solution:
+        """The whole mission from the warm start; a long one that was not windowed first and is still
+        unconverged after ``opts.window_after_iterations`` iterations is finished in windows from there, and
+        if they do not converge, whole from that iterate and its multipliers. (Where the windows from the warm
+        start did not converge, a window from the iterate stalls on the same hard stretch: 3000 random
+        waypoints, 179 -> 215 and 375 -> 402 whole-mission iterations of work.)"""
+        stall = opts.window_after_iterations
+        if windows_tried or not (windows_allowed and 0 < stall < opts.max_iterations and opts.window_segments
+                                 and problem.num_segments >= opts.windowed_from_segments):
+            return attempt(warm.controls, warm.segment_times)
+        partial = attempt(warm.controls, warm.segment_times, replace(opts, max_iterations=stall))
+        if partial.converged:
+            return partial
+        finished = from_windows(_stalled_windows(problem, partial, opts, callback))
+        if finished is not None and finished.converged:
+            return finished
+        rest = attempt(partial.controls, partial.segment_times, multipliers=partial.waypoint_multipliers,
+                       penalties=partial.waypoint_penalties)
+        return rest if finished is None else _better(finished, rest)
+
+    windowed = _windowed_start(problem, guide, warm, opts, callback) if windows_allowed else None
+    best = from_windows(windowed)
     if best is None or not best.converged:
-        from_warm = attempt(warm.controls, warm.segment_times)
+        from_warm = whole_from_warm_start(windows_tried=windowed is not None)
         best = from_warm if best is None else _better(best, from_warm)
     if controls is not None:
         best = _better(attempt(controls, problem.time_guess), best)
@@ -314,6 +343,36 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         return _cpddp_attempt(window, start.controls, start.segment_times, opts, callback)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
+
+
+def _stalled_windows(problem: WaypointProblem, partial: Solution, opts: CpddpOptions,
+                     callback: Optional[ProgressCallback]) -> WindowedStart:
+    """The window-by-window finish of a long mission's whole solve that has not converged (``partial``, after
+    ``opts.window_after_iterations`` iterations): each window is one local solve started from ``partial``'s
+    controls, segment times, multipliers and penalties over its segments, from the state the previous window
+    reached (``solver.windows``).
+
+    Where the warm start meets every waypoint (hairpins: 2-5 m) the whole solve is not windowed first, but a
+    long one can still need far more iterations than a short one: on 1000-3000 hairpins some hard turn's
+    control Hessian is not positive definite in most iterations, and the one regularization that this raises
+    damps every other step of the mission too, so the work grows with the number of hard turns (median of
+    seeded hairpins: 45 whole-mission iterations at 100 waypoints, 71 at 1000, 107 at 3000). By then the
+    iterate is near the path, so each window starts from it without a pursuit of its own and damps only its
+    own stretch. After 20 iterations (a survey converges in 10, so it never gets here) the median work at 3000
+    is 64 whole-mission iterations and the time 0.62x the whole solve's; at 1000, 0.84x; at 200-500
+    waypoints, where the whole solve needs 45-55, it is 1.04-1.07x (bench/solver_scaling.py). Switching
+    after 15 or 30 iterations did no better.
+    """
+    n = problem.nodes_per_segment
+
+    def solve_window(window: WaypointProblem, first_segment: int) -> Solution:
+        last = first_segment + window.num_segments
+        return _cpddp_attempt(window, partial.controls[first_segment * n:last * n],
+                              partial.segment_times[first_segment:last], opts, callback,
+                              multipliers=partial.waypoint_multipliers[first_segment:last - 1],
+                              penalties=partial.waypoint_penalties[first_segment:last - 1])
+
+    return solve_in_windows(problem, solve_window, partial.states[:, 2], opts.window_segments, opts.window_overlap)
 
 
 def warm_up() -> float:

@@ -10,12 +10,14 @@ the previous one reached at its last kept waypoint (so the spliced controls roll
 trajectories) and looks ``overlap`` segments further ahead than it keeps, towards the waypoint there at the
 warm start's heading, so that its kept end is not bent to a truncated future. How a window is solved is the
 caller's (``solver.api._windowed_start``: one local solve from the pursuit of the mission's own guide path, or
-the globalized solve as a last resort). The spliced controls, segment times and each waypoint's multiplier and
-penalty then start the whole-mission solve, which is the one that decides convergence: with multipliers that
-already balance every waypoint it confirms the optimum in a few iterations (random 300-3000 waypoints: 1-4;
-hairpins, which are not windowed by default: 9 at 3000). The work is the windows' (about one short mission's
-iterations over the whole length) plus that, so it no longer grows with the hardest of many stretches
-(random: 34 whole-mission iterations of work at 3000).
+the globalized solve as a last resort; ``solver.api._stalled_windows``: one local solve from a whole-mission
+iterate that has not converged in 20 iterations, as on hairpins). The spliced controls, segment times and each
+waypoint's multiplier and penalty then start the whole-mission solve, which is the one that decides
+convergence: with multipliers that already balance every waypoint it confirms the optimum in a few iterations
+(random 300-1000 waypoints: 1; hairpins 300-3000: 2-6, medians of five draws). The work is the windows' (about
+one short mission's iterations over the whole length) plus that, so it no longer grows with the hardest of many
+stretches (median work at 3000 waypoints: random 59 whole-mission iterations, hairpins 60, against 35 and 43 at
+100).
 """
 from __future__ import annotations
 

@@ -6,9 +6,10 @@ import pytest
 from solver import WaypointProblem, solve
 from solver.api import CpddpOptions, _cpddp_attempt, _solve_cpddp
 from solver.model import rollout, waypoint_errors
-from solver.scenarios import lawnmower_problem, random_turning_problem
+from solver import api
+from solver.scenarios import hairpin_problem, lawnmower_problem, random_turning_problem
 from solver.warm_start import geometric_warm_start, guide_path, pursue
-from solver.windows import solve_in_windows, window_problem
+from solver.windows import WindowedStart, solve_in_windows, window_problem
 
 
 def random_mission(size):
@@ -136,7 +137,7 @@ def test_waypoint_multipliers_are_the_costs_sensitivity_to_the_waypoints():
 
 
 @pytest.mark.parametrize("field, value", [("window_segments", -1), ("window_overlap", 1.5),
-                                          ("windowed_from_segments", 0)])
+                                          ("windowed_from_segments", 0), ("window_after_iterations", -1)])
 def test_window_options_are_checked(field, value):
     with pytest.raises(Exception, match=field):
         CpddpOptions(**{field: value})
@@ -153,3 +154,53 @@ def test_windows_are_the_last_resort_where_no_whole_mission_start_converges():
     rescued = solve(problem)
     assert rescued.converged, rescued.status
     assert rescued.max_waypoint_error_m < 1e-2
+
+
+def hairpins(size):
+    return hairpin_problem(np.random.default_rng(size), size)
+
+
+def test_a_long_whole_solve_that_stalls_is_finished_in_windows_at_the_same_optimum():
+    """1000 hairpins: the warm start meets every waypoint, so the mission is not windowed first, but its whole
+    solve has not converged after 20 iterations; windows from that iterate, then the whole mission from them,
+    reach the optimum of the whole solve left alone with less work."""
+    problem = hairpins(1000)
+    finished = solve(problem)
+    whole = solve(problem, window_after_iterations=0)
+    for sol in (finished, whole):
+        assert sol.converged, sol.status
+        assert sol.max_waypoint_error_m < 1e-2
+    assert finished.cost == pytest.approx(whole.cost, rel=1e-4)
+    assert whole.step_iterations == whole.iterations * problem.num_steps > 60 * problem.num_steps
+    # 20 whole-mission iterations, the windows, then a few whole-mission ones that confirm their optimum.
+    assert finished.iterations <= 10
+    assert 20 * problem.num_steps < finished.step_iterations < whole.step_iterations
+
+
+def test_a_survey_converges_before_it_would_be_windowed():
+    """A 300-waypoint survey converges whole in 10 iterations: the same solution, bit for bit, whatever the
+    switch to windows is set to."""
+    problem = lawnmower_problem(300)
+    default, never = solve(problem), solve(problem, window_after_iterations=0)
+    np.testing.assert_array_equal(default.controls, never.controls)
+    assert default.step_iterations == never.step_iterations == default.iterations * problem.num_steps
+
+
+def test_stalled_windows_that_do_not_converge_hand_the_mission_back_to_the_whole_solve(monkeypatch):
+    """If a window from the stalled iterate does not converge, the whole solve goes on from that iterate and its
+    multipliers: it converges, and the work counts the first 20 iterations, the window and the rest."""
+    problem = hairpins(300)
+    spent = 7 * problem.num_steps
+
+    def failing(problem, solve_window, headings, window, overlap):
+        return WindowedStart(controls=np.zeros(problem.num_steps), segment_times=problem.time_guess,
+                             multipliers=np.zeros((problem.num_segments - 1, 2)),
+                             penalties=np.zeros(problem.num_segments - 1), step_iterations=spent, windows=1,
+                             complete=False)
+
+    monkeypatch.setattr(api, "solve_in_windows", failing)
+    handed_back = solve(problem)
+    assert handed_back.converged, handed_back.status
+    assert handed_back.max_waypoint_error_m < 1e-2
+    assert handed_back.step_iterations == (20 + handed_back.iterations) * problem.num_steps + spent
+    assert handed_back.cost == pytest.approx(solve(problem, window_after_iterations=0).cost, rel=1e-4)
