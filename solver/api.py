@@ -321,9 +321,16 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     length) the whole solve converges in as many iterations as a short mission and the windows would only add
     their overhead. Each window is one local solve from the pursuit of the mission's own ``guide`` from the
     window's start (its look-ahead end at the warm start's heading there). A window that does not converge
-    from it hands the mission back whole rather than trying the fallback starts: on 30 random missions of
-    150-700 waypoints, windows that took a fallback converged to loops 60 % costlier than the whole solve's
-    path through the same stretch (one mission 9 % costlier in all). With ``fallback_options`` (the last
+    from it is solved from every fallback start (``_fallback_starts``) and the cheapest converged solution is
+    kept; only if none converges is the mission handed back whole. Taking the first fallback start that
+    converges instead gave loops 60 % costlier than the whole solve's path through the same stretch (30 random
+    missions of 150-700 waypoints, one 9 % costlier in all); the cheapest is the whole solve's own local
+    optimum where it was measured (3000 random waypoints, draw 2: a stretch of 50 segments at 34454 against
+    45991 for the first that converged), and handing the mission back cost 179-375 whole-mission iterations of
+    work where the windows now take 44-50, with the plan 0.06-6.6 % cheaper (1000 random waypoints, draw 2: 211
+    -> 70, 0.33 % costlier); on the 30 missions the cost is
+    the whole solve's at the median (worst +0.56 %, best -5.9 %: bench/solver_robustness.py). With
+    ``fallback_options`` (the last
     resort, when the whole mission converged from no start) every long mission is windowed, whatever its warm
     start, and each window is the globalized solve with those options. ``callback`` receives every window's
     iterations as they are made (their records are the window's own: its cost and its waypoints' miss).
@@ -340,7 +347,15 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         start = pursue(window, guide, first_segment)
         if fallback_options is not None:
             return _solve_cpddp(window, None, callback, start, **{**fallback_options, "window_segments": 0})
-        return _cpddp_attempt(window, start.controls, start.segment_times, opts, callback)
+        solution = _cpddp_attempt(window, start.controls, start.segment_times, opts, callback)
+        if solution.converged:
+            return solution
+        work = solution.step_iterations
+        for start_controls, start_times in _fallback_starts(window, start):
+            other = _cpddp_attempt(window, start_controls, start_times, opts, callback)
+            work += other.step_iterations
+            solution = _better(solution, other)
+        return replace(solution, step_iterations=work)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
 

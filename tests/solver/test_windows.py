@@ -204,3 +204,19 @@ def test_stalled_windows_that_do_not_converge_hand_the_mission_back_to_the_whole
     assert handed_back.max_waypoint_error_m < 1e-2
     assert handed_back.step_iterations == (20 + handed_back.iterations) * problem.num_steps + spent
     assert handed_back.cost == pytest.approx(solve(problem, window_after_iterations=0).cost, rel=1e-4)
+
+
+def test_a_window_its_pursuit_cannot_solve_takes_the_cheapest_fallback_start():
+    """1000 random waypoints, draw 2: from its pursuit, window 9 stalls with a waypoint 20 m off at the largest
+    penalty. Solved from every fallback start and kept at the cheapest, the windows finish: under
+    100 whole-mission iterations of work where handing the mission back whole cost 211, within 1 % of the whole
+    solve's cost."""
+    problem = random_turning_problem(np.random.default_rng([1000, 2]), num_waypoints=1000)
+    windowed = solve(problem)
+    whole = solve(problem, window_segments=0)
+    for sol in (windowed, whole):
+        assert sol.converged, sol.status
+        assert sol.max_waypoint_error_m < 1e-2
+    assert windowed.iterations <= 5  # the whole-mission solve confirms the windows' optimum
+    assert windowed.step_iterations < 100 * problem.num_steps < whole.step_iterations
+    assert windowed.cost == pytest.approx(whole.cost, rel=1e-2)
