@@ -16,6 +16,15 @@ def random_mission(size):
     return random_turning_problem(np.random.default_rng(size), num_waypoints=size)
 
 
+def solved_both_ways(problem, **other):
+    """(solve(problem), solve(problem, **other)), each checked converged through every waypoint."""
+    pair = solve(problem), solve(problem, **other)
+    for sol in pair:
+        assert sol.converged, sol.status
+        assert sol.max_waypoint_error_m < 1e-2
+    return pair
+
+
 def test_a_window_is_the_stretch_of_segments_it_names():
     problem = random_mission(20)
     start = np.array([*problem.waypoint_array[4], 0.3])
@@ -76,11 +85,7 @@ def test_a_window_that_does_not_converge_hands_the_mission_back_whole():
 
 def test_windowed_long_mission_reaches_the_whole_solves_optimum_with_less_work():
     problem = random_mission(300)
-    windowed = solve(problem)
-    whole = solve(problem, window_segments=0)
-    for sol in (windowed, whole):
-        assert sol.converged, sol.status
-        assert sol.max_waypoint_error_m < 1e-2
+    windowed, whole = solved_both_ways(problem, window_segments=0)
     assert windowed.cost <= whole.cost * 1.005, (windowed.cost, whole.cost)
     assert windowed.step_iterations < whole.step_iterations
     # The whole-mission solve that decides convergence starts at the windows' optimum and multipliers.
@@ -165,11 +170,7 @@ def test_a_long_whole_solve_that_stalls_is_finished_in_windows_at_the_same_optim
     solve has not converged after 20 iterations; windows from that iterate, then the whole mission from them,
     reach the optimum of the whole solve left alone with less work."""
     problem = hairpins(1000)
-    finished = solve(problem)
-    whole = solve(problem, window_after_iterations=0)
-    for sol in (finished, whole):
-        assert sol.converged, sol.status
-        assert sol.max_waypoint_error_m < 1e-2
+    finished, whole = solved_both_ways(problem, window_after_iterations=0)
     assert finished.cost == pytest.approx(whole.cost, rel=1e-4)
     assert whole.step_iterations == whole.iterations * problem.num_steps > 60 * problem.num_steps
     # 20 whole-mission iterations, the windows, then a few whole-mission ones that confirm their optimum.
@@ -212,11 +213,7 @@ def test_a_window_its_pursuit_cannot_solve_takes_the_cheapest_fallback_start():
     100 whole-mission iterations of work where handing the mission back whole cost 211, within 1 % of the whole
     solve's cost."""
     problem = random_turning_problem(np.random.default_rng([1000, 2]), num_waypoints=1000)
-    windowed = solve(problem)
-    whole = solve(problem, window_segments=0)
-    for sol in (windowed, whole):
-        assert sol.converged, sol.status
-        assert sol.max_waypoint_error_m < 1e-2
+    windowed, whole = solved_both_ways(problem, window_segments=0)
     assert windowed.iterations <= 5  # the whole-mission solve confirms the windows' optimum
     assert windowed.step_iterations < 100 * problem.num_steps < whole.step_iterations
     assert windowed.cost == pytest.approx(whole.cost, rel=1e-2)
