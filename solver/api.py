@@ -370,13 +370,12 @@ def _stalled_windows(problem: WaypointProblem, partial: Solution, opts: CpddpOpt
     Where the warm start meets every waypoint (hairpins: 2-5 m) the whole solve is not windowed first, but a
     long one can still need far more iterations than a short one: on 1000-3000 hairpins some hard turn's
     control Hessian is not positive definite in most iterations, and the one regularization that this raises
-    damps every other step of the mission too, so the work grows with the number of hard turns (median of
-    seeded hairpins: 45 whole-mission iterations at 100 waypoints, 71 at 1000, 107 at 3000). By then the
-    iterate is near the path, so each window starts from it without a pursuit of its own and damps only its
-    own stretch. After 20 iterations (a survey converges in 10, so it never gets here) the median work at 3000
-    is 64 whole-mission iterations and the time 0.62x the whole solve's; at 1000, 0.84x; at 200-500
-    waypoints, where the whole solve needs 45-55, it is 1.04-1.07x (bench/solver_scaling.py). Switching
-    after 15 or 30 iterations did no better.
+    damps every other step of the mission too, so the work grows with the number of hard turns (medians of five
+    draws, bench/solver_scaling.py: 43 whole-mission iterations at 100 waypoints, 71 at 1000, 86 at 3000). By
+    then the iterate is near the path, so each window starts from it without a pursuit of its own and damps
+    only its own stretch. After 20 iterations (a survey converges in 10, so it never gets here) the median work
+    at 3000 is 60 and the time 0.66x the whole solve's; at 1000, 0.82x; at 300, where the whole solve needs 44,
+    1.11x (on other seeds 1.04-1.07x at 200-500). Switching after 15 or 30 iterations did no better.
     """
     n = problem.nodes_per_segment
 
