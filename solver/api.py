@@ -225,12 +225,11 @@ def _solve_cpddp(
     and multipliers (``_windowed_start``, ``solver.windows``); otherwise, or if that has not converged, from the
     geometric warm start (the default initialization), a long mission's whole solve that has not converged after
     ``window_after_iterations`` being finished window by window from its iterate (``_stalled_windows``). With
-    exclusion
-    zones, if that has not converged (to a plan that respects every zone), the warm start that detours around
-    each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has converged yet,
-    the fallback starts are tried in turn until one converges, and last a long mission's windows with the
-    fallback starts in each window; the best attempt is returned, its
-    ``step_iterations`` the work of every attempt and window. ``globalize=False`` is one local solve from the
+    exclusion zones, if that has not converged (to a plan that respects every zone), the warm start that
+    detours around each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has
+    converged yet, the fallback starts are tried in turn until one converges, and last a long mission's windows
+    with the fallback starts in each window; the best attempt is returned, its ``step_iterations`` the work of
+    every attempt and window. ``globalize=False`` is one local solve from the
     user's guess (zeros if none). ``warm``: the warm start, if the caller has it (a window's, from the whole
     mission's guide path); else the geometric warm start of ``problem``.
     """
@@ -271,8 +270,8 @@ def _solve_cpddp(
         start did not converge, a window from the iterate stalls on the same hard stretch: 3000 random
         waypoints, 179 -> 215 and 375 -> 402 whole-mission iterations of work.)"""
         stall = opts.window_after_iterations
-        if windows_tried or not (windows_allowed and 0 < stall < opts.max_iterations and opts.window_segments
-                                 and problem.num_segments >= opts.windowed_from_segments):
+        if windows_tried or not (windows_allowed and 0 < stall < opts.max_iterations
+                                 and _windows_apply(problem, opts)):
             return attempt(warm.controls, warm.segment_times)
         partial = attempt(warm.controls, warm.segment_times, replace(opts, max_iterations=stall))
         if partial.converged:
@@ -309,6 +308,12 @@ def _solve_cpddp(
     return best if work == best.step_iterations else replace(best, step_iterations=work)
 
 
+def _windows_apply(problem: WaypointProblem, opts: CpddpOptions) -> bool:
+    """Whether ``problem`` is long enough to be solved in windows (``opts.windowed_from_segments``) and windows
+    are on."""
+    return bool(opts.window_segments) and problem.num_segments >= opts.windowed_from_segments
+
+
 def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart, opts: CpddpOptions,
                     callback: Optional[ProgressCallback], fallback_options: Optional[dict] = None
                     ) -> Optional[WindowedStart]:
@@ -328,14 +333,13 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     optimum where it was measured (3000 random waypoints, draw 2: a stretch of 50 segments at 34454 against
     45991 for the first that converged), and handing the mission back cost 179-375 whole-mission iterations of
     work where the windows now take 44-50, with the plan 0.06-6.6 % cheaper (1000 random waypoints, draw 2: 211
-    -> 70, 0.33 % costlier); on the 30 missions the cost is
-    the whole solve's at the median (worst +0.56 %, best -5.9 %: bench/solver_robustness.py). With
-    ``fallback_options`` (the last
-    resort, when the whole mission converged from no start) every long mission is windowed, whatever its warm
-    start, and each window is the globalized solve with those options. ``callback`` receives every window's
+    -> 70, 0.33 % costlier); on the 30 missions the cost is the whole solve's at the median (worst +0.56 %,
+    best -5.9 %: bench/solver_robustness.py). With ``fallback_options`` (the last resort, when the whole mission
+    converged from no start) every long mission is windowed, whatever its warm start, and each window is the
+    globalized solve with those options. ``callback`` receives every window's
     iterations as they are made (their records are the window's own: its cost and its waypoints' miss).
     """
-    if not opts.window_segments or problem.num_segments < opts.windowed_from_segments:
+    if not _windows_apply(problem, opts):
         return None
     states = rollout(problem.start_array, warm.controls, warm.segment_times, problem.nodes_per_segment,
                      float(problem.speed_m_s), problem.wind_x, problem.wind_y)
