@@ -186,31 +186,42 @@ def _same_start(a: WarmStart, b: WarmStart) -> bool:
     return np.array_equal(a.controls, b.controls) and np.array_equal(a.segment_times, b.segment_times)
 
 
-def _fallback_starts(problem: WaypointProblem, warm) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Starts tried, in order, only when the first attempts did not converge.
-
-    Straight flight at the time guess, straight flight at the upper time bounds, and the warm start's controls
-    at the upper bounds: the longest segments leave room for the loops that waypoints behind the vehicle or
-    inside its turn circle need, where the first attempts can stall at a locally infeasible point. Last, the
-    warm start that flies straight at a waypoint its pursuit passes a turn radius off (when it differs): as the
-    first start it brings the 3000-waypoint random family from 112 to 70 iterations but leads one real mission
-    (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against 3099), so it is a fallback;
-    then the same wherever the pursuit passes a quarter turn radius off: a takeoff climb-out that ends a few
-    metres past the first waypoint, in a tailwind, leaves it behind the vehicle, and the pursuit of a spline
-    hooking back to it misses it by half a turn radius at the segment's shortest time, where every other start
-    stalls (2 of 1000 survey campaign runs); flying the loop back to it converges in 18 iterations.
-    """
+def _straight_starts(problem: WaypointProblem, warm: WarmStart) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Straight flight at the time guess, straight flight at the upper time bounds, and the warm start's
+    controls at the upper bounds: the longest segments leave room for the loops that waypoints behind the
+    vehicle or inside its turn circle need, where the first attempts can stall at a locally infeasible point."""
     zeros = np.zeros(problem.num_steps)
     upper = problem.time_upper_s
     yield zeros, problem.time_guess
     yield zeros, upper
     yield warm.controls, upper
+
+
+def _knot_aiming_starts(problem: WaypointProblem, warm: WarmStart) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """The warm starts that fly straight at a waypoint the pursuit passes a turn radius off, then a quarter
+    turn radius off (``follow_path_closed_loop``'s ``aim_at_knots``), each worked out only when it is reached
+    and skipped where it equals ``warm`` or the one before."""
     tried = [warm]
-    for fraction in (1.0, 0.25):  # each worked out only when it is reached
+    for fraction in (1.0, 0.25):
         aiming = geometric_warm_start(problem, aim_at_knots=True, aim_fraction=fraction)
         if not any(_same_start(aiming, other) for other in tried):
             tried.append(aiming)
             yield aiming.controls, aiming.segment_times
+
+
+def _fallback_starts(problem: WaypointProblem, warm: WarmStart) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Starts a whole mission tries, in order, only when the first attempts did not converge: the straight
+    starts (``_straight_starts``), then the knot-aiming ones (``_knot_aiming_starts``).
+
+    Aiming at the knots as the first start brings the 3000-waypoint random family from 112 to 70 iterations
+    but leads one real mission (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against
+    3099), so it is a fallback; the quarter-radius one is for a takeoff climb-out that ends a few metres past
+    the first waypoint, in a tailwind, which leaves it behind the vehicle: the pursuit of a spline hooking back
+    to it misses it by half a turn radius at the segment's shortest time, where every other start stalls (2 of
+    1000 survey campaign runs); flying the loop back to it converges in 18 iterations.
+    """
+    yield from _straight_starts(problem, warm)
+    yield from _knot_aiming_starts(problem, warm)
 
 
 def _solve_cpddp(
@@ -326,8 +337,13 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     length) the whole solve converges in as many iterations as a short mission and the windows would only add
     their overhead. Each window is one local solve from the pursuit of the mission's own ``guide`` from the
     window's start (its look-ahead end at the warm start's heading there). A window that does not converge
-    from it is solved from every fallback start (``_fallback_starts``) and the cheapest converged solution is
-    kept; only if none converges is the mission handed back whole. Taking the first fallback start that
+    from it is solved from both knot-aiming starts (``_knot_aiming_starts``) and the cheaper converged solution
+    is kept; only if neither converges, from the straight starts (``_straight_starts``), the cheapest kept; only
+    if none converges is the mission handed back whole. On the 8 windows that needed a fallback in the scaling
+    and robustness benches' random missions, the cheapest of all five starts was a knot-aiming one wherever one
+    converged (7 of 8); straight flight never converged in a window and took 143-500 iterations to fail, so
+    trying the aiming starts first leaves every plan as it was and cuts the 3000-waypoint median work from 43.5
+    to 38.7 whole-mission iterations (1000 waypoints, draw 2: 69.7 -> 44.0). Taking the first fallback start that
     converges instead gave loops 60 % costlier than the whole solve's path through the same stretch (30 random
     missions of 150-700 waypoints, one 9 % costlier in all); the cheapest is the whole solve's own local
     optimum where it was measured (3000 random waypoints, draw 2: a stretch of 50 segments at 34454 against
@@ -355,10 +371,13 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         if solution.converged:
             return solution
         work = solution.step_iterations
-        for start_controls, start_times in _fallback_starts(window, start):
-            other = _cpddp_attempt(window, start_controls, start_times, opts, callback)
-            work += other.step_iterations
-            solution = _better(solution, other)
+        for starts in (_knot_aiming_starts(window, start), _straight_starts(window, start)):
+            for start_controls, start_times in starts:
+                other = _cpddp_attempt(window, start_controls, start_times, opts, callback)
+                work += other.step_iterations
+                solution = _better(solution, other)
+            if solution.converged:
+                break
         return replace(solution, step_iterations=work)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
