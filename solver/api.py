@@ -15,7 +15,7 @@ from solver.problem import WaypointProblem
 from solver.solution import IterationRecord, Solution, SolverHistory, build_solution
 from solver.model import rollout, waypoint_errors
 from solver.warm_start import GuidePath, WarmStart, geometric_warm_start, guide_path, pursue
-from solver.windows import WindowedStart, solve_in_windows
+from solver.windows import Lookahead, WindowedStart, carried_multipliers, solve_in_windows, window_problem
 
 ProgressCallback = Callable[[IterationRecord], None]
 
@@ -335,9 +335,16 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     Windows pay where the warm start leaves a hard stretch (a waypoint it passes more than a turn radius off:
     the random family from 150 waypoints on); where it meets every waypoint (surveys, hairpins: 2-5 m at any
     length) the whole solve converges in as many iterations as a short mission and the windows would only add
-    their overhead. Each window is one local solve from the pursuit of the mission's own ``guide`` from the
-    window's start (its look-ahead end at the warm start's heading there). A window that does not converge
-    from it is solved from both knot-aiming starts (``_knot_aiming_starts``) and the cheaper converged solution
+    their overhead. Each window is one local solve from ``_window_start``: the first from the pursuit of the
+    mission's own ``guide`` from its start, every later one from the previous window's solution over the
+    segments it looked ahead, with their waypoints' multipliers and penalties, and the pursuit beyond (its
+    look-ahead end at the warm start's heading there). From the pursuit alone a window could settle the turn
+    at its start otherwise than the previous window's look-ahead had, and the whole solve then spent 4-13
+    iterations reshaping that boundary (5 of 30 random missions of 150-700 waypoints; 26 on 3000 waypoints,
+    draw 1); carried over, the whole solve confirms the windows in 1 iteration on all of them and on 300 and
+    1000 waypoints (ten draws), the median work at 3000 goes from 38.7 to 34.0 whole-mission iterations, and
+    the plans' cost moves by -0.6 % to +0.5 % (+2.8 % on one mission whose windows needed the straight
+    starts). A window that does not converge from it is solved from both knot-aiming starts (``_knot_aiming_starts``) and the cheaper converged solution
     is kept; only if neither converges, from the straight starts (``_straight_starts``), the cheapest kept; only
     if none converges is the mission handed back whole. On the 8 windows that needed a fallback in the scaling
     and robustness benches' random missions, the cheapest of all five starts was a knot-aiming one wherever one
@@ -363,11 +370,13 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
             waypoint_errors(states, problem.waypoint_array, problem.nodes_per_segment).max() <= problem.turn_radius_m:
         return None
 
-    def solve_window(window: WaypointProblem, first_segment: int) -> Solution:
-        start = pursue(window, guide, first_segment)
+    def solve_window(window: WaypointProblem, first_segment: int, ahead: Optional[Lookahead]) -> Solution:
+        start = _window_start(window, guide, first_segment, ahead)
         if fallback_options is not None:
             return _solve_cpddp(window, None, callback, start, **{**fallback_options, "window_segments": 0})
-        solution = _cpddp_attempt(window, start.controls, start.segment_times, opts, callback)
+        multipliers, penalties = carried_multipliers(window, ahead, opts.initial_penalty)
+        solution = _cpddp_attempt(window, start.controls, start.segment_times, opts, callback,
+                                  multipliers=multipliers, penalties=penalties)
         if solution.converged:
             return solution
         work = solution.step_iterations
@@ -381,6 +390,20 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         return replace(solution, step_iterations=work)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
+
+
+def _window_start(window: WaypointProblem, guide: GuidePath, first_segment: int, ahead: Optional[Lookahead]
+                  ) -> WarmStart:
+    """A window's warm start: the previous window's solution over the segments it looked ahead (``ahead``), then
+    the pursuit of the mission's ``guide`` from where that ends; the pursuit from the window's start for the
+    first window (``ahead`` None)."""
+    if ahead is None:
+        return pursue(window, guide, first_segment)
+    m = ahead.num_segments
+    rest = window_problem(window, ahead.end_state, m, window.num_segments, float(window.target[2]))
+    pursued = pursue(rest, guide, first_segment + m)
+    return WarmStart(controls=np.concatenate([ahead.controls, pursued.controls]),
+                     segment_times=np.concatenate([ahead.segment_times, pursued.segment_times]))
 
 
 def _stalled_windows(problem: WaypointProblem, partial: Solution, opts: CpddpOptions,
@@ -402,7 +425,7 @@ def _stalled_windows(problem: WaypointProblem, partial: Solution, opts: CpddpOpt
     """
     n = problem.nodes_per_segment
 
-    def solve_window(window: WaypointProblem, first_segment: int) -> Solution:
+    def solve_window(window: WaypointProblem, first_segment: int, ahead: Optional[Lookahead]) -> Solution:
         last = first_segment + window.num_segments
         return _cpddp_attempt(window, partial.controls[first_segment * n:last * n],
                               partial.segment_times[first_segment:last], opts, callback,

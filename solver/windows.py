@@ -8,22 +8,24 @@ waypoints, because 3000 waypoints hold more hard stretches than 100.
 Here the mission is cut into windows of ``window`` segments, solved in order: each window starts at the state
 the previous one reached at its last kept waypoint (so the spliced controls roll out to exactly the windows'
 trajectories) and looks ``overlap`` segments further ahead than it keeps, towards the waypoint there at the
-warm start's heading, so that its kept end is not bent to a truncated future. How a window is solved is the
-caller's (``solver.api._windowed_start``: one local solve from the pursuit of the mission's own guide path, or
-the globalized solve as a last resort; ``solver.api._stalled_windows``: one local solve from a whole-mission
+warm start's heading, so that its kept end is not bent to a truncated future. Each window hands the next its
+solution over those look-ahead segments (a ``Lookahead``: the next window's first segments, flown from the same
+state), the next window's start where the caller wants it, as a receding-horizon controller shifts its last
+plan. How a window is solved is the caller's (``solver.api._windowed_start``: one local solve from the previous
+window's look-ahead and its multipliers, then the pursuit of the mission's own guide path beyond, or the
+globalized solve as a last resort; ``solver.api._stalled_windows``: one local solve from a whole-mission
 iterate that has not converged in 20 iterations, as on hairpins). The spliced controls, segment times and each
 waypoint's multiplier and penalty then start the whole-mission solve, which is the one that decides
 convergence: with multipliers that already balance every waypoint it confirms the optimum in a few iterations
-(random 300-1000 waypoints: 1; hairpins 300-3000: 2-6, medians of five draws). The work is the windows' (about
-one short mission's iterations over the whole length) plus that, so it no longer grows with the hardest of many
-stretches (median work at 3000 waypoints: random 59 whole-mission iterations, hairpins 60, against 35 and 43 at
-100).
+(random missions of 150-3000 waypoints: 1; hairpins 300-3000: 2-6, medians of five draws). The work is the
+windows' (about one short mission's iterations over the whole length) plus that, so it no longer grows with the
+hardest of many stretches.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -55,6 +57,53 @@ class WindowedStart:
     complete: bool = True
 
 
+@dataclass(frozen=True)
+class Lookahead:
+    """A window's solution over the segments it looked ahead beyond those it kept: the next window's first
+    segments, flown from the same state (the previous window's at its last kept waypoint).
+
+    Attributes:
+        controls: (m*n,) lateral accelerations, m/s^2, of those m segments.
+        segment_times: (m,) seconds.
+        multipliers: (m-1, 2) the multipliers of the waypoints they end at (not the last: the window's target).
+        penalties: (m-1,) those waypoints' penalties.
+        end_state: (3,) the state the solution ends at (x m, y m, heading rad).
+    """
+
+    controls: np.ndarray
+    segment_times: np.ndarray
+    multipliers: np.ndarray
+    penalties: np.ndarray
+    end_state: np.ndarray
+
+    @property
+    def num_segments(self) -> int:
+        return int(self.segment_times.shape[0])
+
+
+def lookahead_of(solution: Solution, kept: int) -> Lookahead:
+    """A window's ``solution`` beyond its first ``kept`` segments, as the next window's start."""
+    n = solution.controls.shape[0] // solution.segment_times.shape[0]
+    return Lookahead(controls=solution.controls[kept * n:], segment_times=solution.segment_times[kept:],
+                     multipliers=solution.waypoint_multipliers[kept:], penalties=solution.waypoint_penalties[kept:],
+                     end_state=np.array(solution.states[-1]))
+
+
+def carried_multipliers(window: WaypointProblem, ahead: Optional[Lookahead], initial_penalty: float
+                        ) -> tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """The starting multipliers (S-1, 2) and penalties (S-1,) of ``window``'s waypoints: those of the previous
+    window over the segments it looked ahead (``ahead``), 0 and ``initial_penalty`` beyond; (None, None) for
+    the first window."""
+    if ahead is None:
+        return None, None
+    carried = ahead.num_segments - 1
+    multipliers = np.zeros((window.num_segments - 1, 2))
+    multipliers[:carried] = ahead.multipliers
+    penalties = np.full(window.num_segments - 1, float(initial_penalty))
+    penalties[:carried] = ahead.penalties
+    return multipliers, penalties
+
+
 def window_problem(problem: WaypointProblem, start: np.ndarray, first: int, last: int,
                    end_heading_rad: float) -> WaypointProblem:
     """The sub-problem of segments ``first``..``last``-1 of ``problem`` flown from ``start`` (3,): the waypoints
@@ -75,11 +124,12 @@ def window_problem(problem: WaypointProblem, start: np.ndarray, first: int, last
     )
 
 
-def solve_in_windows(problem: WaypointProblem, solve_window: Callable[[WaypointProblem, int], Solution],
+def solve_in_windows(problem: WaypointProblem,
+                     solve_window: Callable[[WaypointProblem, int, Optional[Lookahead]], Solution],
                      headings_rad: np.ndarray, window: int, overlap: int) -> WindowedStart:
     """Solve ``problem`` window by window with ``solve_window(window problem, its first segment in
-    problem)``; it stops, ``complete`` False, as soon as a window does not converge (or cannot be posed), so
-    that the caller solves the mission whole instead.
+    problem, the previous window's Lookahead or None for the first)``; it stops, ``complete`` False, as soon as a
+    window does not converge (or cannot be posed), so that the caller solves the mission whole instead.
 
     ``headings_rad`` (K+1,): a guess trajectory's heading at every node (the warm start's), the target heading
     of each window's look-ahead end; ``window``, ``overlap``: segments kept and looked ahead per window.
@@ -99,6 +149,7 @@ def solve_in_windows(problem: WaypointProblem, solve_window: Callable[[WaypointP
         return WindowedStart(controls=controls, segment_times=times, multipliers=multipliers,
                              penalties=penalties, step_iterations=work, windows=count, complete=complete)
 
+    lookahead = None
     while first < num_segments:
         kept_end = min(first + window, num_segments)
         last = min(kept_end + overlap, num_segments)
@@ -108,7 +159,7 @@ def solve_in_windows(problem: WaypointProblem, solve_window: Callable[[WaypointP
             sub = window_problem(problem, state, first, last, float(headings_rad[last * n]))
         except ValueError:
             return spliced(False)
-        solution = solve_window(sub, first)
+        solution = solve_window(sub, first, lookahead)
         work += solution.step_iterations
         count += 1
         if not solution.converged:
@@ -120,5 +171,6 @@ def solve_in_windows(problem: WaypointProblem, solve_window: Callable[[WaypointP
         multipliers[first:first + waypoints_kept] = solution.waypoint_multipliers[:waypoints_kept]
         penalties[first:first + waypoints_kept] = solution.waypoint_penalties[:waypoints_kept]
         state = np.array(solution.states[kept * n])
+        lookahead = lookahead_of(solution, kept)
         first = kept_end
     return spliced(True)

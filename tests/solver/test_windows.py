@@ -9,7 +9,7 @@ from solver.model import rollout, waypoint_errors
 from solver import api
 from solver.scenarios import hairpin_problem, lawnmower_problem, random_turning_problem
 from solver.warm_start import geometric_warm_start, guide_path, pursue
-from solver.windows import WindowedStart, solve_in_windows, window_problem
+from solver.windows import WindowedStart, carried_multipliers, lookahead_of, solve_in_windows, window_problem
 
 
 def random_mission(size):
@@ -56,7 +56,8 @@ def test_the_windows_splice_into_one_rollout_through_every_waypoint():
                        problem.speed_m_s)[:, 2]
     guide = guide_path(problem)
     windowed = solve_in_windows(
-        problem, lambda sub, first: _solve_cpddp(sub, None, None, pursue(sub, guide, first), window_segments=0),
+        problem, lambda sub, first, ahead: _solve_cpddp(sub, None, None, api._window_start(sub, guide, first, ahead),
+                                                        window_segments=0),
         headings, 50, 10)
     assert windowed.complete and windowed.windows == 4
     states = rollout(problem.start_array, windowed.controls, windowed.segment_times, problem.nodes_per_segment,
@@ -72,7 +73,7 @@ def test_a_window_that_does_not_converge_hands_the_mission_back_whole():
     headings = np.zeros(problem.num_steps + 1)
     calls = []
 
-    def failing(sub, first):
+    def failing(sub, first, ahead):
         calls.append(first)
         start = geometric_warm_start(sub)
         return _cpddp_attempt(sub, start.controls, start.segment_times, CpddpOptions(max_iterations=1), None)
@@ -81,6 +82,61 @@ def test_a_window_that_does_not_converge_hands_the_mission_back_whole():
     assert not handed_back.complete and handed_back.windows == 1 and calls == [0]
     # The work spent still counts: one iteration of the first window's 50 + 10 segments.
     assert handed_back.step_iterations == 1 * 60 * problem.nodes_per_segment
+
+
+def test_a_window_starts_from_the_previous_windows_lookahead():
+    """Window 1 of a 200-waypoint mission starts where window 0 left its 50th waypoint, from window 0's solution
+    over the 10 segments it looked ahead: that start rolls out to window 0's own states over them, its
+    waypoints keep window 0's multipliers, and the pursuit takes over from where window 0 ended."""
+    problem = random_mission(200)
+    n = problem.nodes_per_segment
+    guide = guide_path(problem)
+    first = window_problem(problem, problem.start_array, 0, 60, 0.5)
+    solved = _solve_cpddp(first, None, None, api._window_start(first, guide, 0, None), window_segments=0)
+    assert solved.converged, solved.status
+    ahead = lookahead_of(solved, 50)
+    assert ahead.num_segments == 10
+    second = window_problem(problem, solved.states[50 * n], 50, 110, 0.5)
+    start = api._window_start(second, guide, 50, ahead)
+    assert start.controls.shape == (60 * n,) and start.segment_times.shape == (60,)
+    states = rollout(second.start_array, start.controls, start.segment_times, n, problem.speed_m_s)
+    np.testing.assert_allclose(states[:10 * n + 1], solved.states[50 * n:], atol=1e-9)
+    multipliers, penalties = carried_multipliers(second, ahead, 10.0)
+    np.testing.assert_array_equal(multipliers[:9], solved.waypoint_multipliers[50:])
+    assert np.all(multipliers[9:] == 0.0) and np.all(penalties[9:] == 10.0)
+    # Beyond the look-ahead, the pursuit flies the guide on to the next waypoints (within a turn radius).
+    beyond = waypoint_errors(states, second.waypoint_array, n)[10:20]
+    assert beyond.max() < problem.turn_radius_m
+
+
+def test_windows_carried_over_are_confirmed_whole_in_one_iteration(monkeypatch):
+    """A 531-waypoint random mission whose windows, each started from the pursuit alone, settled a turn at a
+    boundary otherwise than the window before had looked ahead: the whole solve took 7 iterations to reshape it.
+    Started from the previous window's look-ahead, the whole solve confirms the windows in one."""
+    rng = np.random.default_rng(5)
+    for _ in range(27):  # bench/solver_robustness.py's long mission 26
+        problem = random_turning_problem(rng, num_waypoints=int(rng.integers(150, 700)))
+    assert problem.num_segments == 531
+    whole_iterations = []
+    attempt = api._cpddp_attempt
+
+    def recording(sub, *args, **kwargs):
+        solution = attempt(sub, *args, **kwargs)
+        if sub.num_segments == problem.num_segments:
+            whole_iterations.append(solution.iterations)
+        return solution
+
+    monkeypatch.setattr(api, "_cpddp_attempt", recording)
+    carried = solve(problem)
+    assert carried.converged and whole_iterations == [1]
+    window_start = api._window_start
+    monkeypatch.setattr(api, "_window_start", lambda window, guide, first, ahead: window_start(window, guide, first,
+                                                                                               None))
+    monkeypatch.setattr(api, "carried_multipliers", lambda window, ahead, penalty: (None, None))
+    whole_iterations.clear()
+    pursued = solve(problem)
+    assert pursued.converged and whole_iterations[0] > 3
+    assert carried.step_iterations < pursued.step_iterations
 
 
 def test_windowed_long_mission_reaches_the_whole_solves_optimum_with_less_work():
