@@ -209,19 +209,31 @@ def _knot_aiming_starts(problem: WaypointProblem, warm: WarmStart) -> Iterator[t
             yield aiming.controls, aiming.segment_times
 
 
-def _fallback_starts(problem: WaypointProblem, warm: WarmStart) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Starts a whole mission tries, in order, only when the first attempts did not converge: the straight
-    starts (``_straight_starts``), then the knot-aiming ones (``_knot_aiming_starts``).
+def _cheapest_fallback(problem: WaypointProblem, warm: WarmStart, best: Solution,
+                       attempt: Callable[[np.ndarray, np.ndarray], Solution]) -> Solution:
+    """The best of ``best`` (an attempt that did not converge) and the fallback starts: both knot-aiming
+    starts (``_knot_aiming_starts``), the cheaper converged kept; only if neither converges, the straight starts
+    (``_straight_starts``), the cheapest kept. ``attempt(controls, segment_times)`` solves from one start.
 
     Aiming at the knots as the first start brings the 3000-waypoint random family from 112 to 70 iterations
     but leads one real mission (ArduPilot's DO_CHANGE_SPEED test) to a worse local optimum (cost 4944 against
     3099), so it is a fallback; the quarter-radius one is for a takeoff climb-out that ends a few metres past
     the first waypoint, in a tailwind, which leaves it behind the vehicle: the pursuit of a spline hooking back
     to it misses it by half a turn radius at the segment's shortest time, where every other start stalls (2 of
-    1000 survey campaign runs); flying the loop back to it converges in 18 iterations.
+    1000 survey campaign runs); flying the loop back to it converges in 18 iterations. The straight starts
+    came first, the first that converged kept, until on the 1520 harsh random missions of the robustness and
+    scaling benches (1-100 waypoints) the 13 that needed a fallback showed the aiming ones cheaper: the same
+    missions converge, 8 plans 6-39 % cheaper, 4 the same, one 12 % costlier, and the work lower on 11 (100
+    random waypoints, draw 4: 244 -> 160 whole-mission iterations, the plan 26 % cheaper). On windows the same:
+    of 8 that needed a fallback, the cheapest of all five starts was an aiming one wherever one converged (7);
+    straight flight never converged in a window but took 143-500 iterations to fail.
     """
-    yield from _straight_starts(problem, warm)
-    yield from _knot_aiming_starts(problem, warm)
+    for starts in (_knot_aiming_starts(problem, warm), _straight_starts(problem, warm)):
+        for start_controls, start_times in starts:
+            best = _better(best, attempt(start_controls, start_times))
+        if best.converged:
+            break
+    return best
 
 
 def _solve_cpddp(
@@ -238,8 +250,8 @@ def _solve_cpddp(
     ``window_after_iterations`` being finished window by window from its iterate (``_stalled_windows``). With
     exclusion zones, if that has not converged (to a plan that respects every zone), the warm start that
     detours around each crossed zone on its other side is tried next. If ``globalize`` is on and nothing has
-    converged yet, the fallback starts are tried in turn until one converges, and last a long mission's windows
-    with the fallback starts in each window; the best attempt is returned, its ``step_iterations`` the work of
+    converged yet, the fallback starts (``_cheapest_fallback``), and last a long mission's windows with the
+    fallback starts in each window; the best attempt is returned, its ``step_iterations`` the work of
     every attempt and window. ``globalize=False`` is one local solve from the
     user's guess (zeros if none). ``warm``: the warm start, if the caller has it (a window's, from the whole
     mission's guide path); else the geometric warm start of ``problem``.
@@ -306,10 +318,8 @@ def _solve_cpddp(
         other = geometric_warm_start(problem, flip=True)
         if not _same_start(other, warm):
             best = _better(best, attempt(other.controls, other.segment_times))
-    for start_controls, start_times in _fallback_starts(problem, warm):
-        if best.converged:
-            break
-        best = _better(best, attempt(start_controls, start_times))
+    if not best.converged:
+        best = _cheapest_fallback(problem, warm, best, attempt)
     if not best.converged and windows_allowed:
         # Last: windows that may take the fallback starts themselves (a window's optimum can then be a loop
         # the whole solve would not fly, so this only comes when nothing else converged).
@@ -344,20 +354,12 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     draw 1); carried over, the whole solve confirms the windows in 1 iteration on all of them and on 300 and
     1000 waypoints (ten draws), the median work at 3000 goes from 38.7 to 34.0 whole-mission iterations, and
     the plans' cost moves by -0.6 % to +0.5 % (+2.8 % on one mission whose windows needed the straight
-    starts). A window that does not converge from it is solved from both knot-aiming starts (``_knot_aiming_starts``) and the cheaper converged solution
-    is kept; only if neither converges, from the straight starts (``_straight_starts``), the cheapest kept; only
-    if none converges is the mission handed back whole. On the 8 windows that needed a fallback in the scaling
-    and robustness benches' random missions, the cheapest of all five starts was a knot-aiming one wherever one
-    converged (7 of 8); straight flight never converged in a window and took 143-500 iterations to fail, so
-    trying the aiming starts first leaves every plan as it was and cuts the 3000-waypoint median work from 43.5
-    to 38.7 whole-mission iterations (1000 waypoints, draw 2: 69.7 -> 44.0). Taking the first fallback start that
-    converges instead gave loops 60 % costlier than the whole solve's path through the same stretch (30 random
-    missions of 150-700 waypoints, one 9 % costlier in all); the cheapest is the whole solve's own local
-    optimum where it was measured (3000 random waypoints, draw 2: a stretch of 50 segments at 34454 against
-    45991 for the first that converged), and handing the mission back cost 179-375 whole-mission iterations of
-    work where the windows now take 44-50, with the plan 0.06-6.6 % cheaper (1000 random waypoints, draw 2: 211
-    -> 70, 0.33 % costlier); on the 30 missions the cost is the whole solve's at the median (worst +0.56 %,
-    best -5.9 %: bench/solver_robustness.py). With ``fallback_options`` (the last resort, when the whole mission
+    starts). A window that does not converge from it takes the cheapest fallback (``_cheapest_fallback``); only
+    if none converges is the mission handed back whole. The cheapest, not the first that converges: the first
+    gave loops 60 % costlier than the whole solve's path through the same stretch (30 random missions of
+    150-700 waypoints); the cheapest is the whole solve's own local optimum where it was measured (3000 random
+    waypoints, draw 2: a stretch of 50 segments at 34454 against 45991), and handing the mission back had cost
+    179-375 whole-mission iterations of work where the windows take 34-37. With ``fallback_options`` (the last resort, when the whole mission
     converged from no start) every long mission is windowed, whatever its warm start, and each window is the
     globalized solve with those options. ``callback`` receives every window's
     iterations as they are made (their records are the window's own: its cost and its waypoints' miss).
@@ -380,14 +382,14 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
         if solution.converged:
             return solution
         work = solution.step_iterations
-        for starts in (_knot_aiming_starts(window, start), _straight_starts(window, start)):
-            for start_controls, start_times in starts:
-                other = _cpddp_attempt(window, start_controls, start_times, opts, callback)
-                work += other.step_iterations
-                solution = _better(solution, other)
-            if solution.converged:
-                break
-        return replace(solution, step_iterations=work)
+
+        def attempt(start_controls: np.ndarray, start_times: np.ndarray) -> Solution:
+            nonlocal work
+            other = _cpddp_attempt(window, start_controls, start_times, opts, callback)
+            work += other.step_iterations
+            return other
+
+        return replace(_cheapest_fallback(window, start, solution, attempt), step_iterations=work)
 
     return solve_in_windows(problem, solve_window, states[:, 2], opts.window_segments, opts.window_overlap)
 

@@ -16,7 +16,10 @@ segment times, which the paper approximates with delta-x-old, is carried exactly
 
 Waypoints are equality constraints p_{(j+1)n} = w_j, handled by an augmented Lagrangian: the cost-to-go
 receives lambda_j^T c_j + mu_j / 2 |c_j|^2 at each waypoint node; after each inner DDP solve
-lambda_j <- lambda_j + mu_j c_j, and mu_j grows tenfold where |c_j| did not shrink fourfold. Controls and
+lambda_j <- lambda_j + mu_j c_j, and mu_j grows tenfold where |c_j| did not shrink fourfold, up to a cap; an
+inner solve that ends with a waypoint still missed at the capped penalty ends the run (WAYPOINT_STALLED): the
+start is locally infeasible and the caller tries another (of 1955 attempts in the robustness and scaling
+benches, none that reached the cap converged, and 7 went on for 364-474 iterations to the limit). Controls and
 segment times are boxes handled exactly by 1-D/2-D box QPs in the backward pass, with the feedback gains of
 clamped coordinates set to zero. Steps are accepted by a backtracking line search on the augmented
 Lagrangian against the model's predicted decrease; Levenberg-Marquardt regularization on Q_uu adapts
@@ -61,6 +64,7 @@ REGULARIZATION_FAILED = 3
 LINE_SEARCH_FAILED = 4
 NON_FINITE = 5
 ZONE_INFEASIBLE = 6
+WAYPOINT_STALLED = 7
 
 STATUS_TEXT = {
     RUNNING: "running",
@@ -70,6 +74,7 @@ STATUS_TEXT = {
     LINE_SEARCH_FAILED: "line search failed to decrease the augmented Lagrangian at maximum regularization",
     NON_FINITE: "non-finite values appeared in the iteration",
     ZONE_INFEASIBLE: "zone constraints could not be satisfied: a fence is still violated at the maximum penalty",
+    WAYPOINT_STALLED: "waypoints could not be met: a waypoint is still missed at the maximum penalty",
 }
 
 # Indices into the float scalar state array.
@@ -94,6 +99,18 @@ def constraint_violation(states: np.ndarray, waypoints: np.ndarray, n: int) -> f
         node = (j + 1) * n
         worst = max(worst, math.hypot(states[node, 0] - waypoints[j, 0], states[node, 1] - waypoints[j, 1]))
     return worst
+
+
+@njit(**NUMBA_OPTIONS)
+def _missed_at_max_penalty(states: np.ndarray, waypoints: np.ndarray, n: int, mu: np.ndarray, mu_max: float,
+                           constraint_tol: float) -> bool:
+    """Whether a waypoint whose penalty is already ``mu_max`` is still more than ``constraint_tol`` (m) off."""
+    for j in range(waypoints.shape[0]):
+        if mu[j] >= mu_max:
+            node = (j + 1) * n
+            if math.hypot(states[node, 0] - waypoints[j, 0], states[node, 1] - waypoints[j, 1]) > constraint_tol:
+                return True
+    return False
 
 
 @njit(**NUMBA_OPTIONS)
@@ -632,6 +649,9 @@ def run(
                 break
             if zviol > constraint_tol and zone_mu >= mu_max:
                 status = ZONE_INFEASIBLE
+                break
+            if _missed_at_max_penalty(states, waypoints, n, mu, mu_max, constraint_tol):
+                status = WAYPOINT_STALLED
                 break
             for j in range(num_wp):
                 node = (j + 1) * n

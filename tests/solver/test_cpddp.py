@@ -10,7 +10,7 @@ from solver import cpddp
 from solver.api import CpddpOptions, _cpddp_attempt
 from solver import model
 from solver.model import rollout
-from solver.scenarios import random_problem, scenario2
+from solver.scenarios import random_problem, random_turning_problem, scenario2
 from solver.warm_start import geometric_warm_start
 
 casadi = pytest.importorskip("casadi")
@@ -256,6 +256,19 @@ def test_numerical_failure_returns_unconverged_with_a_reason():
     assert not sol.converged
     assert "iteration limit" in sol.status
     assert np.all(np.isfinite(sol.states))
+
+
+def test_a_waypoint_still_missed_at_the_largest_penalty_ends_the_attempt():
+    """100 random waypoints, draw 4: from the warm start a waypoint stays 6 m off while its penalty climbs to the
+    cap. The attempt ends there, with that reason, instead of crawling on to the iteration limit (500) stuck
+    0.15 m off."""
+    problem = random_turning_problem(np.random.default_rng([100, 4]), num_waypoints=100)
+    warm = geometric_warm_start(problem)
+    opts = CpddpOptions()
+    sol = _cpddp_attempt(problem, warm.controls, warm.segment_times, opts, None)
+    assert not sol.converged and "still missed at the maximum penalty" in sol.status
+    assert sol.iterations < 100 and sol.history[-1].penalty == opts.max_penalty
+    assert sol.max_waypoint_error_m > opts.constraint_tolerance_m
 
 
 def test_globalization_keeps_the_better_of_user_guess_and_warm_start():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from solver import scenarios, solve
+from solver.api import CpddpOptions, _cpddp_attempt, _knot_aiming_starts, _straight_starts
 from solver.model import rollout, waypoint_errors
 from solver.warm_start import geometric_warm_start, spline_path
 
@@ -46,6 +47,23 @@ def test_warm_start_flies_close_to_the_waypoints_within_limits(seed):
     states = rollout(p.start_array, warm.controls, warm.segment_times, p.nodes_per_segment, p.speed_m_s)
     # Within a few turn radii (30 m) of each waypoint: a guess, not a solution.
     assert np.max(waypoint_errors(states, p.waypoint_array, p.nodes_per_segment)) < 60.0
+
+
+def test_a_mission_the_warm_start_cannot_solve_takes_the_cheapest_knot_aiming_start():
+    """100 random waypoints, draw 4: the warm start stalls; of the fallback starts, the warm start's controls at
+    the longest segment times converge too, 36 % costlier than the cheaper of the two starts aiming at the
+    knots, which is what the default method returns."""
+    problem = scenarios.random_turning_problem(np.random.default_rng([100, 4]), num_waypoints=100)
+    warm = geometric_warm_start(problem)
+    opts = CpddpOptions()
+    aiming = [_cpddp_attempt(problem, c, t, opts, None) for c, t in _knot_aiming_starts(problem, warm)]
+    straight = [_cpddp_attempt(problem, c, t, opts, None) for c, t in _straight_starts(problem, warm)]
+    cheapest = min(s.cost for s in aiming if s.converged)
+    longest = straight[2]
+    assert longest.converged and longest.cost > 1.3 * cheapest
+    solution = solve(problem)
+    assert solution.converged and solution.max_waypoint_error_m < 0.01
+    assert solution.cost == pytest.approx(cheapest, rel=1e-12)
 
 
 def test_default_method_converges_on_harsh_random_geometry():

@@ -265,7 +265,7 @@ def test_stalled_windows_that_do_not_converge_hand_the_mission_back_to_the_whole
 
 def test_a_window_its_pursuit_cannot_solve_takes_the_cheapest_fallback_start():
     """1000 random waypoints, draw 2: from its pursuit, window 9 stalls with a waypoint 20 m off at the largest
-    penalty. Solved from every fallback start and kept at the cheapest, the windows finish: under
+    penalty. Solved from the fallback starts and kept at the cheapest, the windows finish: under
     100 whole-mission iterations of work where handing the mission back whole cost 211, within 1 % of the whole
     solve's cost."""
     problem = random_turning_problem(np.random.default_rng([1000, 2]), num_waypoints=1000)
