@@ -104,8 +104,8 @@ def test_a_survey_whose_climb_out_ends_past_its_first_waypoint_is_planned(speed,
     """Draws of a 1000-run campaign: in these tailwinds the takeoff climb-out ends a few metres past the first
     survey line's end, behind the vehicle; the default solve stops at its regularization limit, a fallback
     (``plan.FALLBACK_OPTIONS``) finds the path back, through every waypoint exactly. The last two (runs 313 and
-    916 of the README's campaign, as their vehicles report the wind) failed from every start until the solver's
-    last fallback start flew the loop back to a waypoint a quarter turn radius off."""
+    916 of the README's campaign, as their vehicles report the wind) failed from every start but the solver's
+    fallback start that flies the loop back to a waypoint a quarter turn radius off."""
     options = PlanningOptions(wind_m_s=Wind(speed, from_deg).east_north_m_s)
     mission = read_mission(MISSIONS / "survey_lawnmower.plan")
     (run,) = route_mission(mission, options).runs
