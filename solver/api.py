@@ -359,10 +359,11 @@ def _windowed_start(problem: WaypointProblem, guide: GuidePath, warm: WarmStart,
     gave loops 60 % costlier than the whole solve's path through the same stretch (30 random missions of
     150-700 waypoints); the cheapest is the whole solve's own local optimum where it was measured (3000 random
     waypoints, draw 2: a stretch of 50 segments at 34454 against 45991), and handing the mission back had cost
-    179-375 whole-mission iterations of work where the windows take 34-37. With ``fallback_options`` (the last resort, when the whole mission
-    converged from no start) every long mission is windowed, whatever its warm start, and each window is the
-    globalized solve with those options. ``callback`` receives every window's
-    iterations as they are made (their records are the window's own: its cost and its waypoints' miss).
+    179-375 whole-mission iterations of work where the windows now take 32-37 (3000 waypoints, five draws).
+    With ``fallback_options`` (the last resort, when the whole mission converged from no start) every long
+    mission is windowed, whatever its warm start, and each window is the globalized solve with those options.
+    ``callback`` receives every window's iterations as they are made (their records are the window's own: its
+    cost and its waypoints' miss).
     """
     if not _windows_apply(problem, opts):
         return None
