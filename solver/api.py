@@ -424,7 +424,10 @@ def _stalled_windows(problem: WaypointProblem, partial: Solution, opts: CpddpOpt
     then the iterate is near the path, so each window starts from it without a pursuit of its own and damps
     only its own stretch. After 20 iterations (a survey converges in 10, so it never gets here) the median work
     at 3000 is 60 and the time 0.66x the whole solve's; at 1000, 0.82x; at 300, where the whole solve needs 44,
-    1.11x (on other seeds 1.04-1.07x at 200-500). Switching after 15 or 30 iterations did no better.
+    1.11x (on other seeds 1.04-1.07x at 200-500). Switching after 15 or 30 iterations did no better. A window
+    here ignores the previous window's look-ahead (``ahead``): the iterate already joins the windows, and
+    starting each window's first segments from the look-ahead instead raised the median work at 3000 from 60
+    to 101 whole-mission iterations.
     """
     n = problem.nodes_per_segment
 
